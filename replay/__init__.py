@@ -1,0 +1,1 @@
+"""Replay tooling for sharp-mj recordings."""

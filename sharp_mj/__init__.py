@@ -1,0 +1,40 @@
+"""sharp-mj: SHARP, a hierarchical planner for robot motion planning under uncertainty, on MuJoCo."""
+
+from sharp_mj import _gl  # noqa: F401  (must run before mujoco / dm_control are imported)
+from sharp_mj.exceptions import (
+    DuplicateNameError,
+    InvalidActionError,
+    LibraryError,
+    MapError,
+    ModelError,
+    PlanningError,
+    RecordingError,
+    SharpError,
+    TaskError,
+    UnknownNameError,
+    WeightsError,
+)
+from sharp_mj.maps import OccupancyMap, load_map, save_map
+from sharp_mj.seeding import STREAMS, EpisodeSeeds
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "STREAMS",
+    "DuplicateNameError",
+    "EpisodeSeeds",
+    "InvalidActionError",
+    "LibraryError",
+    "MapError",
+    "ModelError",
+    "OccupancyMap",
+    "PlanningError",
+    "RecordingError",
+    "SharpError",
+    "TaskError",
+    "UnknownNameError",
+    "WeightsError",
+    "__version__",
+    "load_map",
+    "save_map",
+]

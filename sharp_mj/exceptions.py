@@ -1,0 +1,65 @@
+"""Exception hierarchy of sharp-mj.
+
+Every error raised on purpose by the library derives from :class:`SharpError`, so callers can
+catch the domain's errors without catching programming errors. Errors about a bad name derive
+from :class:`ValueError` as well and list the valid choices; errors about a bad file name the
+file and the problem.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class SharpError(Exception):
+    """Base class of every error raised on purpose by sharp-mj."""
+
+
+class UnknownNameError(SharpError, ValueError):
+    """A robot, environment, planner or other named thing does not exist.
+
+    The message lists the valid choices.
+    """
+
+    def __init__(self, kind: str, name: object, choices: Iterable[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.choices = tuple(sorted(choices))
+        listed = ", ".join(repr(c) for c in self.choices) or "(none registered)"
+        super().__init__(f"unknown {kind} {name!r}; choose one of: {listed}")
+
+
+class DuplicateNameError(SharpError, ValueError):
+    """Something with this name is registered already."""
+
+
+class MapError(SharpError, ValueError):
+    """An occupancy map or its YAML description is missing or malformed."""
+
+
+class ModelError(SharpError, ValueError):
+    """An MJCF model or a robot description is inconsistent (missing names, bad limits)."""
+
+
+class TaskError(SharpError, ValueError):
+    """A task definition is invalid: start or goal in collision, outside the map, bad kwargs."""
+
+
+class InvalidActionError(SharpError, ValueError):
+    """An action has the wrong shape or holds NaN or infinite values."""
+
+
+class PlanningError(SharpError):
+    """A motion planner could not be set up or failed in a way that is not a plain 'no path'."""
+
+
+class WeightsError(SharpError):
+    """A weights file is missing, truncated or does not match the network it is loaded into."""
+
+
+class LibraryError(SharpError):
+    """An option-library entry on disk is corrupted or does not match its manifest."""
+
+
+class RecordingError(SharpError):
+    """A recording file is truncated, corrupted, or not a recording of this project."""
