@@ -1,0 +1,131 @@
+"""The dm_control ``Physics`` of a robot in a world: named questions plus the default controller.
+
+:class:`RobotPhysics` answers the geometric questions tasks and planners ask (configuration,
+velocity, goal-relevant position, collision) and runs the robot's default low-level controller
+inside ``step``: the controller target lives in ``data.userdata`` (so it is part of the MuJoCo
+state), and every ``controller_substeps`` physics steps the controller reads the measured state and
+writes the actuator commands. A physics divergence is caught here: the state is rolled back to the
+start of the control step and :attr:`RobotPhysics.divergence` says why, so the task can end the
+episode as a failure instead of crashing the run.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl.control import PhysicsError
+from numpy.typing import ArrayLike, NDArray
+
+from sharp_mj.robot import Robot, RobotBinding
+from sharp_mj.world import World
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class RobotPhysics(dm_mujoco.Physics):
+    """Physics of one robot in one world. Build it with :meth:`from_world`."""
+
+    _world: World
+    _binding: RobotBinding
+    _divergence: str | None
+
+    @classmethod
+    def from_world(cls, world: World) -> RobotPhysics:
+        physics = cls.from_model(wrapper.MjModel(world.model))
+        physics._attach(world)
+        return physics
+
+    def _attach(self, world: World) -> None:
+        self._world = world
+        self._binding = world.robot.bind(self.model.ptr)
+        self._divergence = None
+        self._not_floor = np.ones(self.model.ngeom, dtype=bool)
+        self._not_floor[world.floor_geom] = False
+        self._state = np.empty(mujoco.mj_stateSize(self.model.ptr, _STATE))
+        self._dim = world.robot.dim
+
+    def copy(self, share_model: bool = False) -> RobotPhysics:
+        new = super().copy(share_model=share_model)
+        assert isinstance(new, RobotPhysics)
+        new._attach(self._world)
+        new._divergence = self._divergence
+        return new
+
+    # -- identity ---------------------------------------------------------------------------
+    @property
+    def world(self) -> World:
+        return self._world
+
+    @property
+    def robot(self) -> Robot:
+        return self._world.robot
+
+    @property
+    def binding(self) -> RobotBinding:
+        return self._binding
+
+    # -- stepping with the default controller ----------------------------------------------------
+    def reset(self, keyframe_id: int | None = None) -> None:
+        super().reset(keyframe_id)
+        self._divergence = None
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps, ticking the default controller on the way."""
+        model, data = self.model.ptr, self.data.ptr
+        mujoco.mj_getState(model, data, self._state, _STATE)
+        k = self.robot.controller_substeps
+        target = data.userdata[: self._dim]
+        done = 0
+        try:
+            while done < nstep:
+                n = min(k, nstep - done)
+                data.ctrl[:] = self._binding.control(data, target)
+                super().step(n)
+                done += n
+        except PhysicsError as exc:
+            mujoco.mj_setState(model, data, self._state, _STATE)
+            mujoco.mj_forward(model, data)
+            self._divergence = str(exc)
+
+    @property
+    def divergence(self) -> str | None:
+        """Why the simulation diverged in this episode, or ``None``."""
+        return self._divergence
+
+    # -- named questions ---------------------------------------------------------------------
+    def configuration(self) -> NDArray[np.float64]:
+        """Measured configuration ``x``."""
+        return self._binding.configuration(self.data.ptr)
+
+    def velocity(self) -> NDArray[np.float64]:
+        """Measured rate of each configuration DOF."""
+        return self._binding.velocity(self.data.ptr)
+
+    def target(self) -> NDArray[np.float64]:
+        """The target the controller currently drives toward (after noise)."""
+        return np.array(self.data.ptr.userdata[: self._dim])
+
+    def set_target(self, q: ArrayLike) -> None:
+        self.data.ptr.userdata[: self._dim] = np.asarray(q, dtype=float)
+
+    def set_configuration(self, q: ArrayLike) -> None:
+        """Place the robot at ``q`` at rest and hold it there (target = ``q``)."""
+        self._binding.set_configuration(self.data.ptr, q)
+        self.set_target(self.robot.normalize(q))
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    def position(self) -> NDArray[np.float64]:
+        """The point that goals constrain: ``(x, y)`` of a mobile base, the end effector of an arm."""
+        if self.robot.kind == "arm":
+            return np.array(self._binding.end_effector_position(self.data.ptr))  # type: ignore[attr-defined]
+        return self.configuration()[:2]
+
+    def in_collision(self) -> bool:
+        """Whether the robot touches an obstacle (or, for an arm, itself); floor contacts excluded."""
+        ncon = self.data.ptr.ncon
+        if ncon == 0:
+            return False
+        geoms = self.data.ptr.contact.geom[:ncon]
+        return bool(np.any(self._not_floor[geoms[:, 0]] & self._not_floor[geoms[:, 1]]))
