@@ -48,14 +48,18 @@ class OccupancyMap:
     def __post_init__(self) -> None:
         grid = np.asarray(self.occupied)
         if grid.ndim != 2 or grid.shape[0] < 2 or grid.shape[1] < 2:
-            raise MapError(f"map {self.name!r}: the grid must be 2D and at least 2x2, got {grid.shape}")
+            raise MapError(
+                f"map {self.name!r}: the grid must be 2D and at least 2x2, got {grid.shape}"
+            )
         if not (isinstance(self.resolution, int | float) and math.isfinite(self.resolution)):
             raise MapError(f"map {self.name!r}: resolution must be a finite number")
         if self.resolution <= 0:
             raise MapError(f"map {self.name!r}: resolution must be positive, got {self.resolution}")
         origin = tuple(float(v) for v in self.origin)
         if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
-            raise MapError(f"map {self.name!r}: origin must be two finite numbers, got {self.origin}")
+            raise MapError(
+                f"map {self.name!r}: origin must be two finite numbers, got {self.origin}"
+            )
         grid = np.ascontiguousarray(grid, dtype=bool)
         grid.setflags(write=False)
         object.__setattr__(self, "occupied", grid)
@@ -106,7 +110,9 @@ class OccupancyMap:
         """Whether points lie inside the map's bounds."""
         xy = np.asarray(xy, dtype=float)
         xmin, xmax, ymin, ymax = self.bounds
-        return (xy[..., 0] >= xmin) & (xy[..., 0] < xmax) & (xy[..., 1] >= ymin) & (xy[..., 1] < ymax)
+        return (
+            (xy[..., 0] >= xmin) & (xy[..., 0] < xmax) & (xy[..., 1] >= ymin) & (xy[..., 1] < ymax)
+        )
 
     def is_occupied_at(self, xy: ArrayLike) -> NDArray[np.bool_]:
         """Whether points fall in occupied cells; points outside the map count as occupied."""
@@ -131,7 +137,9 @@ class OccupancyMap:
     def validate(self) -> OccupancyMap:
         """Raise :class:`MapError` if the map has no free cell; return the map otherwise."""
         if not self.free.any():
-            raise MapError(f"map {self.name!r} has no free space (every cell is occupied or unknown)")
+            raise MapError(
+                f"map {self.name!r} has no free space (every cell is occupied or unknown)"
+            )
         return self
 
 
@@ -178,7 +186,9 @@ def load_map(path: str | Path) -> OccupancyMap:
     origin = meta["origin"]
     if not isinstance(origin, list | tuple) or len(origin) not in (2, 3):
         raise _fail(path, f"origin must be [x, y, yaw], got {origin!r}")
-    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin):
+    if not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin
+    ):
         raise _fail(path, f"origin must hold finite numbers, got {origin!r}")
     if len(origin) == 3 and abs(float(origin[2])) > 1e-9:
         raise _fail(path, f"rotated maps (origin yaw {origin[2]}) are not supported")
@@ -245,7 +255,9 @@ def save_map(occ_map: OccupancyMap, yaml_path: str | Path, *, image_format: str 
     }
     tmp_img = image_path.with_name(f".{image_path.name}.tmp")
     tmp_yaml = yaml_path.with_name(f".{yaml_path.name}.tmp")
-    Image.fromarray(pixels, mode="L").save(tmp_img, format=image_format.upper().replace("PGM", "PPM"))
+    Image.fromarray(pixels, mode="L").save(
+        tmp_img, format=image_format.upper().replace("PGM", "PPM")
+    )
     tmp_yaml.write_text(yaml.safe_dump(meta, sort_keys=False))
     tmp_img.replace(image_path)
     tmp_yaml.replace(yaml_path)

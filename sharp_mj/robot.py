@@ -54,9 +54,13 @@ class Dof:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_bound) and self.step_bound > 0):
-            raise ModelError(f"DOF {self.name!r}: step_bound must be positive, got {self.step_bound}")
+            raise ModelError(
+                f"DOF {self.name!r}: step_bound must be positive, got {self.step_bound}"
+            )
         if not self.lower < self.upper:
-            raise ModelError(f"DOF {self.name!r}: need lower < upper, got {self.lower}, {self.upper}")
+            raise ModelError(
+                f"DOF {self.name!r}: need lower < upper, got {self.lower}, {self.upper}"
+            )
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,8 @@ class RobotBinding(abc.ABC):
         missing = [n for n in robot.required_names() if _find(model, *n) is None]
         if missing:
             raise ModelError(
-                f"robot {robot.name!r}: the model lacks " + ", ".join(f"{k} {v!r}" for k, v in missing)
+                f"robot {robot.name!r}: the model lacks "
+                + ", ".join(f"{k} {v!r}" for k, v in missing)
             )
         root = model.body(robot.root_body).id
         bodies = [b for b in range(model.nbody) if _has_ancestor(model, b, root)]

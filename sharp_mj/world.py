@@ -156,11 +156,19 @@ def build_world(robot: Robot, scene: Scene) -> World:
     spec.add_material(name="floor_mat", rgba=[0.82, 0.82, 0.78, 1.0])
     spec.add_material(name="obstacle_mat", rgba=[0.35, 0.38, 0.45, 1.0])
     world.add_geom(
-        name=FLOOR_NAME, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[cx, cy, 0.0], size=[hx, hy, 0.1],
-        material="floor_mat", contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
+        name=FLOOR_NAME,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        pos=[cx, cy, 0.0],
+        size=[hx, hy, 0.1],
+        material="floor_mat",
+        contype=OBSTACLE_CONTYPE,
+        conaffinity=OBSTACLE_CONAFFINITY,
     )
     world.add_light(
-        name="sun", pos=[cx, cy, 30.0], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        name="sun",
+        pos=[cx, cy, 30.0],
+        dir=[0, 0, -1],
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
         castshadow=0,
     )
     extent = max(xmax - xmin, ymax - ymin)
@@ -179,9 +187,14 @@ def build_world(robot: Robot, scene: Scene) -> World:
         ]
     for i, b in enumerate(boxes):
         world.add_geom(
-            name=f"{OBSTACLE_PREFIX}{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(b.center),
-            size=list(b.half_size), quat=[np.cos(b.yaw / 2), 0.0, 0.0, np.sin(b.yaw / 2)],
-            material="obstacle_mat", contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
+            name=f"{OBSTACLE_PREFIX}{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=list(b.center),
+            size=list(b.half_size),
+            quat=[np.cos(b.yaw / 2), 0.0, 0.0, np.sin(b.yaw / 2)],
+            material="obstacle_mat",
+            contype=OBSTACLE_CONTYPE,
+            conaffinity=OBSTACLE_CONAFFINITY,
         )
 
     model = spec.compile()

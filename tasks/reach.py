@@ -120,7 +120,10 @@ class ReachTask(control.Task):
         self._noise_rng = self._seeds.generator("control_noise")
         bound = self._robot.step_bound
         self._action_spec = specs.BoundedArray(
-            shape=(self._robot.dim,), dtype=np.float64, minimum=-bound, maximum=bound,
+            shape=(self._robot.dim,),
+            dtype=np.float64,
+            minimum=-bound,
+            maximum=bound,
             name="intended_change",
         )
 
@@ -145,6 +148,13 @@ class ReachTask(control.Task):
     def episode_seeds(self) -> EpisodeSeeds:
         """Seeds of the current (most recently started) episode."""
         return self._seeds
+
+    def reseed(self, seed: int) -> None:
+        """Use ``seed`` as the root seed from the next reset on, starting again at episode 0."""
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+        self._seed = int(seed)
+        self._next_episode = 0
 
     def set_next_episode(self, episode: int) -> None:
         """Make the next reset start episode ``episode`` (to re-simulate a recorded episode)."""
@@ -220,7 +230,9 @@ def validate_configuration(checker: CollisionChecker, q: NDArray[np.float64], wh
     """Raise :class:`TaskError` if ``q`` is outside the world or in collision."""
     robot = checker.world.robot
     if q.shape != (robot.dim,) or not np.all(np.isfinite(q)):
-        raise TaskError(f"{what} must be {robot.dim} finite numbers ({', '.join(robot.dof_names)}), got {q}")
+        raise TaskError(
+            f"{what} must be {robot.dim} finite numbers ({', '.join(robot.dof_names)}), got {q}"
+        )
     if robot.kind == "planar":
         xmin, xmax, ymin, ymax = checker.world.scene.bounds
         if not (xmin <= q[0] <= xmax and ymin <= q[1] <= ymax):
@@ -234,4 +246,6 @@ def validate_configuration(checker: CollisionChecker, q: NDArray[np.float64], wh
         if bad:
             raise TaskError(f"{what} is outside the joint limits of {', '.join(bad)}: {q}")
     if checker.in_collision(q):
-        raise TaskError(f"{what} {np.round(q, 3).tolist()} is in collision for robot {robot.name!r}")
+        raise TaskError(
+            f"{what} {np.round(q, 3).tolist()} is in collision for robot {robot.name!r}"
+        )

@@ -29,8 +29,16 @@ from sharp_mj.tasks.registry import EnvironmentSpec, TaskDefinition
 from sharp_mj.world import World, build_world
 
 TASK_KWARGS = (
-    "task_id", "start", "goal", "noise", "noise_model", "seed", "goal_tolerance",
-    "yaw_tolerance", "start_jitter", "time_limit",
+    "task_id",
+    "start",
+    "goal",
+    "noise",
+    "noise_model",
+    "seed",
+    "goal_tolerance",
+    "yaw_tolerance",
+    "start_jitter",
+    "time_limit",
 )
 ENVIRONMENT_KWARGS = ("flat_observation", "time_limit")
 PLANAR_JITTER = (0.1, 0.1, 0.1)  # [m, m, rad] half-widths of the start perturbation
@@ -40,7 +48,9 @@ ARM_JITTER = 0.02  # [rad or m] per joint
 def _check_keys(given: Mapping[str, Any], allowed: Sequence[str], what: str) -> None:
     unknown = sorted(set(given) - set(allowed))
     if unknown:
-        raise TaskError(f"unknown {what} {', '.join(map(repr, unknown))}; valid: {', '.join(allowed)}")
+        raise TaskError(
+            f"unknown {what} {', '.join(map(repr, unknown))}; valid: {', '.join(allowed)}"
+        )
 
 
 def configuration_from(robot: Robot, values: Sequence[float], what: str) -> np.ndarray:

@@ -1,0 +1,42 @@
+# Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+# Both create .venv when it is missing, install the package with the pinned versions, and are
+# quick when everything is already in place.
+
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+SOURCES := sharp_mj tasks replay robots_xml tools tests
+export OMP_NUM_THREADS ?= 1
+export MUJOCO_GL ?= egl
+export PYTHONHASHSEED := 0
+
+.PHONY: install demo test lint typecheck unit bench clean
+
+$(STAMP): pyproject.toml constraints.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev]"
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/sharp demo --robot husky --env s1 --task 0 --out runs
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check $(SOURCES)
+	$(VENV)/bin/ruff format --check $(SOURCES)
+
+typecheck: $(STAMP)
+	$(VENV)/bin/mypy sharp_mj
+
+unit: $(STAMP)
+	$(PY) -m pytest -q -n 2 -m "not slow"
+
+test: lint typecheck unit
+
+bench: $(STAMP)
+	$(PY) tools/bench_foundation.py
+
+clean:
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

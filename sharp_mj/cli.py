@@ -1,0 +1,84 @@
+"""``sharp``: the command-line interface of sharp-mj.
+
+Every subcommand turns the library's errors into one clear line on stderr and exit code 2; no
+traceback reaches the user for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from sharp_mj.exceptions import SharpError
+
+Command = Callable[[argparse.Namespace], int]
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from sharp_mj import tasks
+    from sharp_mj.plots import save_path_figure
+    from sharp_mj.scripted_drive import drive
+
+    env = tasks.load(args.robot, args.env, task_kwargs={"task_id": args.task, "seed": args.seed})
+    result = drive(env)
+    occ = env.physics.world.scene.occupancy
+    assert occ is not None  # drive() checked it
+    out = Path(args.out) / f"demo_{args.robot}_{args.env}_task{args.task}.png"
+    save_path_figure(
+        occ,
+        result.path,
+        out,
+        route=result.route,
+        goal=env.task.goal.configuration,
+        title=f"{args.robot} on {args.env}, task {args.task}: {result.status.value}, {result.steps} steps",
+    )
+    print(
+        f"{args.robot} on {args.env} task {args.task}: {result.status.value} after {result.steps} steps"
+    )
+    print(f"wrote {out}")
+    return 0 if result.status is tasks.Status.REACHED_GOAL else 1
+
+
+def _envs(args: argparse.Namespace) -> int:
+    from sharp_mj import tasks
+
+    for robot, env in tasks.all_tasks():
+        print(f"{robot:8s} {env}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sharp", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="drive a scripted route on a map and plot it")
+    demo.add_argument("--robot", default="husky")
+    demo.add_argument("--env", default="s1")
+    demo.add_argument("--task", type=int, default=0)
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", default="runs")
+    demo.set_defaults(func=_demo)
+
+    envs = sub.add_parser("envs", help="list the (robot, environment) pairs")
+    envs.set_defaults(func=_envs)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Command = args.func
+    try:
+        return func(args)
+    except SharpError as exc:
+        print(f"sharp {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sharp {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
