@@ -169,13 +169,27 @@ def build_environment(
     time_limit = _number(env_kwargs, "time_limit", _number(kwargs, "time_limit", spec.time_limit))
     if time_limit <= 0:
         raise TaskError(f"time_limit must be positive, got {time_limit}")
+    description = {"robot": robot.name, "env": spec.name, "task_kwargs": _jsonable(kwargs)}
     return SharpEnvironment(
         physics,
         task,
+        description=description,
         time_limit=time_limit,
         n_sub_steps=robot.n_sub_steps,
         flat_observation=bool(env_kwargs.get("flat_observation", False)),
     )
+
+
+def _jsonable(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if isinstance(value, np.ndarray | tuple | list):
+            out[key] = [float(v) for v in np.asarray(value, dtype=float).ravel()]
+        elif isinstance(value, np.generic):
+            out[key] = value.item()
+        else:
+            out[key] = value
+    return out
 
 
 def user_map_environment(path: Path, robots: Sequence[str]) -> EnvironmentSpec:

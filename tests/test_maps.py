@@ -69,10 +69,16 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("- a\n- b\n", "expected a YAML mapping"),
         ("image: m.png\nresolution: 0.1\n", "missing key(s): origin"),
         ("image: m.png\nresolution: -1\norigin: [0, 0, 0]\n", "resolution must be positive"),
-        ("image: m.png\nresolution: abc\norigin: [0, 0, 0]\n", "resolution must be a finite number"),
+        (
+            "image: m.png\nresolution: abc\norigin: [0, 0, 0]\n",
+            "resolution must be a finite number",
+        ),
         ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0.5]\n", "rotated maps"),
         ("image: m.png\nresolution: 0.1\norigin: 3\n", "origin must be [x, y, yaw]"),
-        ("image: nope.png\nresolution: 0.1\norigin: [0, 0, 0]\n", "image file 'nope.png' not found"),
+        (
+            "image: nope.png\nresolution: 0.1\norigin: [0, 0, 0]\n",
+            "image file 'nope.png' not found",
+        ),
         ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nmode: fancy\n", "mode must be one of"),
         (
             "image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nfree_thresh: 0.9\noccupied_thresh: 0.5\n",

@@ -61,8 +61,12 @@ def test_streams_are_reproducible_and_distinct() -> None:
         np.testing.assert_array_equal(draws[s], b.generator(s).random(4))
     values = [tuple(v) for v in draws.values()]
     assert len(set(values)) == len(STREAMS)
-    assert not np.array_equal(EpisodeSeeds(7, 4).generator("control_noise").random(4), draws["control_noise"])
-    assert not np.array_equal(EpisodeSeeds(8, 3).generator("control_noise").random(4), draws["control_noise"])
+    assert not np.array_equal(
+        EpisodeSeeds(7, 4).generator("control_noise").random(4), draws["control_noise"]
+    )
+    assert not np.array_equal(
+        EpisodeSeeds(8, 3).generator("control_noise").random(4), draws["control_noise"]
+    )
 
 
 def test_streams_match_the_documented_spawn_tree() -> None:

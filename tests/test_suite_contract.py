@@ -104,7 +104,9 @@ def test_noise_statistics_in_the_task(robot: str) -> None:
 
 
 def test_collision_ends_the_episode_as_a_failure(two_room_yaml) -> None:
-    e = tasks.load("point", two_room_yaml, task_kwargs={"start": (7.0, 2.0), "goal": (12, 5), "noise": 0.0})
+    e = tasks.load(
+        "point", two_room_yaml, task_kwargs={"start": (7.0, 2.0), "goal": (12, 5), "noise": 0.0}
+    )
     ts = e.reset()
     for _ in range(20):
         ts = e.step(np.array([0.1, 0.0]))  # drive into the wall at x = 7.4
@@ -115,7 +117,9 @@ def test_collision_ends_the_episode_as_a_failure(two_room_yaml) -> None:
 
 
 def test_reaching_the_goal(two_room_yaml) -> None:
-    e = tasks.load("point", two_room_yaml, task_kwargs={"start": (3.0, 5.0), "goal": (4.0, 5.0), "noise": 0.0})
+    e = tasks.load(
+        "point", two_room_yaml, task_kwargs={"start": (3.0, 5.0), "goal": (4.0, 5.0), "noise": 0.0}
+    )
     ts = e.reset()
     while not ts.last():
         ts = e.step(np.array([0.1, 0.0]))
@@ -124,7 +128,8 @@ def test_reaching_the_goal(two_room_yaml) -> None:
 
 def test_timeout(two_room_yaml) -> None:
     e = tasks.load(
-        "point", two_room_yaml,
+        "point",
+        two_room_yaml,
         task_kwargs={"start": (3.0, 5.0), "goal": (12.0, 5.0), "time_limit": 1.0},
     )
     ts = e.reset()

@@ -24,7 +24,9 @@ def test_unknown_environment_lists_choices() -> None:
 
 def test_unknown_task_kwargs(two_room_yaml: Path) -> None:
     with pytest.raises(TaskError, match="unknown task_kwargs 'nois'; valid:"):
-        tasks.load("point", two_room_yaml, task_kwargs={"start": (2, 5), "goal": (12, 5), "nois": 1})
+        tasks.load(
+            "point", two_room_yaml, task_kwargs={"start": (2, 5), "goal": (12, 5), "nois": 1}
+        )
 
 
 def test_bad_task_id_lists_ids() -> None:
@@ -54,7 +56,9 @@ def test_bad_start_or_goal(two_room_yaml: Path, start, goal, problem: str) -> No
 
 def test_missing_map_file(tmp_path: Path) -> None:
     with pytest.raises(MapError, match="not found"):
-        tasks.load("point", tmp_path / "nowhere.yaml", task_kwargs={"start": (1, 1), "goal": (2, 2)})
+        tasks.load(
+            "point", tmp_path / "nowhere.yaml", task_kwargs={"start": (1, 1), "goal": (2, 2)}
+        )
 
 
 @pytest.mark.parametrize("action", [np.zeros(3), np.array([np.nan, 0.0]), np.array([np.inf, 0.0])])
