@@ -7,6 +7,7 @@ traceback reaches the user for bad input.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -14,6 +15,10 @@ from pathlib import Path
 from sharp_mj.exceptions import SharpError
 
 Command = Callable[[argparse.Namespace], int]
+
+# Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers and sets
+# ``func`` on them.
+_SUBCOMMAND_MODULES: tuple[str, ...] = ()
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -63,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     envs = sub.add_parser("envs", help="list the (robot, environment) pairs")
     envs.set_defaults(func=_envs)
+
+    for module in _SUBCOMMAND_MODULES:
+        importlib.import_module(module).register(sub)
     return parser
 
 
