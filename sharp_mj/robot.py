@@ -196,10 +196,14 @@ class Robot(abc.ABC):
         return n
 
     def xml_path(self) -> Path:
-        """Path of the robot's MJCF file."""
+        """Path of the robot's MJCF file: ``xml_file`` itself when absolute (a plugin's robot),
+        otherwise the file of that name shipped in ``sharp_mj.robots_xml``."""
         from importlib import resources
 
-        path = Path(str(resources.files("sharp_mj.robots_xml").joinpath(self.xml_file)))
+        if Path(self.xml_file).is_absolute():
+            path = Path(self.xml_file)
+        else:
+            path = Path(str(resources.files("sharp_mj.robots_xml").joinpath(self.xml_file)))
         if not path.is_file():
             raise ModelError(f"robot {self.name!r}: MJCF file {path} not found")
         return path
