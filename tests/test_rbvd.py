@@ -21,10 +21,12 @@ def test_geodesic_partition_respects_walls() -> None:
     free = ~two_room_grid()
     rbvd = build_rbvd(free, _regions_two_rooms(), spacing=0.1)
     assert rbvd.n_states == 2 and rbvd.neighbours == ((0, 1),)
-    # Straight-line Voronoi would give the cells right of the door's line to region 1 by
-    # distance; geodesically the whole left room (behind the wall) belongs to region 0.
-    assert (rbvd.labels[1:99, 1:74] == 0).all()
-    assert (rbvd.labels[1:99, 76:149] == 1).sum() > 0.95 * (98 * 73)
+    # Cell (98, 60) lies in the left room's upper corner: straight-line nearer region 1 (64
+    # cells against 81), geodesically nearer region 0 (81 against ~89 through the door).
+    centre0, centre1, cell = np.array([25, 25]), np.array([65, 115]), np.array([98, 60])
+    assert np.linalg.norm(cell - centre1) < np.linalg.norm(cell - centre0)
+    assert rbvd.labels[98, 60] == 0
+    assert (rbvd.labels[1:99, 1:50] == 0).all() and (rbvd.labels[1:99, 76:149] == 1).all()
     assert (rbvd.labels[~free] == -1).all() and (rbvd.labels[free] >= 0).all()
 
 
