@@ -76,7 +76,11 @@ _MAX_SEED: Final = 2**32 - 2
 
 
 class _Geometry:
-    """One OMPL state space for a :class:`PlanningSpace`: the only place that converts states."""
+    """One OMPL state space for a :class:`PlanningSpace`: the only place that converts states.
+
+    States come from ``SpaceInformation.allocState``, whose states Python frees; states from
+    ``StateSpace.allocState`` are never freed (about 120 bytes each for SE(2)).
+    """
 
     def __init__(self, space: PlanningSpace) -> None:
         self.space = space
@@ -97,6 +101,7 @@ class _Geometry:
             bounds.setHigh(i, hi)
         ompl_space.setBounds(bounds)
         self.ompl_space = ompl_space
+        self.si = ob.SpaceInformation(ompl_space)
         self.to_array: Callable[[Any], NDArray[np.float64]] = self._converter()
 
     def _converter(self) -> Callable[[Any], NDArray[np.float64]]:
@@ -109,7 +114,7 @@ class _Geometry:
 
     def state(self, q: NDArray[np.float64]) -> Any:
         """A new OMPL state holding ``q``."""
-        s = self.ompl_space.allocState()
+        s = self.si.allocState()
         if self.space.is_se2:
             s.setXY(float(q[0]), float(q[1]))
             s.setYaw(float(q[2]))
@@ -121,7 +126,7 @@ class _Geometry:
         return float(self.ompl_space.distance(a, b))
 
     def interpolate(self, a: Any, b: Any, t: float) -> Any:
-        out = self.ompl_space.allocState()
+        out = self.si.allocState()
         self.ompl_space.interpolate(a, b, t, out)
         return out
 
@@ -244,9 +249,9 @@ def plan_path(
     if not (space.contains(q_goal) and validity.check(q_goal)):
         return result(PlanStatus.INVALID_GOAL, empty)
 
-    setup = og.SimpleSetup(geo.ompl_space)
+    setup = og.SimpleSetup(geo.si)
     setup.setStateValidityChecker(validity)
-    si = setup.getSpaceInformation()
+    si = geo.si
     if validity_resolution is not None:
         si.setStateValidityCheckingResolution(
             validity_resolution / geo.ompl_space.getMaximumExtent()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -349,3 +350,26 @@ def test_mujoco_collision_checker_plans_through_the_door() -> None:
     np.testing.assert_array_equal(result.path[[0, -1]], [start, goal])
     assert check_path(space, exact.is_free, result.path, resolution=0.01)
     assert not check_path(space, exact.is_free, [start, goal], resolution=0.01)
+
+
+def _resident_mib() -> float:
+    pages = int(Path("/proc/self/statm").read_text().split()[1])
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs Linux /proc")
+def test_repeated_planning_does_not_leak_ompl_states() -> None:
+    space = PlanningSpace.se2(0.0, 10.0, 0.0, 10.0)
+    checker = GridChecker(SE2_WALLS, MARGIN)
+
+    def run(n: int) -> None:
+        for i in range(n):
+            result = plan_path(
+                space, checker, [1.0, 1.0, 0.0], [9.0, 1.0, 0.0], seed=i, max_step=0.05
+            )
+            check_path(space, checker, result.path, resolution=0.05)
+
+    run(20)  # warm up caches and allocator pools
+    before = _resident_mib()
+    run(150)  # about 600 states each; 120 bytes a leaked state would add about 10 MiB
+    assert _resident_mib() - before < 3.0
