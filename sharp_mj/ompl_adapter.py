@@ -220,7 +220,8 @@ def plan_path(
             instead of ``NO_SOLUTION`` when no exact path is found.
 
     Returns:
-        The result. An exact path starts at ``start`` and ends at ``goal`` exactly.
+        The result. An exact path starts at ``start`` and ends at ``goal`` exactly (or within
+        ``goal_tolerance`` of it if the last motion to the exact goal is invalid).
 
     Raises:
         UnknownNameError: ``planner`` is not in :data:`PLANNERS`.
