@@ -92,10 +92,10 @@ _LAYOUTS: dict[str, tuple[Slab, ...]] = {"m1": _M1, "m2": _M2}
 
 
 def _box(slab: Slab) -> Box:
-    name, lo, hi = slab
-    center = tuple(round((a + b) / 2, 6) for a, b in zip(lo, hi, strict=True))
-    half = tuple(round((b - a) / 2, 6) for a, b in zip(lo, hi, strict=True))
-    return Box(center, half, name=name)  # type: ignore[arg-type]
+    name, (x0, y0, z0), (x1, y1, z1) = slab
+    center = (round((x0 + x1) / 2, 6), round((y0 + y1) / 2, 6), round((z0 + z1) / 2, 6))
+    half = (round((x1 - x0) / 2, 6), round((y1 - y0) / 2, 6), round((z1 - z0) / 2, 6))
+    return Box(center, half, name=name)
 
 
 def scene_names() -> tuple[str, ...]:
