@@ -27,8 +27,16 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check $(SOURCES)
 	$(VENV)/bin/ruff format --check $(SOURCES)
 
+# mypy sees the package as installed: sharp_mj/ with tasks/, replay/ and robots_xml/ mounted
+# inside it as sharp_mj.tasks, sharp_mj.replay and sharp_mj.robots_xml.
+TYPECHECK_DIR := build/typecheck
 typecheck: $(STAMP)
-	$(VENV)/bin/mypy sharp_mj
+	@rm -rf $(TYPECHECK_DIR) && mkdir -p $(TYPECHECK_DIR)/sharp_mj
+	@for f in sharp_mj/*; do ln -s "$(CURDIR)/$$f" $(TYPECHECK_DIR)/sharp_mj/; done
+	@ln -s "$(CURDIR)/tasks" $(TYPECHECK_DIR)/sharp_mj/tasks
+	@ln -s "$(CURDIR)/replay" $(TYPECHECK_DIR)/sharp_mj/replay
+	@ln -s "$(CURDIR)/robots_xml" $(TYPECHECK_DIR)/sharp_mj/robots_xml
+	cd $(TYPECHECK_DIR) && $(CURDIR)/$(VENV)/bin/mypy --config-file $(CURDIR)/pyproject.toml -p sharp_mj
 
 unit: $(STAMP)
 	$(PY) -m pytest -q -n 2 -m "not slow"

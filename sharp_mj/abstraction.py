@@ -136,7 +136,7 @@ class Abstraction:
         """Write the abstraction to an ``.npz`` file atomically."""
         path.parent.mkdir(parents=True, exist_ok=True)
         pairs = np.array(sorted(self.interfaces), dtype=np.int64).reshape(-1, 2)
-        points = np.array([self.interfaces[tuple(p)] for p in pairs.tolist()]).reshape(-1, 2)
+        points = np.array([self.interfaces[(a, b)] for a, b in pairs.tolist()]).reshape(-1, 2)
         tmp = path.with_name(f".{path.name}.tmp.npz")
         np.savez_compressed(
             tmp,

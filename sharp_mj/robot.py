@@ -123,6 +123,10 @@ class RobotBinding(abc.ABC):
         """Actuator commands (``model.nu``) driving the robot toward ``target`` from its measured
         state; the default low-level controller, called once per controller tick."""
 
+    def end_effector_position(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """World position of the end effector (arms); needs current kinematics in ``data``."""
+        raise ModelError(f"robot {self.robot.name!r} has no end effector")
+
 
 class Robot(abc.ABC):
     """A robot type. Subclasses set the class attributes and implement :meth:`bind`.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from importlib import resources
 from pathlib import Path
@@ -65,8 +66,8 @@ def builtin_environments() -> list[EnvironmentSpec]:
                 name=name,
                 kind="navigation",
                 robots=PLANAR_ROBOTS,
-                scene_factory=lambda p=yaml_path: map_scene(p),
-                tasks_factory=lambda p=json_path: navigation_tasks(p),
+                scene_factory=functools.partial(map_scene, yaml_path),
+                tasks_factory=functools.partial(navigation_tasks, json_path),
                 time_limit=TIME_LIMITS[size],
                 tags=("navigation", size, "test"),
                 map_path=yaml_path,
@@ -78,8 +79,8 @@ def builtin_environments() -> list[EnvironmentSpec]:
                 name=name,
                 kind="manipulation",
                 robots=ARM_ROBOTS,
-                scene_factory=lambda n=name: manipulation_scene(n),
-                tasks_factory=lambda n=name: manipulation_tasks(n),
+                scene_factory=functools.partial(manipulation_scene, name),
+                tasks_factory=functools.partial(manipulation_tasks, name),
                 time_limit=TIME_LIMITS["manipulation"],
                 tags=("manipulation", "test"),
             )

@@ -119,7 +119,7 @@ class RobotPhysics(dm_mujoco.Physics):
     def position(self) -> NDArray[np.float64]:
         """The point that goals constrain: ``(x, y)`` of a mobile base, the end effector of an arm."""
         if self.robot.kind == "arm":
-            return np.array(self._binding.end_effector_position(self.data.ptr))  # type: ignore[attr-defined]
+            return np.array(self._binding.end_effector_position(self.data.ptr))
         return self.configuration()[:2]
 
     def in_collision(self) -> bool:

@@ -80,7 +80,7 @@ def _goal_position(world: World, robot: Robot, q: np.ndarray) -> tuple[float, ..
     binding = robot.bind(model)
     binding.set_configuration(data, q)
     mujoco.mj_kinematics(model, data)
-    return tuple(float(v) for v in binding.end_effector_position(data))  # type: ignore[attr-defined]
+    return tuple(float(v) for v in binding.end_effector_position(data))
 
 
 def _number(kwargs: Mapping[str, Any], key: str, default: float, *, minimum: float = 0.0) -> float:
