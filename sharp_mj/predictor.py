@@ -40,10 +40,8 @@ def resample(occupied: NDArray[np.bool_], factor: int) -> NDArray[np.bool_]:
         (math.ceil(rows / factor) * factor, math.ceil(cols / factor) * factor), dtype=bool
     )
     padded[:rows, :cols] = occupied
-    coarse: NDArray[np.bool_] = padded.reshape(padded.shape[0] // factor, factor, -1, factor).any(
-        axis=(1, 3)
-    )
-    return coarse
+    blocks = padded.reshape(padded.shape[0] // factor, factor, -1, factor)
+    return np.asarray(blocks.any(axis=(1, 3)), dtype=bool)
 
 
 def input_features(occupied: NDArray[np.bool_], resolution: float) -> NDArray[np.float32]:
