@@ -1,0 +1,145 @@
+"""The ClearPath Husky A200-like skid-steer base: configuration ``(x, y, yaw)``.
+
+The default controller is a closed-loop go-to-pose law on the measured chassis state, run once per
+controller tick (every ``controller_substeps`` physics steps) with the target configuration
+``(x*, y*, yaw*)`` in the world frame:
+
+1. Position phase (target farther than :data:`ALIGN_DISTANCE`): turn toward the target point and
+   drive at it, forward or backward, whichever needs the smaller turn. The speed is proportional
+   to the distance along the heading (so a target to the side is first turned to) and capped by
+   the braking distance and the top speed; a proportional loop on the measured forward speed
+   sharpens the response.
+2. Alignment phase (target within :data:`ALIGN_DISTANCE`): turn in place toward ``yaw*`` while
+   still closing the distance along the heading; holding the position takes priority over turning.
+   The switch between the phases is sharp on purpose: a blend would let the two turning demands
+   balance at a pose that is neither.
+3. Wheel speeds: a skid-steer base scrubs its wheels sideways when it turns, so in MuJoCo it yaws
+   at only ~40 % of the rate the wheel-speed difference would give a differential drive. The law
+   feeds the desired yaw rate forward through an effective track (the kinematic track divided by
+   :data:`SCRUB_EFFICIENCY`, the idea of ``wheel_separation_multiplier`` in Clearpath's
+   controller) and closes a proportional loop on the measured yaw rate. When a wheel would exceed
+   its top speed in the position phase, turning keeps priority and the forward speed gives way.
+
+"Reaching" a target means position within 0.05 m and yaw within 0.1 rad.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from sharp_mj.robot import Dof, Footprint, Robot, RobotKind
+from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs, wrap_angle
+
+ROOT_JOINT = "husky_root"
+WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
+WHEEL_JOINTS = tuple(f"husky_{w}_wheel" for w in WHEELS)
+WHEEL_ACTUATORS = WHEEL_JOINTS
+WHEEL_LEFT = np.array([True, False, True, False])
+
+# Geometry and limits, as in husky.xml (sources cited there).
+WHEEL_RADIUS = 0.1651  # [m], husky_description
+TRACK = 0.5708  # [m], husky_description
+WHEELBASE = 0.512  # [m], husky_description
+LENGTH = 0.990  # [m], Husky datasheet (with bumpers)
+WIDTH = 2 * (TRACK / 2 + 0.05715)  # [m], outer faces of the wheels in the model (datasheet: 0.670)
+MAX_SPEED = 1.0  # [m/s], Husky datasheet
+MAX_WHEEL_SPEED = MAX_SPEED / WHEEL_RADIUS  # [rad/s], the wheel actuators' ctrlrange
+NOMINAL_HEIGHT = 0.13215  # [m], chassis frame height at rest on the floor (measured in MuJoCo)
+
+# Controller gains (tuned in MuJoCo; see docs/robots.md).
+SPEED_GAIN = 15.0  # [1/s], forward speed per metre of distance along the heading
+BRAKING = 5.5  # [m/s^2], planned deceleration (wheel friction 0.6 allows 5.9)
+SPEED_FEEDBACK_GAIN = 1.0  # [-], proportional forward-speed feedback
+HEADING_GAIN = 12.0  # [1/s], yaw rate per radian of heading error toward the target point
+YAW_GAIN = 12.0  # [1/s], yaw rate per radian of yaw error in the alignment phase
+MAX_YAW_RATE = 2.0  # [rad/s], husky_control angular max_velocity
+YAW_RATE_GAIN = 1.5  # [-], proportional yaw-rate feedback on top of the feed-forward
+SCRUB_EFFICIENCY = 0.4  # [-], measured yaw rate / kinematic yaw rate when turning in place
+ALIGN_DISTANCE = 0.04  # [m], below this the yaw target takes over
+
+
+class HuskyBinding(FreeBaseBinding):
+    def __init__(self, robot: Husky, model: mujoco.MjModel) -> None:
+        super().__init__(
+            robot,
+            model,
+            root_joint=ROOT_JOINT,
+            rest_joints=WHEEL_JOINTS,
+            nominal_height=NOMINAL_HEIGHT,
+        )
+        self._act = np.array([model.actuator(a).id for a in WHEEL_ACTUATORS], dtype=int)
+
+    def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
+        st = self.state(data)
+        ahead, left = st.to_body(float(target[0]), float(target[1]))
+        distance = math.hypot(ahead, left)
+        yaw_error = wrap_angle(float(target[2]) - st.yaw)
+
+        # Heading error toward the target point, driving forward or backward.
+        heading_error = math.atan2(left, ahead)
+        if heading_error > math.pi / 2:
+            heading_error -= math.pi
+        elif heading_error < -math.pi / 2:
+            heading_error += math.pi
+        aligning = distance < ALIGN_DISTANCE
+        yaw_rate = YAW_GAIN * yaw_error if aligning else HEADING_GAIN * heading_error
+        yaw_rate = min(max(yaw_rate, -MAX_YAW_RATE), MAX_YAW_RATE)
+        # Proportional on the distance along the heading, capped by the speed from which the
+        # base can still brake to a stop at the target.
+        speed = min(SPEED_GAIN * abs(ahead), math.sqrt(2 * BRAKING * abs(ahead)), MAX_SPEED)
+        speed = math.copysign(speed, ahead)
+        speed += SPEED_FEEDBACK_GAIN * (speed - st.forward_speed)
+
+        # Scrub compensation: feed-forward through the effective track plus yaw-rate feedback.
+        yaw_cmd = yaw_rate + YAW_RATE_GAIN * (yaw_rate - st.yaw_rate)
+        half_diff = yaw_cmd * TRACK / (2 * SCRUB_EFFICIENCY)
+        speed = min(max(speed, -MAX_SPEED), MAX_SPEED)
+        if aligning:  # holding the position comes first
+            room = MAX_SPEED - abs(speed)
+            half_diff = min(max(half_diff, -room), room)
+        else:  # driving: turning toward the target comes first
+            half_diff = min(max(half_diff, -MAX_SPEED), MAX_SPEED)
+            room = MAX_SPEED - abs(half_diff)
+            speed = min(max(speed, -room), room)
+
+        ctrl = np.zeros(self.model.nu)
+        wheel = np.where(WHEEL_LEFT, speed - half_diff, speed + half_diff) / WHEEL_RADIUS
+        ctrl[self._act] = wheel
+        return ctrl
+
+
+class Husky(Robot):
+    """ClearPath Husky A200-like skid-steer base.
+
+    Step bounds: 0.1 m per 0.1 s control step is the datasheet top speed of 1.0 m/s; 0.2 rad per
+    step is the 2.0 rad/s limit of Clearpath's velocity controller. With the MuJoCo scrubbing the
+    model turns in place at up to ~1.4 rad/s, so a full yaw step is reached over a little more
+    than one control period (the next step's target is taken from the measured configuration).
+    """
+
+    name: ClassVar[str] = "husky"
+    kind: ClassVar[RobotKind] = "planar"
+    dofs: ClassVar[tuple[Dof, ...]] = planar_dofs(0.1, 0.2)
+    timestep: ClassVar[float] = 0.005
+    control_period: ClassVar[float] = 0.1
+    controller_substeps: ClassVar[int] = 2
+    default_noise: ClassVar[float] = 0.5
+    footprint: ClassVar[Footprint | None] = Footprint(LENGTH, WIDTH)
+    root_body: ClassVar[str] = "husky"
+    xml_file: ClassVar[str] = "husky.xml"
+
+    def required_names(self) -> tuple[tuple[str, str], ...]:
+        return (
+            ("body", self.root_body),
+            ("joint", ROOT_JOINT),
+            *(("joint", j) for j in WHEEL_JOINTS),
+            *(("actuator", a) for a in WHEEL_ACTUATORS),
+        )
+
+    def bind(self, model: mujoco.MjModel) -> HuskyBinding:
+        return HuskyBinding(self, model)
