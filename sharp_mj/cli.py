@@ -46,6 +46,23 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if result.status is tasks.Status.REACHED_GOAL else 1
 
 
+def _abstraction(args: argparse.Namespace) -> int:
+    from sharp_mj.abstraction import build_abstraction
+    from sharp_mj.plots import save_abstraction_figure
+
+    abstraction = build_abstraction(
+        robot=args.robot, env=args.env, use_cache=not args.no_cache, weights=args.weights
+    )
+    title = (
+        f"{args.robot} on {args.env}: {abstraction.n_states} abstract states, "
+        f"{len(abstraction.neighbours)} neighbour pairs"
+    )
+    out = save_abstraction_figure(abstraction, args.out, title=title)
+    print(title)
+    print(f"wrote {out}")
+    return 0
+
+
 def _envs(args: argparse.Namespace) -> int:
     from sharp_mj import tasks
 
@@ -65,6 +82,16 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="runs")
     demo.set_defaults(func=_demo)
+
+    abstraction = sub.add_parser(
+        "abstraction", help="draw the abstract states, region centroids and interfaces of a map"
+    )
+    abstraction.add_argument("--robot", default="husky")
+    abstraction.add_argument("--env", required=True, help="environment name or map YAML file")
+    abstraction.add_argument("--out", required=True, help="PNG file to write")
+    abstraction.add_argument("--weights", default=None, help="predictor weights (default: shipped)")
+    abstraction.add_argument("--no-cache", action="store_true", help="rebuild, ignore the cache")
+    abstraction.set_defaults(func=_abstraction)
 
     envs = sub.add_parser("envs", help="list the (robot, environment) pairs")
     envs.set_defaults(func=_envs)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -13,6 +14,9 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from sharp_mj.maps import OccupancyMap  # noqa: E402
+
+if TYPE_CHECKING:
+    from sharp_mj.abstraction import Abstraction
 
 
 def map_axes(
@@ -57,6 +61,52 @@ def save_path_figure(
     if goal is not None:
         ax.plot(goal[0], goal[1], "*", color="tab:red", ms=12, label="goal")
     ax.legend(loc="upper right", fontsize=8)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def save_abstraction_figure(abstraction: Abstraction, out: str | Path, *, title: str = "") -> Path:
+    """Write a PNG like the paper's Fig. 6/7: abstract states coloured, critical-region
+    centroids as white circles, interface points as white rings."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    occ = abstraction.occupancy
+    rng = np.random.default_rng(0)  # fixed colours, so pictures are reproducible
+    palette = rng.uniform(0.25, 0.95, size=(max(abstraction.n_states, 1), 3))
+    image = np.full((*occ.shape, 3), 0.12)
+    free = abstraction.labels >= 0
+    image[free] = palette[abstraction.labels[free]]
+    regions = abstraction.region_labels >= 0
+    image[regions] = 0.5 * image[regions] + 0.5  # critical regions drawn lighter
+    size = 6.0 if max(occ.size) <= 30 else 10.0
+    fig, ax = plt.subplots(figsize=(size, size * occ.size[1] / occ.size[0]))
+    xmin, xmax, ymin, ymax = occ.bounds
+    ax.imshow(image, origin="lower", extent=(xmin, xmax, ymin, ymax), interpolation="nearest")
+    marker = 7 if size < 8 else 5
+    c = abstraction.centroids
+    ax.plot(
+        c[:, 0],
+        c[:, 1],
+        "o",
+        ms=marker,
+        mfc="white",
+        mec="black",
+        mew=0.8,
+        label="region centroids",
+    )
+    if abstraction.interfaces:
+        p = np.array(list(abstraction.interfaces.values()))
+        ax.plot(
+            p[:, 0], p[:, 1], "o", ms=marker, mfc="none", mec="white", mew=1.5, label="interfaces"
+        )
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(
+        title
+        or f"{abstraction.n_states} abstract states, {len(abstraction.neighbours)} neighbour pairs"
+    )
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
     fig.savefig(out, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return out
