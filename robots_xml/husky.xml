@@ -81,10 +81,11 @@
   </worldbody>
   <actuator>
     <!-- Wheel velocity servos [rad/s]. ctrlrange: 1.0 m/s [DS] / 0.1651 m = 6.057 rad/s at the
-         wheel. forcerange 40 N m per wheel is an approximation: above the 20 N m that scrubbing
-         at friction 1 under a quarter of the weight needs (0.25 * 50 kg * 9.81 m/s^2 * 0.1651 m),
-         so the base can turn in place. kv 40 N m s/rad: an approximation, stiff enough that the
-         wheels hold their set-point within a few per cent under load. -->
+         wheel. forcerange 40 N m per wheel is an approximation: well above the 12.2 N m that
+         scrubbing at friction 0.6 under a quarter of the weight needs
+         (0.6 * 0.25 * 50 kg * 9.81 m/s^2 * 0.1651 m); turning in place peaks at ~23 N m in
+         MuJoCo because the scrubbing wheels hop. kv 40 N m s/rad: an approximation, stiff
+         enough that a wheel holds its set-point within a few per cent under load. -->
     <velocity name="husky_front_left_wheel" joint="husky_front_left_wheel" kv="40"
               ctrlrange="-6.057 6.057" forcerange="-40 40"/>
     <velocity name="husky_front_right_wheel" joint="husky_front_right_wheel" kv="40"

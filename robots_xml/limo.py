@@ -59,7 +59,7 @@ TRACK = 0.175  # [m], Limo specification
 LENGTH = 0.322  # [m], Limo specification
 WIDTH = 0.220  # [m], Limo specification
 MAX_SPEED = 1.0  # [m/s], Limo specification
-MAX_STEER = math.radians(30.0)  # [rad], steering hinge limit in limo_description
+MAX_STEER = 0.523598767  # [rad], 30 deg steering hinge limit of limo_description
 # Tightest arc: the inner front wheel at MAX_STEER (rear-axle curvature, [1/m]).
 MAX_CURVATURE = math.tan(MAX_STEER) / (WHEELBASE + math.tan(MAX_STEER) * TRACK / 2)
 # Curvature up to which a target counts as reachable on one arc: the car drives full lock ~5 %
@@ -88,6 +88,8 @@ class LimoBinding(FreeBaseBinding):
         )
         self._steer = np.array([model.actuator(a).id for a in STEER_ACTUATORS], dtype=int)
         self._wheel = np.array([model.actuator(a).id for a in WHEEL_ACTUATORS], dtype=int)
+        # Top wheel-surface speed [m/s] the hub motors' ctrlrange allows.
+        self._wheel_top = float(model.actuator_ctrlrange[self._wheel, 1].min()) * WHEEL_RADIUS
 
     def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
         st = self.state(data)
@@ -130,7 +132,8 @@ class LimoBinding(FreeBaseBinding):
             [math.hypot(1 - half, arm), math.hypot(1 + half, arm), 1 - half, 1 + half]
         )
         # The outer wheel turns fastest; keep it within the hub motors' top speed.
-        speed = min(max(speed, -MAX_SPEED / ratios.max()), MAX_SPEED / ratios.max())
+        top = self._wheel_top / float(ratios.max())
+        speed = min(max(speed, -top), top)
         ctrl = np.zeros(self.model.nu)
         ctrl[self._steer] = (math.atan2(arm, 1 - half), math.atan2(arm, 1 + half))
         ctrl[self._wheel] = speed * ratios / WHEEL_RADIUS
