@@ -210,12 +210,24 @@ def environment_record(name: str) -> dict[str, Any]:
     }
 
 
+def dumps_record(record: dict[str, Any]) -> str:
+    """JSON text of a record: one top-level key per line, one list item per line, keys in order."""
+    lines = []
+    for key, value in record.items():
+        if isinstance(value, list) and value and isinstance(value[0], dict | list):
+            items = ",\n".join(f"  {json.dumps(item)}" for item in value)
+            lines.append(f" {json.dumps(key)}: [\n{items}\n ]")
+        else:
+            lines.append(f" {json.dumps(key)}: {json.dumps(value)}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
+
+
 def write_environment(name: str, directory: str | Path) -> tuple[Path, Path, Path]:
     """Write ``<name>.yaml``, ``<name>.png`` (ROS ``map_server``) and ``<name>.json``."""
     directory = Path(directory)
     yaml_path = save_map(rasterize(building(name)), directory / f"{name}.yaml", image_format="png")
     json_path = directory / f"{name}.json"
-    json_path.write_text(json.dumps(environment_record(name), indent=1) + "\n")
+    json_path.write_text(dumps_record(environment_record(name)))
     return yaml_path, yaml_path.with_suffix(".png"), json_path
 
 
