@@ -64,7 +64,7 @@ _JSON_TOPICS = {
     Topics.GUIDE: "sharp_mj.Guide",
     Topics.RUN_END: "sharp_mj.RunEnd",
 }
-_PROTO_TOPICS = {
+_PROTO_TOPICS: dict[str, Any] = {
     Topics.MAP: foxglove.Grid,
     Topics.OBSTACLES: foxglove.SceneUpdate,
     Topics.LABELS: foxglove.Grid,

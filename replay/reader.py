@@ -189,7 +189,9 @@ class _Builder:
         elif topic == Topics.MAP:
             values, res, origin = foxglove.grid_values(foxglove.Grid.FromString(m.data))
             name = self.scene["name"] if self.scene else ""
-            self.occupancy = OccupancyMap(values >= 50, res, origin, name)
+            self.occupancy = OccupancyMap(
+                np.asarray(values, dtype=np.int64) >= 50, res, origin, name
+            )
         elif topic == Topics.LABELS:
             self.labels, _, _ = foxglove.grid_values(foxglove.Grid.FromString(m.data))
 
