@@ -39,7 +39,6 @@ ROOT_JOINT = "husky_root"
 WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
 WHEEL_JOINTS = tuple(f"husky_{w}_wheel" for w in WHEELS)
 WHEEL_ACTUATORS = WHEEL_JOINTS
-WHEEL_LEFT = np.array([True, False, True, False])
 
 # Geometry and limits, as in husky.xml (sources cited there).
 WHEEL_RADIUS = 0.1651  # [m], husky_description
@@ -107,9 +106,10 @@ class HuskyBinding(FreeBaseBinding):
             room = MAX_SPEED - abs(half_diff)
             speed = min(max(speed, -room), room)
 
+        left_wheel = (speed - half_diff) / WHEEL_RADIUS
+        right_wheel = (speed + half_diff) / WHEEL_RADIUS
         ctrl = np.zeros(self.model.nu)
-        wheel = np.where(WHEEL_LEFT, speed - half_diff, speed + half_diff) / WHEEL_RADIUS
-        ctrl[self._act] = wheel
+        ctrl[self._act] = (left_wheel, right_wheel, left_wheel, right_wheel)  # WHEELS order
         return ctrl
 
 

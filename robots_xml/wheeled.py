@@ -100,32 +100,24 @@ class FreeBaseBinding(RobotBinding):
     def state(self, data: mujoco.MjData) -> PlanarState:
         """The measured planar state of the chassis."""
         a, v = self._qadr, self._vadr
-        w, qx, qy, qz = data.qpos[a + 3 : a + 7]
+        x, y, _, w, qx, qy, qz = data.qpos[a : a + 7].tolist()
+        vx, vy, _, wx, wy, wz = data.qvel[v : v + 6].tolist()
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        vx, vy = data.qvel[v], data.qvel[v + 1]
         # The free joint's angular velocity is in the chassis frame; the world z component is
         # the third row of the chassis rotation matrix times it.
-        wx, wy, wz = data.qvel[v + 3 : v + 6]
         yaw_rate = (
             2.0 * (qx * qz - w * qy) * wx
             + 2.0 * (qy * qz + w * qx) * wy
             + (1.0 - 2.0 * (qx * qx + qy * qy)) * wz
         )
         c, s = math.cos(yaw), math.sin(yaw)
-        return PlanarState(
-            x=float(data.qpos[a]),
-            y=float(data.qpos[a + 1]),
-            yaw=yaw,
-            forward_speed=float(c * vx + s * vy),
-            lateral_speed=float(-s * vx + c * vy),
-            yaw_rate=float(yaw_rate),
-        )
+        return PlanarState(x, y, yaw, c * vx + s * vy, -s * vx + c * vy, yaw_rate)
 
     def configuration(self, data: mujoco.MjData) -> NDArray[np.float64]:
         a = self._qadr
-        w, qx, qy, qz = data.qpos[a + 3 : a + 7]
+        x, y, _, w, qx, qy, qz = data.qpos[a : a + 7].tolist()
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        return np.array([data.qpos[a], data.qpos[a + 1], yaw])
+        return np.array([x, y, yaw])
 
     def velocity(self, data: mujoco.MjData) -> NDArray[np.float64]:
         st = self.state(data)

@@ -81,7 +81,9 @@ class Sim:
         return np.array([self.period(t) for _ in range(periods)])
 
 
-def errors(robot: Robot, traj: NDArray[np.float64], target: tuple[float, ...]):
+def errors(
+    robot: Robot, traj: NDArray[np.float64], target: tuple[float, ...]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     err = robot.difference(traj, np.asarray(target, dtype=float))
     return np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2])
 
@@ -232,12 +234,12 @@ def _guide_arc(radius: float, angle: float) -> NDArray[np.float64]:
 def test_full_steps_along_heading_track_a_straight_line(name: str) -> None:
     sim = Sim(name, (0.0, 0.0, 0.5))
     b = sim.robot.step_bound
-    traj = []
+    steps = []
     for _ in range(30):
         x = sim.q()
         u = np.array([b[0] * math.cos(0.5), b[1] * math.sin(0.5), 0.0])
-        traj.append(sim.period(x + u))
-    traj = np.asarray(traj)
+        steps.append(sim.period(x + u))
+    traj = np.asarray(steps)
     heading = np.array([math.cos(0.5), math.sin(0.5)])
     cross = traj[:, 0] * heading[1] - traj[:, 1] * heading[0]
     assert np.max(np.abs(cross)) < 0.01
@@ -254,14 +256,14 @@ def test_steps_toward_a_guide_track_a_circle_arc(name: str, max_cross: float) ->
     sim = Sim(name, tuple(guide[0]))
     robot = sim.robot
     nearest = 0
-    traj = []
+    steps = []
     for _ in range(40):
         x = sim.q()
         dist = np.linalg.norm(guide[nearest : nearest + 50, :2] - x[:2], axis=1)
         nearest += int(np.argmin(dist))
         goal = guide[min(nearest + 10, len(guide) - 1)]
-        traj.append(sim.period(robot.normalize(x + robot.clip_action(robot.difference(goal, x)))))
-    traj = np.asarray(traj)
+        steps.append(sim.period(robot.normalize(x + robot.clip_action(robot.difference(goal, x)))))
+    traj = np.asarray(steps)
     cross = np.linalg.norm(traj[:, None, :2] - guide[None, :, :2], axis=2).min(axis=1)
     assert cross.max() < max_cross
     assert nearest * 0.01 / 40 > 0.02  # [m per step] along the arc
