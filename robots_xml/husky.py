@@ -117,9 +117,9 @@ class Husky(Robot):
     """ClearPath Husky A200-like skid-steer base.
 
     Step bounds: 0.1 m per 0.1 s control step is the datasheet top speed of 1.0 m/s; 0.2 rad per
-    step is the 2.0 rad/s limit of Clearpath's velocity controller. With the MuJoCo scrubbing the
-    model turns in place at up to ~1.4 rad/s, so a full yaw step is reached over a little more
-    than one control period (the next step's target is taken from the measured configuration).
+    step is the 2.0 rad/s limit of Clearpath's velocity controller. Streaming full-bound steps
+    from the measured configuration, the model advances ~0.073 m or turns ~0.13 rad per step
+    (it turns in place at up to ~1.4 rad/s with the MuJoCo scrubbing).
     """
 
     name: ClassVar[str] = "husky"
