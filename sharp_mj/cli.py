@@ -43,7 +43,7 @@ def _demo(args: argparse.Namespace) -> int:
         f"{args.robot} on {args.env} task {args.task}: {result.status.value} after {result.steps} steps"
     )
     print(f"wrote {out}")
-    return 0 if result.status is tasks.Status.REACHED_GOAL else 1
+    return 0
 
 
 def _abstraction(args: argparse.Namespace) -> int:

@@ -20,6 +20,8 @@ from sharp_mj.maps import OccupancyMap
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
+ROTATE_FIRST = 0.35  # [rad] heading error above which the base turns in place before driving
+
 
 @dataclass(frozen=True)
 class DriveResult:
@@ -50,7 +52,7 @@ def grid_route(
 
 
 def drive(
-    env: SharpEnvironment, *, lookahead: float = 0.6, max_steps: int | None = None
+    env: SharpEnvironment, *, lookahead: float = 0.3, max_steps: int | None = None
 ) -> DriveResult:
     """Reset ``env`` and follow a grid route from the start to the goal until the episode ends."""
     occ = env.physics.world.scene.occupancy
@@ -74,8 +76,13 @@ def drive(
         target = q.copy()
         target[:2] = aim
         if "yaw" in robot.dof_names:
+            # Pure pursuit with rotate-to-heading: turn in place until facing the look-ahead
+            # point, then drive toward it.
             delta = aim - q[:2]
-            target[2] = np.arctan2(delta[1], delta[0]) if np.linalg.norm(delta) > 1e-6 else q[2]
+            heading = np.arctan2(delta[1], delta[0]) if np.linalg.norm(delta) > 1e-6 else q[2]
+            target[2] = heading
+            if abs(robot.difference(target, q)[2]) > ROTATE_FIRST:
+                target[:2] = q[:2]
         time_step = env.step(robot.clip_action(robot.difference(target, q)))
         path.append(time_step.observation["configuration"].copy())
     return DriveResult(env.status, env.steps, np.asarray(path), route)
