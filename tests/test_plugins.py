@@ -12,7 +12,7 @@ import pytest
 
 from sharp_mj.exceptions import DuplicateNameError
 
-PLUGIN = '''
+PLUGIN = """
 from pathlib import Path
 from typing import ClassVar
 
@@ -40,7 +40,7 @@ def register():
             tasks_factory=lambda: (TaskDefinition(start=(1.0, 1.0), goal=(8.0, 1.0)),),
         )
     )
-'''
+"""
 
 
 def _make_plugin(root: Path) -> None:
@@ -78,7 +78,11 @@ def test_entry_point_plugin_adds_a_robot_and_a_map(tmp_path: Path) -> None:
         """
     )
     out = subprocess.run(
-        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        [sys.executable, "-c", script],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={"PYTHONPATH": str(tmp_path), "MUJOCO_GL": "disable", "PATH": ""},
     )
     assert out.returncode == 0, out.stderr
