@@ -1,6 +1,7 @@
 <!-- ClearPath Husky A200-like 4-wheel skid-steer base, primitive geometry only.
      Sources:
-       [DS]   Clearpath Robotics, Husky UGV datasheet: external dimensions 990 x 670 x 390 mm,
+       [DS]   Clearpath Robotics, Husky UGV datasheet (as recalled, not re-read): external dimensions
+              990 x 670 x 390 mm,
               weight 50 kg, max speed 1.0 m/s, ground clearance 130 mm, 330 mm (13 in) wheels.
        [URDF] husky_description/urdf/husky.urdf.xacro and wheel.urdf.xacro (Clearpath, BSD):
               base box 0.9874 x 0.5709 x 0.2475 m, wheelbase 0.512 m, track 0.5708 m, wheel radius

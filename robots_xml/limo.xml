@@ -1,6 +1,7 @@
 <!-- AgileX Limo-like car in Ackermann mode, primitive geometry only.
      Sources:
-       [SPEC] AgileX Robotics, LIMO user manual, specification table: 322 x 220 x 251 mm, 4.2 kg,
+       [SPEC] AgileX Robotics, LIMO user manual, specification table (as recalled, not re-read):
+              322 x 220 x 251 mm, 4.2 kg,
               wheelbase 200 mm, front/rear track 175 mm, ground clearance 24 mm, max speed 1 m/s,
               minimum turning radius 0.4 m (Ackermann mode), four hub-motor wheels.
        [URDF] limo_description/urdf/limo_ackerman.xacro and limo_steering_hinge.xacro (AgileX):
