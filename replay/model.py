@@ -74,10 +74,17 @@ class SceneModel:
     xml: str | None = None
     _data: mujoco.MjData = field(init=False, repr=False)
     _binding: RobotBinding = field(init=False, repr=False)
+    _bodies: NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        binding = self.robot.bind(self.model)
+        if self.robot.kind == "arm":
+            bodies = np.asarray(binding.body_ids, dtype=np.int64)
+        else:
+            bodies = np.array([self.model.body(self.robot.root_body).id], dtype=np.int64)
         object.__setattr__(self, "_data", mujoco.MjData(self.model))
-        object.__setattr__(self, "_binding", self.robot.bind(self.model))
+        object.__setattr__(self, "_binding", binding)
+        object.__setattr__(self, "_bodies", bodies)
 
     @classmethod
     def from_world(cls, world: World) -> SceneModel:
@@ -93,9 +100,7 @@ class SceneModel:
     @property
     def tracked_bodies(self) -> NDArray[np.int64]:
         """Body ids whose poses are logged: the base of a planar robot, every body of an arm."""
-        if self.robot.kind == "arm":
-            return self._binding.body_ids
-        return np.array([self.model.body(self.robot.root_body).id], dtype=np.int64)
+        return self._bodies
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -107,16 +112,16 @@ class SceneModel:
         Returns:
             ``(n, b, 3)`` positions in [m] and ``(n, b, 4)`` quaternions ``(x, y, z, w)``.
         """
-        qpos = np.atleast_2d(np.asarray(qpos, dtype=float))
-        bodies = self.tracked_bodies
-        pos = np.empty((qpos.shape[0], bodies.size, 3))
-        quat = np.empty((qpos.shape[0], bodies.size, 4))
-        data = self._data
-        for i, q in enumerate(qpos):
-            data.qpos[:] = q
-            mujoco.mj_kinematics(self.model, data)
-            pos[i] = data.xpos[bodies]
-            quat[i] = data.xquat[bodies]
+        rows = np.asarray(qpos, dtype=float).reshape(-1, self.model.nq)
+        bodies, model, data = self._bodies, self.model, self._data
+        pos = np.empty((rows.shape[0], bodies.size, 3))
+        quat = np.empty((rows.shape[0], bodies.size, 4))
+        q, xpos, xquat = data.qpos, data.xpos, data.xquat  # views into the MjData buffers
+        for i in range(rows.shape[0]):
+            q[:] = rows[i]
+            mujoco.mj_kinematics(model, data)
+            pos[i] = xpos[bodies]
+            quat[i] = xquat[bodies]
         return pos, wxyz_to_xyzw(quat)
 
     def shapes(self) -> dict[str, list[Shapes]]:
