@@ -16,7 +16,8 @@ from sharp_mj.exceptions import RecordingError, SharpError
 from sharp_mj.replay.blueprint import make_blueprint
 from sharp_mj.replay.model import SceneModel
 from sharp_mj.replay.reader import Recording, read_recording
-from sharp_mj.replay.rerun_sink import RerunLogger, close_stream, open_stream
+from sharp_mj.replay.rerun_logger import RerunLogger
+from sharp_mj.replay.rerun_sink import close_stream, open_stream
 
 
 def scene_model(recording: Recording) -> SceneModel | None:

@@ -167,10 +167,13 @@ def test_metadata_names_robot_map_seeds_noise_and_code(run: dict[str, Any]) -> N
     assert len(meta["mjcf_sha256"]) == len(meta["robot_mjcf_sha256"]) == 64
 
 
-def _rrd_rows(path: Path) -> Counter[str]:
-    rows: Counter[str] = Counter()
+def _rrd_rows(path: Path) -> dict[str, Counter[str]]:
+    """Rows per entity: on the ``step`` timeline, static, and on the ``plan`` timeline."""
+    rows: dict[str, Counter[str]] = {"step": Counter(), "static": Counter(), "plan": Counter()}
     for chunk in RrdReader(path).stream().to_chunks():
-        rows[chunk.entity_path] += chunk.num_rows
+        names = chunk.timeline_names
+        kind = "step" if "step" in names else "plan" if "plan" in names else "static"
+        rows[kind][chunk.entity_path] += chunk.num_rows
     return rows
 
 
@@ -180,7 +183,8 @@ def test_rrd_read_back_with_per_entity_row_counts(run: dict[str, Any]) -> None:
     (store,) = reader.recordings()
     assert store.application_id == "sharp-mj" and store.recording_id == f"r-{os.getpid()}"
     assert len(reader.blueprints()) == 1
-    rows = _rrd_rows(path)
+    counts = _rrd_rows(path)
+    rows, static = counts["step"], counts["static"]
     events = run["events"]
     for start in (e for e in events if isinstance(e, EpisodeStarted)):
         k = start.episode
@@ -190,12 +194,13 @@ def test_rrd_read_back_with_per_entity_row_counts(run: dict[str, Any]) -> None:
         assert rows[f"/world/episodes/{key}/target"] == n
         assert rows[f"/plots/reward/{key}"] == rows[f"/plots/distance_to_goal/{key}"] == n
         assert rows[f"/world/episodes/{key}/guide"] == 2  # the first option and one switch
-        assert rows[f"/world/episodes/{key}/path"] == 1
-    for static in ("obstacles", "floor"):
-        assert rows[f"/world/map/{static}"] == 1
-    for static in ("/world/abstraction/rbvd", "/map/rbvd", "/map/occupancy", "/run/metadata"):
-        assert rows[static] == 1
-    assert rows["/world/guides/o1"] == rows["/world/guides/o2"] == rows["/log/plans"] == 1
+        assert static[f"/world/episodes/{key}/path"] == static[f"/world/episodes/{key}/target"] == 1
+    for entity in ("obstacles", "floor"):
+        assert static[f"/world/map/{entity}"] == 1
+    for entity in ("/world/abstraction/rbvd", "/map/rbvd", "/map/occupancy", "/run/metadata"):
+        assert static[entity] == 1
+    assert static["/world/guides/o1"] == static["/world/guides/o2"] == 1
+    assert counts["plan"] == Counter({"/log/plans": 1})
 
 
 def test_rrd_poses_match_the_recorded_states(run: dict[str, Any]) -> None:
@@ -336,3 +341,15 @@ def test_a_sigkilled_writer_leaves_its_finished_episodes_readable(
     finished = [e for e in rec.episodes if e.complete]
     assert [e.episode for e in finished] == [0, 1]
     assert all(e.end is not None and e.end.status == "reached_goal" for e in finished)
+
+
+def test_episodes_reset_before_they_end_are_kept_as_cut_off(
+    tmp_path: Path, two_room_yaml: Path
+) -> None:
+    env = _env(two_room_yaml)
+    with record_environment(env, tmp_path, "cut", kind="evaluation"):
+        _drive(env, 20, 3)  # 3 steps never reach the goal: every episode is abandoned
+    rec = read_recording(tmp_path / "cut.mcap")
+    assert len(rec.episodes) == 20 and not any(e.complete for e in rec.episodes)
+    rows = _rrd_rows(tmp_path / "cut.rrd")["step"]
+    assert all(rows[f"/world/episodes/e{k:04d}/point"] == 4 for k in range(20))
