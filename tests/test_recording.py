@@ -353,3 +353,25 @@ def test_episodes_reset_before_they_end_are_kept_as_cut_off(
     assert len(rec.episodes) == 20 and not any(e.complete for e in rec.episodes)
     rows = _rrd_rows(tmp_path / "cut.rrd")["step"]
     assert all(rows[f"/world/episodes/e{k:04d}/point"] == 4 for k in range(20))
+
+
+def test_an_arm_logs_every_link_pose_and_replays_bit_exact(tmp_path: Path) -> None:
+    try:
+        env = tasks.load("fetch", "m1", task_kwargs={"task_id": 0, "seed": 2})
+    except (RecordingError, ValueError, ImportError) as exc:  # the arm is optional here
+        pytest.skip(f"no fetch/m1 environment: {exc}")
+    from sharp_mj.replay import verify_recording
+
+    bound = env.physics.robot.step_bound
+    with record_environment(env, tmp_path, "arm", kind="evaluation"):
+        env.reset()
+        for u in np.random.default_rng(5).uniform(-bound, bound, size=(12, bound.size)):
+            if env.step(0.5 * u).last():
+                break
+    n = len(read_recording(tmp_path / "arm.mcap").episodes[0].steps)
+    rows = _rrd_rows(tmp_path / "arm.rrd")["step"]
+    model = env.physics.model
+    links = [model.body(int(b)).name for b in env.physics.binding.body_ids]
+    assert len(links) > 5
+    assert all(rows[f"/world/episodes/e0000/{link}"] == n + 1 for link in links)
+    assert verify_recording(tmp_path / "arm.mcap").passed
