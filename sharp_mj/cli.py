@@ -18,7 +18,7 @@ Command = Callable[[argparse.Namespace], int]
 
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers and sets
 # ``func`` on them.
-_SUBCOMMAND_MODULES: tuple[str, ...] = ("sharp_mj.replay.cli",)
+_SUBCOMMAND_MODULES: tuple[str, ...] = ("sharp_mj.replay.cli", "sharp_mj.predictor_cli")
 
 
 def _demo(args: argparse.Namespace) -> int:
