@@ -31,7 +31,7 @@ from sharp_mj.critical_regions import (
 )
 from sharp_mj.exceptions import ModelError
 from sharp_mj.maps import OccupancyMap
-from sharp_mj.rbvd import RBVD, border_cells, build_rbvd
+from sharp_mj.rbvd import RBVD, best_border_cells, build_rbvd
 from sharp_mj.robot import Robot
 
 CACHE_VERSION = 1
@@ -85,6 +85,10 @@ class Abstraction:
     def graph(self) -> nx.Graph:
         """The neighbour relation as an undirected graph (a read-only view)."""
         return self._graph.copy(as_view=True)
+
+    def position(self, x: ArrayLike) -> NDArray[np.float64]:
+        """The point of configuration ``x`` that the abstraction partitions: its ``(x, y)``."""
+        return np.asarray(x, dtype=float)[:2]
 
     def alpha(self, x: ArrayLike) -> int:
         """The abstract state of configuration ``x`` (its ``(x, y)``); ``-1`` if occupied/outside."""
@@ -202,11 +206,10 @@ def abstract_from_probability(
     placeable = clearance >= inscribed + PLACEMENT_MARGIN
     centroid_cells = region_centroids(rbvd.region_labels, placeable, fallback=rbvd.labels)
     centroids = occupancy.center_of(centroid_cells)
-    interfaces = {}
-    for i, j in rbvd.neighbours:
-        cells = np.concatenate([border_cells(rbvd.labels, i, j), border_cells(rbvd.labels, j, i)])
-        best = cells[int(np.argmax(clearance[tuple(cells.T)]))]
-        interfaces[(i, j)] = tuple(float(v) for v in occupancy.center_of(best))
+    best = best_border_cells(rbvd.labels, clearance)
+    interfaces = {
+        pair: tuple(float(v) for v in occupancy.center_of(best[pair])) for pair in rbvd.neighbours
+    }
     return Abstraction(
         occupancy=occupancy,
         labels=labels,

@@ -173,3 +173,42 @@ def border_cells(labels: NDArray[np.int32], i: int, j: int) -> NDArray[np.int64]
             m_a, _ = _shifted(mask, offset)
             m_a |= (a == i) & (b == j)
     return np.argwhere(mask)
+
+
+def best_border_cells(
+    labels: NDArray[np.int32], score: NDArray[np.floating]
+) -> dict[tuple[int, int], tuple[int, ...]]:
+    """For every pair of touching states, the border cell (of either state) with the best score.
+
+    Equivalent to taking the argmax of ``score`` over ``border_cells(labels, i, j)`` and
+    ``border_cells(labels, j, i)`` for each pair, in one pass over the grid (ties go to the
+    cell with the smallest flat index).
+
+    Returns:
+        ``(i, j) -> cell index`` with ``i < j``, for every pair of :func:`neighbour_pairs`.
+    """
+    flat_index = np.arange(labels.size, dtype=np.int64).reshape(labels.shape)
+    keys, cells = [], []
+    n = int(labels.max()) + 1 if labels.size else 0
+    for axis in range(labels.ndim):
+        offset = tuple(1 if k == axis else 0 for k in range(labels.ndim))
+        a, b = _shifted(labels, offset)
+        ia, ib = _shifted(flat_index, offset)
+        touch = (a >= 0) & (b >= 0) & (a != b)
+        if touch.any():
+            key = np.minimum(a[touch], b[touch]).astype(np.int64) * n + np.maximum(
+                a[touch], b[touch]
+            )
+            keys += [key, key]
+            cells += [ia[touch], ib[touch]]
+    if not keys:
+        return {}
+    key, cell = np.concatenate(keys), np.concatenate(cells)
+    values = np.asarray(score).ravel()[cell]
+    order = np.lexsort((cell, -values, key))  # by pair, then best score, then smallest index
+    key, cell = key[order], cell[order]
+    first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    out = {}
+    for k, c in zip(key[first].tolist(), cell[first].tolist(), strict=True):
+        out[(k // n, k % n)] = tuple(int(v) for v in np.unravel_index(c, labels.shape))
+    return out
