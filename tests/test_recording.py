@@ -375,3 +375,11 @@ def test_an_arm_logs_every_link_pose_and_replays_bit_exact(tmp_path: Path) -> No
     assert len(links) > 5
     assert all(rows[f"/world/episodes/e0000/{link}"] == n + 1 for link in links)
     assert verify_recording(tmp_path / "arm.mcap").passed
+
+
+def test_the_same_run_gives_the_same_mcap_bytes(tmp_path: Path, two_room_yaml: Path) -> None:
+    for folder in ("a", "b"):
+        env = _env(two_room_yaml)
+        with record_environment(env, tmp_path / folder, "d", kind="evaluation", rerun=False):
+            _drive(env, 2, 30)
+    assert (tmp_path / "a" / "d.mcap").read_bytes() == (tmp_path / "b" / "d.mcap").read_bytes()
