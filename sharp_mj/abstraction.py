@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -305,7 +306,7 @@ def build_abstraction(
     if use_cache and cache_file.is_file():
         try:
             return Abstraction.load(cache_file, occupancy)
-        except (ValueError, OSError, KeyError):
+        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile):
             pass  # stale or damaged: rebuild below and overwrite
     predictor = CriticalRegionPredictor.load(weights_path)
     probability = predictor.predict(occupancy)
