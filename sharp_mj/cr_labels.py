@@ -10,7 +10,7 @@ Two rules are provided and compared in ``docs/model_card_critical_regions.md``:
 
 * :func:`harp_label`, HARP's rule: the pass-through frequency divided by a robust maximum
   (the largest value within ``sigma`` standard deviations of the mean), thresholded at 0.7,
-  blurred with a small box filter and re-binarised.
+  blurred with a 5 x 5 Gaussian and re-binarised.
 * :func:`sharp_label`, the rule the shipped predictor is trained on: **bottlenecks** (cells of the
   openings between rooms that solution paths pass through, grown by ``door_radius`` through
   free space) plus one **hub** per room (the point where the room's paths meet, grown by
@@ -28,7 +28,8 @@ from scipy.spatial.distance import cdist
 
 HARP_THRESHOLD = 0.7
 HARP_SIGMA = 6.0
-HARP_BLUR = 5  # [cells], side of the box filter
+HARP_BLUR = 1.0  # [cells], standard deviation of the 5 x 5 Gaussian blur
+HARP_REBINARISE = 0.25  # keeps one-cell-wide lines, drops isolated cells, fills one-cell gaps
 DOOR_RADIUS = 0.6  # [m], growth of a used opening into the rooms it joins
 HUB_RADIUS = 0.7  # [m], radius of a room's hub region
 MIN_DOOR_FRACTION = 0.005  # least fraction of the paths through an opening for it to count
@@ -108,7 +109,7 @@ def harp_label(
     free: NDArray[np.bool_] | None = None,
     threshold: float = HARP_THRESHOLD,
     sigma: float = HARP_SIGMA,
-    blur: int = HARP_BLUR,
+    blur: float = HARP_BLUR,
 ) -> NDArray[np.bool_]:
     """HARP's label: cells crossed by the most paths relative to a robust maximum.
 
@@ -118,14 +119,16 @@ def harp_label(
         free: Cells the label may cover (default: all).
         threshold: Fraction of the normaliser at or above which a cell is critical.
         sigma: Outlier cut of the normaliser, in standard deviations.
-        blur: Side of the box blur [cells]; the blurred label is re-binarised at 0.5.
+        blur: Standard deviation [cells] of the Gaussian blur (truncated to a 5 x 5 kernel);
+            the blurred mark is re-binarised at :data:`HARP_REBINARISE`. 0 skips the blur.
     """
     if n_paths < 1:
         raise ValueError(f"n_paths must be >= 1, got {n_paths}")
     frequency = np.asarray(counts, dtype=float) / n_paths
     marked = frequency / robust_normaliser(frequency, sigma=sigma) >= threshold
-    if blur > 1:
-        marked = ndimage.uniform_filter(marked.astype(float), size=blur, mode="constant") >= 0.5
+    if blur > 0:
+        smooth = ndimage.gaussian_filter(marked.astype(float), blur, mode="constant", radius=2)
+        marked = smooth >= HARP_REBINARISE
     return marked if free is None else marked & free
 
 
