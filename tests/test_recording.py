@@ -301,6 +301,8 @@ _CHILD = textwrap.dedent(
         env.reset()
         for i in range(60):
             if episode == 2 and i == 5:
+                if how == "exit":
+                    sys.exit(0)  # no finish(): the atexit hook must finish the files
                 os.kill(os.getpid(), signal.SIGKILL if how == "kill" else signal.SIGTERM)
                 time.sleep(10)
             if env.step(np.array([0.1, 0.0])).last():
@@ -328,6 +330,14 @@ def test_sigterm_finishes_files_and_ends_the_process(tmp_path: Path, two_room_ya
     assert [e.complete for e in rec.episodes] == [True, True, False]  # the cut-off episode kept
     (store,) = RrdReader(tmp_path / "child.rrd").recordings()
     assert store.recording_id.startswith("child-") and store.recording_id != f"child-{os.getpid()}"
+
+
+def test_interpreter_exit_finishes_files(tmp_path: Path, two_room_yaml: Path) -> None:
+    done = _child(tmp_path, two_room_yaml, "exit")
+    assert done.returncode == 0, done.stderr
+    rec = read_recording(tmp_path / "child.mcap")
+    assert rec.complete and rec.run_end is not None and rec.run_end.summary == {"status": "exited"}
+    assert RrdReader(tmp_path / "child.rrd").store() is not None
 
 
 def test_a_sigkilled_writer_leaves_its_finished_episodes_readable(
