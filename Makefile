@@ -44,7 +44,9 @@ unit: $(STAMP)
 test: lint typecheck unit
 
 bench: $(STAMP)
-	$(PY) tools/bench_foundation.py
+	$(PY) tools/bench_suite.py
+	$(PY) tools/bench_robots.py
+	$(PY) tools/bench_maps.py --env s1 --env l1
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
