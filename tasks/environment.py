@@ -104,6 +104,9 @@ class SharpEnvironment(control.Environment):
 
     # -- dm_env interface ------------------------------------------------------------------------
     def reset(self) -> dm_env.TimeStep:
+        if self._episode is not None:  # a recorded episode cut short by a reset
+            self._recorder.emit(EpisodeEnded(self._episode, "abandoned", self.steps, self._return))
+            self._episode = None
         time_step = super().reset()
         self._status = Status.RUNNING
         self._return = 0.0

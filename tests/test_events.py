@@ -82,3 +82,14 @@ def test_close_is_idempotent() -> None:
         pass
     recorder.close()
     assert sink.closed == 1 and not recorder.active
+
+
+def test_a_reset_mid_episode_ends_the_recorded_episode(two_room_yaml: Path) -> None:
+    sink = ListSink()
+    env = _env(two_room_yaml)
+    env.set_recorder(Recorder([sink]), kind="evaluation")
+    env.reset()
+    env.step(np.array([0.1, 0.0]))
+    env.reset()
+    ends = [e for e in sink.events if isinstance(e, EpisodeEnded)]
+    assert len(ends) == 1 and ends[0].status == "abandoned" and ends[0].steps == 1
