@@ -353,14 +353,17 @@ def test_a_sigkilled_writer_leaves_its_finished_episodes_readable(
     assert all(e.end is not None and e.end.status == "reached_goal" for e in finished)
 
 
-def test_episodes_reset_before_they_end_are_kept_as_cut_off(
+def test_episodes_reset_before_they_end_are_recorded_as_abandoned(
     tmp_path: Path, two_room_yaml: Path
 ) -> None:
     env = _env(two_room_yaml)
     with record_environment(env, tmp_path, "cut", kind="evaluation"):
         _drive(env, 20, 3)  # 3 steps never reach the goal: every episode is abandoned
     rec = read_recording(tmp_path / "cut.mcap")
-    assert len(rec.episodes) == 20 and not any(e.complete for e in rec.episodes)
+    assert len(rec.episodes) == 20
+    # A reset ends the running episode as abandoned; the last one is still running at the end.
+    assert all(e.end is not None and e.end.status == "abandoned" for e in rec.episodes[:19])
+    assert not rec.episodes[19].complete
     rows = _rrd_rows(tmp_path / "cut.rrd")["step"]
     assert all(rows[f"/world/episodes/e{k:04d}/point"] == 4 for k in range(20))
 
