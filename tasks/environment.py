@@ -102,6 +102,15 @@ class SharpEnvironment(control.Environment):
             )
         self._option_id = option_id
 
+    def abort(self, status: Status) -> None:
+        """End the current episode now with ``status`` (e.g. a drift detected by an executor);
+        the next ``step`` starts a new episode."""
+        self._status = status
+        self._reset_next_step = True
+        if self._episode is not None:
+            self._recorder.emit(EpisodeEnded(self._episode, status.value, self.steps, self._return))
+            self._episode = None
+
     # -- dm_env interface ------------------------------------------------------------------------
     def reset(self) -> dm_env.TimeStep:
         if self._episode is not None:  # a recorded episode cut short by a reset

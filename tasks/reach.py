@@ -36,6 +36,7 @@ class Status(enum.Enum):
     RUNNING = "running"
     REACHED_GOAL = "reached_goal"
     COLLISION = "collision"
+    DRIFT = "drift"
     TIMEOUT = "timeout"
     PHYSICS_ERROR = "physics_error"
 
@@ -143,6 +144,10 @@ class ReachTask(control.Task):
     @property
     def seed(self) -> int:
         return self._seed
+
+    @property
+    def jitter(self) -> StartJitter | None:
+        return self._jitter
 
     @property
     def episode_seeds(self) -> EpisodeSeeds:

@@ -1,0 +1,131 @@
+"""The composed policy (paper Sec. 3.3): a finite-state controller over the plan's options.
+
+The controller has one state per option ``pi_0, pi_1, ..., pi_n, pi_{n+1}``; in state ``q_i`` it
+acts with ``pi_i`` and it moves to ``q_{i+1}`` when the robot reaches a configuration in the
+initiation set of option ``i + 1``. :func:`execute` runs it on a real task under control noise and
+reports the outcome: reached goal, collision, drift (the robot entered an abstract state that
+neither the active option nor the next one may visit), timeout or physics error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sharp_mj.option_task import StateAbstraction, option_observation
+from sharp_mj.options import Option
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.robot import Robot
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.reach import Status
+
+
+class Policy(Protocol):
+    """What an option policy must offer (an SB3 model does)."""
+
+    def predict(
+        self, observation: NDArray[np.float64], deterministic: bool = ...
+    ) -> tuple[Any, Any]: ...
+
+
+@dataclass(frozen=True, eq=False)
+class Stage:
+    """One controller state: an option, its pseudo-reward (which holds its guide) and policy."""
+
+    option: Option
+    reward: PseudoReward
+    policy: Policy
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """Outcome of one execution of a composed policy."""
+
+    status: str
+    steps: int
+    option_sequence: tuple[str, ...]
+    final_distance: float
+
+    @property
+    def success(self) -> bool:
+        return self.status == Status.REACHED_GOAL.value
+
+
+class ComposedPolicy:
+    """Finite-state controller over ``stages`` (in plan order)."""
+
+    def __init__(
+        self, stages: Sequence[Stage], abstraction: StateAbstraction, robot: Robot
+    ) -> None:
+        if not stages:
+            raise ValueError("a composed policy needs at least one stage")
+        self.stages = tuple(stages)
+        self.abstraction = abstraction
+        self.robot = robot
+        self.index = 0
+
+    @property
+    def option_ids(self) -> tuple[str, ...]:
+        return tuple(s.option.id for s in self.stages)
+
+    @property
+    def active(self) -> Stage:
+        return self.stages[self.index]
+
+    def reset(self) -> None:
+        self.index = 0
+
+    def update(self, q: NDArray[np.float64]) -> bool:
+        """Advance through every stage whose initiation set holds ``q``; True if it switched."""
+        position = self.abstraction.position(q)
+        state = self.abstraction.alpha(q)
+        switched = False
+        while self.index + 1 < len(self.stages):
+            if not self.stages[self.index + 1].option.initiation.contains(position, state):
+                break
+            self.index += 1
+            switched = True
+        return switched
+
+    def drifted(self, q: NDArray[np.float64]) -> bool:
+        """Whether ``q`` lies in a state neither the active nor the next option may visit."""
+        state = self.abstraction.alpha(q)
+        allowed = set(self.active.option.allowed)
+        if self.index + 1 < len(self.stages):
+            allowed |= set(self.stages[self.index + 1].option.allowed)
+        return state not in allowed
+
+    def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The active option's action for configuration ``q`` (an intended change ``u``)."""
+        stage = self.active
+        obs = option_observation(self.robot, self.abstraction, stage.reward, q)
+        normalised, _ = stage.policy.predict(obs, deterministic=True)
+        return np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
+
+
+def execute(policy: ComposedPolicy, env: SharpEnvironment) -> ExecutionResult:
+    """Run one episode of ``policy`` on ``env`` (the real task, with its noise)."""
+    ts = env.reset()
+    policy.reset()
+    q = env.physics.configuration()
+    policy.update(q)
+    env.set_option(policy.active.option.id)
+    visited = [policy.active.option.id]
+    while not ts.last():
+        ts = env.step(policy.action(q))
+        if ts.last():
+            break
+        q = env.physics.configuration()
+        if policy.update(q):
+            env.set_option(policy.active.option.id)
+            visited.append(policy.active.option.id)
+        if policy.drifted(q):
+            env.abort(Status.DRIFT)
+            break
+    return ExecutionResult(
+        env.status.value, env.steps, tuple(visited), env.task.goal.distance(env.physics)
+    )

@@ -1,0 +1,188 @@
+"""The option library: learned options of one (map, robot, noise) setting, reused across tasks.
+
+On disk a library is a folder with ``manifest.json`` and ``policies/<option>.zip``. The manifest
+records, per option, its endpoints, its guide, its cost and success rate, how long it trained, and
+the sha256 of its policy file. Every write goes to a temporary file that is then renamed, so a run
+killed at any moment leaves the previous manifest and every finished policy intact. An entry whose
+policy file is missing or does not match its sha256 is reported and dropped (the option is then
+learned again), never loaded blindly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from collections.abc import Iterator, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from sharp_mj.exceptions import LibraryError
+
+FORMAT = "sharp-mj-option-library"
+VERSION = 1
+EntryStatus = Literal["learned", "infeasible"]
+
+
+@dataclass(frozen=True)
+class LibraryEntry:
+    """What the library knows about one option.
+
+    Attributes:
+        option_id: The option.
+        status: ``"learned"`` (a policy exists) or ``"infeasible"`` (no guide, Alg. 1 line 20).
+        endpoints: ``{"initiation": [...], "termination": [...], "radius": t, "allowed": [...]}``.
+        guide: The guide's points.
+        cost: Option cost for A* (mean steps of successful evaluation episodes).
+        success_rate: Evaluation success rate.
+        training_steps: SAC steps spent.
+        training_time_s: Wall time spent learning [s].
+        policy_file: Policy path relative to the library folder.
+        policy_sha256: Digest of the policy file.
+        origin: How the policy came about (``"learned"``; later kinds such as ``"zero_shot"`` or
+            ``"fine_tuned"`` use the same field).
+    """
+
+    option_id: str
+    status: EntryStatus
+    endpoints: dict[str, Any] = field(default_factory=dict)
+    guide: list[list[float]] = field(default_factory=list)
+    cost: float = float("nan")
+    success_rate: float = 0.0
+    training_steps: int = 0
+    training_time_s: float = 0.0
+    policy_file: str = ""
+    policy_sha256: str = ""
+    origin: str = "learned"
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    tmp.replace(path)
+
+
+class OptionLibrary(Mapping[str, LibraryEntry]):
+    """A folder of learned options for one setting.
+
+    Args:
+        root: The library folder (created if missing).
+        setting: Identifies the setting (robot, map, abstraction, noise, option kind, reward,
+            profile); an existing folder written for another setting is refused.
+    """
+
+    def __init__(self, root: str | Path, setting: Mapping[str, Any]) -> None:
+        self.root = Path(root)
+        self.setting = dict(setting)
+        self.problems: list[str] = []
+        self._entries: dict[str, LibraryEntry] = {}
+        self.root.mkdir(parents=True, exist_ok=True)
+        (self.root / "policies").mkdir(exist_ok=True)
+        self._load()
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.root / "manifest.json"
+
+    def _load(self) -> None:
+        path = self.manifest_path
+        if not path.is_file():
+            return
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            self.problems.append(f"{path}: unreadable manifest ({exc}); starting empty")
+            warnings.warn(self.problems[-1], stacklevel=2)
+            return
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise LibraryError(f"{path}: not an option-library manifest")
+        if data.get("setting") != _jsonable(self.setting):
+            raise LibraryError(
+                f"{path}: the library was written for another setting; use another folder "
+                f"(found {data.get('setting')}, expected {_jsonable(self.setting)})"
+            )
+        for option_id, raw in (data.get("options") or {}).items():
+            try:
+                entry = LibraryEntry(**raw)
+            except TypeError as exc:
+                self.problems.append(
+                    f"{path}: entry {option_id!r} is malformed ({exc}); relearning it"
+                )
+                continue
+            problem = self._check(entry)
+            if problem:
+                self.problems.append(problem)
+                continue
+            self._entries[option_id] = entry
+        for problem in self.problems:
+            warnings.warn(problem, stacklevel=2)
+
+    def _check(self, entry: LibraryEntry) -> str | None:
+        if entry.status != "learned":
+            return None
+        policy = self.root / entry.policy_file
+        if not entry.policy_file or not policy.is_file():
+            return f"{self.root}: policy of option {entry.option_id!r} is missing; relearning it"
+        if file_sha256(policy) != entry.policy_sha256:
+            return f"{self.root}: policy of option {entry.option_id!r} does not match its sha256; relearning it"
+        return None
+
+    # -- Mapping -------------------------------------------------------------------------------
+    def __getitem__(self, option_id: str) -> LibraryEntry:
+        return self._entries[option_id]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._entries)
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    # -- writing -------------------------------------------------------------------------------
+    def policy_path(self, option_id: str) -> Path:
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in option_id)
+        return self.root / "policies" / f"{safe}.zip"
+
+    def add(self, entry: LibraryEntry) -> None:
+        """Record ``entry`` (its policy file must already be in place) and rewrite the manifest."""
+        if entry.status == "learned":
+            problem = self._check(entry)
+            if problem:
+                raise LibraryError(problem)
+        self._entries[entry.option_id] = entry
+        self._write()
+
+    def _write(self) -> None:
+        payload = {
+            "format": FORMAT,
+            "version": VERSION,
+            "setting": _jsonable(self.setting),
+            "options": {k: _jsonable(asdict(v)) for k, v in sorted(self._entries.items())},
+        }
+        _atomic_write_text(self.manifest_path, json.dumps(payload, indent=1, allow_nan=True))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

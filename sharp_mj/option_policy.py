@@ -1,0 +1,316 @@
+"""Learning option policies with Stable-Baselines3 SAC (paper Sec. 3.3, Alg. 1 line 22).
+
+A :class:`LearningProfile` fixes the network, the update-to-data ratio, the evaluation cadence and
+the stopping rule. ``paper`` is the paper's setting ([256, 256], evaluation every 10k steps,
+stop at mean evaluation reward >= 500 or 150k steps). ``fast`` is tuned for a 2-core CPU
+(measurements in ``docs/option_learning.md``): a [64, 64] network, frequent evaluations, a stop
+at >= 90 % evaluation success, and a replay buffer seeded with noisy guide-following experience
+instead of uniformly random actions. Evaluations are 20 episodes of the deterministic policy on a
+separate environment whose episodes use their own seeds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from gymnasium.wrappers import RescaleAction
+from stable_baselines3 import SAC
+
+from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.option_task import OptionTask, guide_follower_action
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.gym import SharpGymEnv
+from sharp_mj.tasks.reach import Status
+
+TORCH_THREADS = (
+    1  # small networks: a second thread gains little and loses a lot when cores are shared
+)
+
+
+@dataclass(frozen=True)
+class LearningProfile:
+    """How an option policy is learned.
+
+    Attributes:
+        name: Profile name.
+        net_arch: Hidden layer sizes of actor and critics.
+        batch_size: SAC minibatch size.
+        learning_rate: Adam step size.
+        gamma: Discount factor.
+        train_freq: Environment steps between gradient phases.
+        gradient_steps: Gradient updates per phase (UTD = gradient_steps / train_freq).
+        warmup_steps: Steps collected before learning starts.
+        warmup: ``"random"`` (uniform actions, SB3's default) or ``"guided"`` (noisy
+            guide-following actions mixed with random ones).
+        eval_every: Steps between evaluations.
+        eval_episodes: Episodes per evaluation.
+        stop_on: ``"success"`` (evaluation success rate >= ``threshold``) or ``"reward"`` (mean
+            evaluation return >= ``threshold``).
+        threshold: The stopping threshold.
+        max_steps: Step cap.
+    """
+
+    name: str
+    net_arch: tuple[int, ...]
+    batch_size: int
+    learning_rate: float
+    gamma: float
+    train_freq: int
+    gradient_steps: int
+    warmup_steps: int
+    warmup: Literal["random", "guided"]
+    eval_every: int
+    eval_episodes: int
+    stop_on: Literal["success", "reward"]
+    threshold: float
+    max_steps: int
+
+
+PROFILES: dict[str, LearningProfile] = {
+    "paper": LearningProfile(
+        name="paper",
+        net_arch=(256, 256),
+        batch_size=256,
+        learning_rate=3e-4,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        warmup_steps=1000,
+        warmup="random",
+        eval_every=10_000,
+        eval_episodes=20,
+        stop_on="reward",
+        threshold=500.0,
+        max_steps=150_000,
+    ),
+    "fast": LearningProfile(
+        name="fast",
+        net_arch=(64, 64),
+        batch_size=128,
+        learning_rate=3e-4,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        warmup_steps=3000,
+        warmup="guided",
+        eval_every=2000,
+        eval_episodes=20,
+        stop_on="success",
+        threshold=0.9,
+        max_steps=30_000,
+    ),
+}
+
+
+def profile(name: str, **overrides: Any) -> LearningProfile:
+    """A named profile, optionally with fields replaced."""
+    if name not in PROFILES:
+        raise UnknownNameError("learning profile", name, PROFILES)
+    return replace(PROFILES[name], **overrides) if overrides else PROFILES[name]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of evaluating a policy on ``episodes`` noisy episodes."""
+
+    episodes: int
+    success_rate: float
+    mean_return: float
+    mean_steps: float  # over successful episodes; nan if none succeeded
+    statuses: dict[str, int]
+
+
+@dataclass(frozen=True)
+class LearningResult:
+    """A learned option policy and how it was learned."""
+
+    model: SAC
+    evaluation: Evaluation
+    steps: int
+    wall_time_s: float
+    evaluations: tuple[tuple[int, float, float], ...]  # (steps, success rate, mean return)
+    stopped: Literal["criterion", "step_cap", "deadline"]
+
+
+def _gym(env: SharpEnvironment) -> RescaleAction:
+    return RescaleAction(SharpGymEnv(env), np.float64(-1.0), np.float64(1.0))
+
+
+def evaluate(model: SAC | Any, env: SharpEnvironment, episodes: int) -> Evaluation:
+    """Run ``episodes`` episodes of the deterministic policy (actions in [-1, 1])."""
+    scale = env.physics.robot.step_bound
+    returns: list[float] = []
+    steps: list[int] = []
+    statuses: dict[str, int] = {}
+    for _ in range(episodes):
+        ts = env.reset()
+        total = 0.0
+        while not ts.last():
+            action, _ = model.predict(ts.observation["observation"], deterministic=True)
+            ts = env.step(np.asarray(action, dtype=float) * scale)
+            total += float(ts.reward)
+        status = env.status.value
+        statuses[status] = statuses.get(status, 0) + 1
+        returns.append(total)
+        if env.status is Status.REACHED_GOAL:
+            steps.append(env.steps)
+    success = statuses.get(Status.REACHED_GOAL.value, 0) / episodes
+    return Evaluation(
+        episodes,
+        success,
+        float(np.mean(returns)),
+        float(np.mean(steps)) if steps else math.nan,
+        statuses,
+    )
+
+
+def _met(prof: LearningProfile, ev: Evaluation) -> bool:
+    value = ev.success_rate if prof.stop_on == "success" else ev.mean_return
+    return value >= prof.threshold
+
+
+def _guided_warmup(
+    model: SAC, gym_env: RescaleAction, env: SharpEnvironment, steps: int, rng: np.random.Generator
+) -> None:
+    task = env.task
+    assert isinstance(task, OptionTask)
+    robot = env.physics.robot
+    buffer = model.replay_buffer
+    assert buffer is not None
+    obs, _ = gym_env.reset()
+    for _ in range(steps):
+        if rng.random() < 0.3:
+            action = rng.uniform(-1.0, 1.0, robot.dim)
+        else:
+            u = guide_follower_action(
+                robot, task._abstraction, task.pseudo_reward, env.physics.configuration()
+            )
+            action = np.clip(u / robot.step_bound + rng.normal(0.0, 0.2, robot.dim), -1.0, 1.0)
+        next_obs, reward, terminated, truncated, info = gym_env.step(action)
+        buffer.add(
+            obs[None],
+            next_obs[None],
+            action[None],
+            np.array([reward]),
+            np.array([terminated]),
+            [info],
+        )
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = gym_env.reset()
+
+
+def learn_option(
+    train_env: SharpEnvironment,
+    eval_env: SharpEnvironment,
+    prof: LearningProfile,
+    *,
+    seed: int,
+    deadline: float | None = None,
+    initial_model: SAC | None = None,
+    on_evaluation: Any = None,
+) -> LearningResult:
+    """Learn a policy for the option of ``train_env``.
+
+    Args:
+        train_env: Option environment for learning (its task is an :class:`OptionTask`).
+        eval_env: Option environment for evaluations (same option, other seeds).
+        prof: The learning profile.
+        seed: Seed of the learning stream (network initialisation, warm-up, SAC sampling).
+        deadline: ``time.monotonic()`` value after which learning stops at the next evaluation.
+        initial_model: Start from this model (fine-tuning) instead of a fresh one.
+        on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
+    """
+    torch.manual_seed(seed)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(TORCH_THREADS)
+    try:
+        return _learn(train_env, eval_env, prof, seed, deadline, initial_model, on_evaluation)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _learn(
+    train_env: SharpEnvironment,
+    eval_env: SharpEnvironment,
+    prof: LearningProfile,
+    seed: int,
+    deadline: float | None,
+    initial_model: SAC | None,
+    on_evaluation: Any,
+) -> LearningResult:
+    gym_env = _gym(train_env)
+    start = time.monotonic()
+    if initial_model is None:
+        model = SAC(
+            "MlpPolicy",
+            gym_env,
+            learning_rate=prof.learning_rate,
+            buffer_size=max(prof.max_steps, 50_000),
+            batch_size=prof.batch_size,
+            gamma=prof.gamma,
+            train_freq=prof.train_freq,
+            gradient_steps=prof.gradient_steps,
+            learning_starts=0 if prof.warmup == "guided" else prof.warmup_steps,
+            policy_kwargs={"net_arch": list(prof.net_arch)},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+        if prof.warmup == "guided":
+            _guided_warmup(
+                model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed)
+            )
+    else:
+        model = initial_model
+        model.set_env(gym_env)
+    history: list[tuple[int, float, float]] = []
+    steps = 0
+    stopped: Literal["criterion", "step_cap", "deadline"] = "step_cap"
+    evaluation = (
+        evaluate(model, eval_env, prof.eval_episodes) if initial_model is not None else None
+    )
+    if evaluation is not None:
+        history.append((0, evaluation.success_rate, evaluation.mean_return))
+        if _met(prof, evaluation):
+            return LearningResult(
+                model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion"
+            )
+    while steps < prof.max_steps:
+        chunk = min(prof.eval_every, prof.max_steps - steps)
+        model.learn(chunk, reset_num_timesteps=False)
+        steps += chunk
+        evaluation = evaluate(model, eval_env, prof.eval_episodes)
+        history.append((steps, evaluation.success_rate, evaluation.mean_return))
+        if on_evaluation is not None:
+            on_evaluation(steps, evaluation)
+        if _met(prof, evaluation):
+            stopped = "criterion"
+            break
+        if deadline is not None and time.monotonic() >= deadline:
+            stopped = "deadline"
+            break
+    assert evaluation is not None
+    return LearningResult(
+        model, evaluation, steps, time.monotonic() - start, tuple(history), stopped
+    )
+
+
+def save_model(model: SAC, path: Path) -> Path:
+    """Write the policy (actor and critics, no replay buffer) atomically to a ``.zip`` file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.zip")
+    model.save(tmp)
+    tmp.replace(path)
+    return path
+
+
+def load_model(path: Path) -> SAC:
+    """Read a policy written by :func:`save_model`."""
+    return SAC.load(path, device="cpu")

@@ -1,0 +1,244 @@
+"""The option task: learn one option on the real task's robot, physics and control noise.
+
+An :class:`OptionTask` is a :class:`~sharp_mj.tasks.ReachTask` whose episodes start in the
+option's initiation set, whose reward is the option's pseudo-reward (Def. 9), and which ends on
+reaching the termination set (success), drifting into a foreign abstract state, or a collision
+(failures, rewarded ``r_p``). The observation is the paper's: the configuration (position relative
+to the termination centre, with a yaw DOF as its cosine and sine) and the vector from the robot to
+the nearest guide point.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from typing import Any, Protocol
+
+import numpy as np
+from dm_env import specs
+from numpy.typing import ArrayLike, NDArray
+
+from sharp_mj.collision import CollisionChecker
+from sharp_mj.noise import ControlNoise
+from sharp_mj.options import Option
+from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
+from sharp_mj.robot import Robot
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.physics import RobotPhysics
+from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
+
+_START_TRIES = 200
+STEPS_PER_METRE = 25  # episode step limit per metre of guide (a full step covers 0.1 m)
+MIN_STEPS = 60
+
+
+class StateAbstraction(Protocol):
+    """What the option machinery needs from an abstraction (planar or workspace)."""
+
+    def alpha(self, x: ArrayLike) -> int: ...
+
+    def position(self, x: ArrayLike) -> NDArray[np.float64]: ...
+
+
+def observation_size(robot: Robot, position_dim: int) -> int:
+    yaw = 1 if "yaw" in robot.dof_names else 0
+    return (
+        robot.dim + yaw + position_dim if robot.kind == "planar" else robot.dim + 2 * position_dim
+    )
+
+
+def option_observation(
+    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The paper's option observation for configuration ``q``."""
+    p = abstraction.position(q)
+    nearest = reward.guide.points[reward.nearest(p)] - p
+    centre = np.asarray(reward.option.termination.center)
+    if robot.kind == "planar":
+        parts = [p - centre]
+        if "yaw" in robot.dof_names:
+            yaw = q[robot.dof_names.index("yaw")]
+            parts.append(np.array([math.cos(yaw), math.sin(yaw)]))
+        parts.append(nearest)
+        return np.concatenate(parts)
+    return np.concatenate([q, p - centre, nearest])
+
+
+def guide_follower_action(
+    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """A simple guide-tracking action: step toward the guide point after the nearest one.
+
+    Used to seed the replay buffer of the ``fast`` learning profile with experience that reaches
+    the termination set now and then; it is not an option policy (it ignores the noise and cuts
+    corners) and never executes a solution.
+    """
+    p = abstraction.position(q)
+    points = reward.guide.points
+    aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
+    if robot.kind != "planar":
+        return robot.clip_action(robot.difference(aim, q))
+    u = np.zeros(robot.dim)
+    u[:2] = aim - p
+    if "yaw" in robot.dof_names:
+        k = robot.dof_names.index("yaw")
+        u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
+    return robot.clip_action(u)
+
+
+class OptionTask(ReachTask):
+    """Learn or evaluate one option.
+
+    Args:
+        checker: Collision checker of the world.
+        abstraction: The state abstraction (``alpha`` and ``position``).
+        reward: The option's pseudo-reward (it holds the option and its guide).
+        noise: The real task's control noise.
+        seed: Root seed of the episodes.
+        start_configuration: For the initial option, the configuration episodes start from.
+        jitter: For the initial option, the real task's start perturbation.
+    """
+
+    def __init__(
+        self,
+        *,
+        checker: CollisionChecker,
+        abstraction: StateAbstraction,
+        reward: PseudoReward,
+        noise: ControlNoise,
+        seed: int = 0,
+        start_configuration: ArrayLike | None = None,
+        jitter: StartJitter | None = None,
+    ) -> None:
+        option = reward.option
+        robot = checker.world.robot
+        centre = np.asarray(option.termination.center, dtype=float)
+        start = (
+            np.asarray(start_configuration, dtype=float)
+            if start_configuration is not None
+            else self._configuration_at(robot, option.initiation.center, 0.0)
+        )
+        goal_q = self._configuration_at(robot, centre, 0.0)
+        goal = Goal(tuple(goal_q.tolist()), tuple(centre.tolist()), option.termination.radius)
+        super().__init__(
+            checker=checker, start=start, goal=goal, noise=noise, seed=seed, jitter=jitter
+        )
+        self._abstraction = abstraction
+        self._reward_fn = reward
+        self._option = option
+        self._fixed_start = start_configuration is not None
+        self._potential = 0.0
+        self._obs_dim = len(option_observation(robot, abstraction, reward, start))
+
+    @staticmethod
+    def _configuration_at(robot: Robot, position: ArrayLike, yaw: float) -> NDArray[np.float64]:
+        p = np.asarray(position, dtype=float)
+        if robot.kind != "planar":
+            raise NotImplementedError("arm options set their start configuration explicitly")
+        return np.array([p[0], p[1], yaw][: robot.dim])
+
+    @property
+    def option(self) -> Option:
+        return self._option
+
+    @property
+    def abstraction(self) -> StateAbstraction:
+        return self._abstraction
+
+    @property
+    def pseudo_reward(self) -> PseudoReward:
+        return self._reward_fn
+
+    def step_limit(self) -> int:
+        """Episode length for this option, from its guide length."""
+        return max(MIN_STEPS, math.ceil(STEPS_PER_METRE * self._reward_fn.guide.length))
+
+    # -- episodes --------------------------------------------------------------------------------
+    def _sample_start(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        if self._fixed_start:
+            return super()._sample_start(rng)
+        region = self._option.initiation
+        robot = self._robot
+        centre = np.asarray(region.center)
+        for _ in range(_START_TRIES):
+            r = region.radius * math.sqrt(rng.random())
+            angle = rng.uniform(-math.pi, math.pi)
+            p = centre + r * np.array([math.cos(angle), math.sin(angle)])
+            q = self._configuration_at(robot, p, rng.uniform(-math.pi, math.pi))
+            if region.contains(p, self._abstraction.alpha(q)) and self._checker.is_free(q):
+                return q
+        return self._configuration_at(robot, centre, 0.0)
+
+    def observation_spec(self, physics: RobotPhysics) -> collections.OrderedDict:
+        return collections.OrderedDict(
+            observation=specs.Array((self._obs_dim,), np.float64, "observation")
+        )
+
+    def get_observation(self, physics: RobotPhysics) -> collections.OrderedDict:
+        q = physics.configuration()
+        obs = option_observation(self._robot, self._abstraction, self._reward_fn, q)
+        return collections.OrderedDict(observation=obs)
+
+    def _evaluate(self, physics: RobotPhysics) -> tuple[float, RewardEvent]:
+        q = physics.configuration()
+        return self._reward_fn(self._abstraction.position(q), self._abstraction.alpha(q))
+
+    def initialize_episode(self, physics: RobotPhysics) -> None:
+        super().initialize_episode(physics)
+        self._potential = self._reward_fn.potential(
+            self._abstraction.position(physics.configuration())
+        )
+
+    def get_reward(self, physics: RobotPhysics) -> float:
+        if physics.divergence is not None or physics.in_collision():
+            return self._reward_fn.r_p
+        reward, event = self._evaluate(physics)
+        if self._reward_fn.variant == "potential" and event is RewardEvent.PROGRESS:
+            potential = self._reward_fn.potential(
+                self._abstraction.position(physics.configuration())
+            )
+            reward, self._potential = potential - self._potential, potential
+        return reward
+
+    def status(self, physics: RobotPhysics) -> Status:
+        if physics.divergence is not None:
+            return Status.PHYSICS_ERROR
+        if physics.in_collision():
+            return Status.COLLISION
+        _, event = self._evaluate(physics)
+        if event is RewardEvent.TERMINATED:
+            return Status.REACHED_GOAL
+        if event is RewardEvent.DRIFTED:
+            return Status.DRIFT
+        return Status.RUNNING
+
+
+def make_option_environment(
+    base: SharpEnvironment,
+    abstraction: StateAbstraction,
+    reward: PseudoReward,
+    *,
+    seed: int,
+    start_configuration: ArrayLike | None = None,
+    description: dict[str, Any] | None = None,
+) -> SharpEnvironment:
+    """An environment for one option, sharing ``base``'s world, robot and noise (and, for an
+    initial option, its start perturbation)."""
+    world = base.physics.world
+    task = OptionTask(
+        checker=CollisionChecker(world),
+        abstraction=abstraction,
+        reward=reward,
+        noise=base.task.noise,
+        seed=seed,
+        start_configuration=start_configuration,
+        jitter=base.task.jitter if start_configuration is not None else None,
+    )
+    robot = world.robot
+    return SharpEnvironment(
+        RobotPhysics.from_world(world),
+        task,
+        description=description or {**base.description, "option": reward.option.id},
+        time_limit=task.step_limit() * robot.control_period,
+        n_sub_steps=robot.n_sub_steps,
+    )

@@ -1,0 +1,447 @@
+"""SHARP, Algorithm 1: abstraction, options, A*, on-demand option learning, composed policy.
+
+:class:`Solver` runs the algorithm for one task: it builds (or loads) the abstraction of the map,
+synthesizes centroid or interface options, plans with A* over them, and refines the plan by
+learning every option that the library does not hold yet (first its guide; no guide marks the
+option infeasible and triggers a new plan). The task-specific options ``pi_0`` and ``pi_{n+1}``
+are learned with the same machinery. The composed policy is then executed a number of times under
+the task's noise. Everything learned is kept in the option library, so later tasks on the same map
+reuse it, and a run whose budget runs out keeps what it learned.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sharp_mj.abstraction import Abstraction, build_abstraction
+from sharp_mj.composed_policy import ComposedPolicy, ExecutionResult, Stage, execute
+from sharp_mj.events import (
+    NULL_RECORDER,
+    AbstractionDescribed,
+    GuideComputed,
+    PlanComputed,
+    Recorder,
+)
+from sharp_mj.exceptions import TaskError
+from sharp_mj.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.option_guide import DEFAULT_EPSILON, Guide, PlanarGuidePlanner
+from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.option_policy import LearningResult, learn_option, load_model, profile, save_model
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import (
+    DEFAULT_RADIUS,
+    Option,
+    Region,
+    centroid_region,
+    final_option,
+    initial_option,
+    interface_region,
+    synthesize_options,
+)
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.tasks.environment import SharpEnvironment
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class SolveSettings:
+    """Knobs of :class:`Solver`.
+
+    Attributes:
+        options: ``"centroid"`` or ``"interface"``.
+        radius: Threshold distance ``t`` of the initiation and termination sets [m].
+        profile: Learning profile (``"fast"`` or ``"paper"``).
+        reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``).
+        epsilon: Clearance of option guides beyond the robot's inscribed radius [m].
+        budget_s: Wall-clock budget for reaching a policy [s] (``None``: unlimited).
+        executions: Noisy executions of the composed policy after it is built.
+        seed: Root seed for guide planning and learning.
+        library_dir: Root folder of option libraries.
+        use_cache: Use the abstraction cache.
+        weights: Critical-region predictor weights (``None``: the shipped ones).
+    """
+
+    options: str = "centroid"
+    radius: float = DEFAULT_RADIUS
+    profile: str = "fast"
+    reward: str = "paper"
+    epsilon: float = DEFAULT_EPSILON
+    budget_s: float | None = None
+    executions: int = 20
+    seed: int = 0
+    library_dir: Path = Path("runs/library")
+    use_cache: bool = True
+    weights: Path | None = None
+
+
+@dataclass
+class SolveResult:
+    """What ``sharp solve`` reports (also written as JSON)."""
+
+    status: str
+    reason: str = ""
+    success_rate: float = 0.0
+    executions: list[dict[str, Any]] = field(default_factory=list)
+    mean_steps: float = math.nan
+    time_to_policy_s: float = math.nan
+    options_in_plan: list[str] = field(default_factory=list)
+    options_learned: list[str] = field(default_factory=list)
+    options_reused: list[str] = field(default_factory=list)
+    options_infeasible: list[str] = field(default_factory=list)
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+    learning: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        return json.loads(json.dumps(data, default=float, allow_nan=True))
+
+
+class BudgetExceeded(Exception):
+    """The wall-clock budget ran out."""
+
+
+def _seed_for(root: int, name: str) -> int:
+    state = np.random.SeedSequence([root, zlib.crc32(name.encode())]).generate_state(1)
+    return int(state[0] >> 1)
+
+
+class Solver:
+    """Algorithm 1 for one task.
+
+    Args:
+        env: The real task (robot, map, start, goal, noise).
+        settings: See :class:`SolveSettings`.
+        recorder: Receives events of training, evaluation and execution episodes.
+        progress: Called with one-line progress messages.
+        abstraction: Use this abstraction instead of predicting one (e.g. hand-made regions).
+    """
+
+    def __init__(
+        self,
+        env: SharpEnvironment,
+        settings: SolveSettings,
+        *,
+        recorder: Recorder = NULL_RECORDER,
+        progress: Progress | None = None,
+        abstraction: Abstraction | None = None,
+    ) -> None:
+        self.env = env
+        self._given_abstraction = abstraction
+        self.settings = settings
+        self.recorder = recorder
+        self.progress = progress or (lambda message: None)
+        self.robot = env.physics.robot
+        self.profile = profile(settings.profile)
+        self._times: dict[str, float] = {}
+        self._start = 0.0
+        self._deadline: float | None = None
+
+    # -- timing ------------------------------------------------------------------------------
+    def _timed(self, stage: str, start: float) -> None:
+        self._times[stage] = self._times.get(stage, 0.0) + time.monotonic() - start
+
+    def _check_budget(self) -> None:
+        if self._deadline is not None and time.monotonic() >= self._deadline:
+            raise BudgetExceeded
+
+    # -- the algorithm -----------------------------------------------------------------------
+    def solve(self) -> SolveResult:
+        self._start = time.monotonic()
+        if self.settings.budget_s is not None:
+            self._deadline = self._start + self.settings.budget_s
+        occupancy = self.env.physics.world.scene.occupancy
+        if occupancy is None:
+            raise TaskError("this solver handles map-based (navigation) environments")
+        t = time.monotonic()
+        self.progress("abstraction: predicting critical regions, building the RBVD")
+        abstraction = self._given_abstraction or build_abstraction(
+            robot=self.robot,
+            env=occupancy,
+            use_cache=self.settings.use_cache,
+            weights=self.settings.weights,
+        )
+        self._timed("abstraction", t)
+        self.abstraction = abstraction
+        self.recorder.emit(
+            AbstractionDescribed(
+                abstraction.labels,
+                occupancy.resolution,
+                occupancy.origin,
+                abstraction.centroids,
+                np.array(list(abstraction.interfaces.values())).reshape(-1, 2),
+            )
+        )
+        t = time.monotonic()
+        options = synthesize_options(abstraction, self.settings.options, self.settings.radius)
+        self._timed("options", t)
+        self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
+        self.guides = PlanarGuidePlanner(abstraction, self.robot, epsilon=self.settings.epsilon)
+        result = SolveResult(status="running")
+        try:
+            policy = self._refine(options, result)
+        except BudgetExceeded:
+            result.status = "timeout"
+            result.reason = f"the budget of {self.settings.budget_s} s ran out; what was learned is in the library"
+            result.stage_times_s = dict(self._times)
+            return result
+        if policy is None:
+            result.stage_times_s = dict(self._times)
+            return result
+        result.time_to_policy_s = time.monotonic() - self._start
+        result.status = "solved"
+        t = time.monotonic()
+        self._execute(policy, result)
+        self._timed("execution", t)
+        result.stage_times_s = dict(self._times)
+        return result
+
+    def _refine(self, options: list[Option], result: SolveResult) -> ComposedPolicy | None:
+        abstraction = self.abstraction
+        start_q = np.asarray(self.env.task.start, dtype=float)
+        goal_q = np.asarray(self.env.task.goal.configuration, dtype=float)
+        start_p, goal_p = abstraction.position(start_q), abstraction.position(goal_q)
+        s_i, s_g = abstraction.alpha(start_q), abstraction.alpha(goal_q)
+        if s_i < 0 or s_g < 0:
+            result.status, result.reason = (
+                "no_plan",
+                "start or goal lies outside the abstraction's free space",
+            )
+            return None
+        excluded = {k for k, e in self.library.items() if e.status == "infeasible"}
+        step = float(self.robot.step_bound[0])
+        interfaces = abstraction.interfaces if self.settings.options == "interface" else None
+        while True:
+            self._check_budget()
+            t = time.monotonic()
+            costs = {k: e.cost for k, e in self.library.items() if e.status == "learned"}
+            plan = plan_options(
+                options,
+                start_state=s_i,
+                goal_state=s_g,
+                start_position=start_p,
+                goal_position=goal_p,
+                costs=costs,
+                excluded=excluded,
+                step_length=step,
+                interfaces=interfaces,
+            )
+            self._timed("planning", t)
+            if plan is None:
+                result.status = "no_plan"
+                result.reason = (
+                    f"no abstract path from state {s_i} to state {s_g} over feasible options"
+                )
+                return None
+            self.recorder.emit(PlanComputed(tuple(o.id for o in plan.options), plan.cost))
+            chain = self._chain(plan, start_q, start_p, s_i, goal_p, s_g)
+            self.progress(
+                f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated)"
+            )
+            stages = []
+            for k, option in enumerate(chain):
+                self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
+                stage = self._stage(option, start_q if option.kind == "initial" else None, result)
+                if stage is None:
+                    excluded.add(option.id)
+                    break
+                stages.append(stage)
+            else:
+                result.options_in_plan = [o.id for o in chain]
+                return ComposedPolicy(stages, abstraction, self.robot)
+
+    def _chain(
+        self,
+        plan: HighLevelPlan,
+        start_q: np.ndarray,
+        start_p: np.ndarray,
+        s_i: int,
+        goal_p: np.ndarray,
+        s_g: int,
+    ) -> list[Option]:
+        """``pi_0, o_1..o_n, pi_{n+1}`` for a plan."""
+        t = self.settings.radius
+        abstraction = self.abstraction
+        if plan.options:
+            first, last = plan.options[0].initiation, plan.options[-1].termination
+        elif self.settings.options == "interface" and plan.nodes:
+            node = plan.nodes[0]
+            assert isinstance(node, tuple)
+            first = last = interface_region(abstraction, int(node[0]), int(node[1]), t)
+        elif s_i == s_g:
+            first = last = Region(tuple(goal_p.tolist()), self.env.task.goal.tolerance, (s_g,))
+        else:
+            first = last = centroid_region(abstraction, s_g, t)
+        pi_0 = initial_option(start_p, s_i, first, t)
+        pi_0 = _renamed(pi_0, f"start[{start_p[0]:.2f},{start_p[1]:.2f}]>{_region_key(first)}")
+        chain = [pi_0, *plan.options]
+        if s_i == s_g and not plan.options:
+            goal_region = Region(tuple(goal_p.tolist()), self.env.task.goal.tolerance, (s_g,))
+            chain[0] = _renamed(
+                initial_option(start_p, s_i, goal_region, t),
+                f"start[{start_p[0]:.2f},{start_p[1]:.2f}]>goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]",
+            )
+            return chain
+        pi_n1 = final_option(last, goal_p, s_g, self.env.task.goal.tolerance)
+        chain.append(_renamed(pi_n1, f"{_region_key(last)}>goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"))
+        return chain
+
+    # -- one option: reuse, or guide + learn ----------------------------------------------------
+    def _stage(
+        self, option: Option, start_q: np.ndarray | None, result: SolveResult
+    ) -> Stage | None:
+        entry = self.library.get(option.id)
+        if entry is not None and entry.status == "learned":
+            guide = Guide(option.id, np.asarray(entry.guide), float("nan"), 0.0)
+            reward = PseudoReward(option, guide, variant=self.settings.reward)
+            if option.id not in result.options_reused:
+                result.options_reused.append(option.id)
+            return Stage(option, reward, load_model(self.library.root / entry.policy_file))  # type: ignore[arg-type]
+        self._check_budget()
+        t = time.monotonic()
+        planned = self.guides.plan(option, seed=_seed_for(self.settings.seed, f"guide:{option.id}"))
+        self._timed("guides", t)
+        if planned is None:
+            self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
+            result.options_infeasible.append(option.id)
+            self.progress(f"  {option.id}: no guide, option infeasible; replanning")
+            return None
+        guide = planned
+        self.recorder.emit(GuideComputed(option.id, guide.points))
+        reward = PseudoReward(option, guide, variant=self.settings.reward)
+        learned = self._learn(option, reward, start_q)
+        path = self.library.policy_path(option.id)
+        save_model(learned.model, path)
+        ev = learned.evaluation
+        cost = (
+            ev.mean_steps
+            if np.isfinite(ev.mean_steps)
+            else option.euclidean_cost / self.robot.step_bound[0] * 10
+        )
+        self.library.add(
+            LibraryEntry(
+                option.id,
+                "learned",
+                endpoints=_endpoints(option),
+                guide=guide.points.tolist(),
+                cost=float(cost),
+                success_rate=ev.success_rate,
+                training_steps=learned.steps,
+                training_time_s=learned.wall_time_s,
+                policy_file=str(path.relative_to(self.library.root)),
+                policy_sha256=file_sha256(path),
+            )
+        )
+        result.options_learned.append(option.id)
+        result.learning[option.id] = {
+            "steps": learned.steps,
+            "time_s": learned.wall_time_s,
+            "success_rate": ev.success_rate,
+            "mean_steps": ev.mean_steps,
+            "stopped": learned.stopped,
+            "guide_length_m": guide.length,
+        }
+        self.progress(
+            f"  {option.id}: learned in {learned.steps} SAC steps, {learned.wall_time_s:.0f} s, "
+            f"evaluation success {ev.success_rate:.0%} ({learned.stopped})"
+        )
+        if learned.stopped == "deadline":
+            raise BudgetExceeded
+        return Stage(option, reward, learned.model)  # type: ignore[arg-type]
+
+    def _learn(
+        self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
+    ) -> LearningResult:
+        seed = _seed_for(self.settings.seed, f"learn:{option.id}")
+        train = make_option_environment(
+            self.env, self.abstraction, reward, seed=seed, start_configuration=start_q
+        )
+        evaluation = make_option_environment(
+            self.env, self.abstraction, reward, seed=seed + 1, start_configuration=start_q
+        )
+        train.set_recorder(self.recorder, kind="training", option_id=option.id)
+        evaluation.set_recorder(self.recorder, kind="evaluation", option_id=option.id)
+        t = time.monotonic()
+
+        def report(steps: int, ev: Any) -> None:
+            elapsed = time.monotonic() - self._start
+            self.progress(
+                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%}, {elapsed:.0f} s elapsed"
+            )
+
+        try:
+            return learn_option(
+                train,
+                evaluation,
+                self.profile,
+                seed=seed,
+                deadline=self._deadline,
+                on_evaluation=report,
+            )
+        finally:
+            self._timed("learning", t)
+
+    # -- execution -------------------------------------------------------------------------------
+    def _execute(self, policy: ComposedPolicy, result: SolveResult) -> None:
+        self.env.set_recorder(self.recorder, kind="execution")
+        self.env.task.set_next_episode(0)
+        runs: list[ExecutionResult] = [
+            execute(policy, self.env) for _ in range(self.settings.executions)
+        ]
+        result.executions = [asdict(r) | {"success": r.success} for r in runs]
+        successes = [r for r in runs if r.success]
+        result.success_rate = len(successes) / max(len(runs), 1)
+        result.mean_steps = float(np.mean([r.steps for r in successes])) if successes else math.nan
+
+    # -- library ---------------------------------------------------------------------------------
+    def _setting(self, abstraction: Abstraction) -> dict[str, Any]:
+        noise = self.env.task.noise
+        return {
+            "robot": self.robot.name,
+            "abstraction": abstraction.key,
+            "noise": {"model": noise.model.name, "delta": noise.delta},
+            "options": self.settings.options,
+            "radius": self.settings.radius,
+            "reward": self.settings.reward,
+            "profile": self.settings.profile,
+            "epsilon": self.settings.epsilon,
+        }
+
+    def _library_folder(self, abstraction: Abstraction) -> Path:
+        digest = hashlib.sha256(
+            json.dumps(self._setting(abstraction), sort_keys=True).encode()
+        ).hexdigest()[:12]
+        name = abstraction.occupancy.name or "map"
+        return self.settings.library_dir / f"{self.robot.name}-{name}-{digest}"
+
+
+def _region_key(region: Region) -> str:
+    states = "-".join(str(s) for s in region.states)
+    return states + "@" + ",".join(f"{v:.2f}" for v in region.center)
+
+
+def _renamed(option: Option, new_id: str) -> Option:
+    from dataclasses import replace
+
+    return replace(option, id=new_id)
+
+
+def _endpoints(option: Option) -> dict[str, Any]:
+    return {
+        "kind": option.kind,
+        "states": list(option.states),
+        "initiation": list(option.initiation.center),
+        "termination": list(option.termination.center),
+        "radius": option.termination.radius,
+        "allowed": list(option.allowed),
+    }

@@ -1,0 +1,91 @@
+"""The composed policy switches controller states at the right moments."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sharp_mj import tasks
+from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
+from sharp_mj.maps import save_map
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_task import guide_follower_action
+from sharp_mj.options import centroid_options, final_option, initial_option
+from sharp_mj.pseudo_reward import PseudoReward
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+
+class GuideFollower:
+    """A hand-written option policy with SB3's ``predict`` signature (normalised actions)."""
+
+    def __init__(self, robot, abstraction, reward) -> None:
+        self.robot, self.abstraction, self.reward = robot, abstraction, reward
+        self.q = None
+
+    def predict(self, observation, deterministic=True):
+        u = guide_follower_action(self.robot, self.abstraction, self.reward, self.q())
+        return u / self.robot.step_bound, None
+
+
+def test_switches_at_initiation_sets_and_reaches_the_goal(tmp_path) -> None:
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": 0.0}
+    )
+    robot = env.physics.robot
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    by_states = {o.states: o for o in centroid_options(abstraction, 0.5)}
+    chain = [
+        initial_option([1.0, 1.0], left, by_states[(left, middle)].initiation, 0.5),
+        by_states[(left, middle)],
+        by_states[(middle, right)],
+    ]
+    chain.append(final_option(chain[-1].termination, [11.0, 3.0], right, 0.25))
+    planner = PlanarGuidePlanner(abstraction, robot)
+    stages = []
+    for option in chain:
+        reward = PseudoReward(option, planner.plan(option, seed=0))
+        follower = GuideFollower(robot, abstraction, reward)
+        follower.q = env.physics.configuration
+        stages.append(Stage(option, reward, follower))
+    policy = ComposedPolicy(stages, abstraction, robot)
+
+    switches = []
+    original = policy.update
+
+    def spy(q):
+        switched = original(q)
+        if switched:
+            switches.append((policy.active.option.id, np.asarray(q).copy()))
+        return switched
+
+    policy.update = spy  # observe the switching of the real controller
+    result = execute(policy, env)
+    assert result.success, result
+    assert result.option_sequence == tuple(o.id for o in chain)
+    # Each switch happened inside the initiation set of the option switched to.
+    for option_id, q in switches:
+        option = next(o for o in chain if o.id == option_id)
+        assert option.initiation.contains(q[:2], abstraction.alpha(q))
+    # Before a switch, the robot was not yet in the next initiation set.
+    assert len(switches) == len(chain) - 1
+
+
+def test_drift_ends_the_execution(tmp_path) -> None:
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (6.0, 2.0), "goal": (11.0, 3.0), "noise": 0.0}
+    )
+    robot = env.physics.robot
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
+    reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
+
+    class GoLeft:
+        def predict(self, observation, deterministic=True):
+            return np.array([-1.0, 0.0]), None
+
+    policy = ComposedPolicy([Stage(option, reward, GoLeft())], abstraction, robot)
+    result = execute(policy, env)
+    assert result.status == "drift" and result.steps < 40

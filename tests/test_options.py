@@ -1,0 +1,169 @@
+"""Options: endpoints (Def. 4-7), guides (Def. 8), the pseudo-reward (Def. 9), A*."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.high_level_plan import plan_options
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.options import centroid_options, interface_options, synthesize_options
+from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
+from sharp_mj.robots_xml import get_robot
+from tests.planner_maps import three_room_abstraction
+
+
+@pytest.fixture(scope="module")
+def abstraction():
+    return three_room_abstraction()
+
+
+def _state_of_room(abstraction, x: float) -> int:
+    return abstraction.alpha([x, 2.0])
+
+
+def test_three_rooms_give_a_chain_of_states(abstraction) -> None:
+    assert abstraction.n_states == 3
+    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    assert len({left, middle, right}) == 3
+    pairs = {tuple(sorted(p)) for p in abstraction.neighbours}
+    assert pairs == {tuple(sorted((left, middle))), tuple(sorted((middle, right)))}
+
+
+def test_centroid_options_one_per_ordered_neighbour_pair(abstraction) -> None:
+    options = centroid_options(abstraction, 0.5)
+    assert len(options) == 2 * len(abstraction.neighbours) == 4
+    for o in options:
+        i, j = o.states
+        assert abstraction.are_neighbours(i, j)
+        np.testing.assert_allclose(o.initiation.center, abstraction.centroids[i])
+        np.testing.assert_allclose(o.termination.center, abstraction.centroids[j])
+        assert set(o.allowed) == {i, j}
+        # Def. 4: the centroid region holds the centroid and only points of its state.
+        c = abstraction.centroids[i]
+        assert o.initiation.contains(c, abstraction.alpha(c))
+        assert not o.initiation.contains(c + [0.6, 0.0], abstraction.alpha(c + [0.6, 0.0]))
+
+
+def test_interface_options_for_every_chain(abstraction) -> None:
+    options = interface_options(abstraction, 0.5)
+    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    assert sorted(o.states for o in options) == sorted(
+        [(left, middle, right), (right, middle, left)]
+    )
+    o = next(o for o in options if o.states == (left, middle, right))
+    np.testing.assert_allclose(o.initiation.center, abstraction.interface(left, middle))
+    np.testing.assert_allclose(o.termination.center, abstraction.interface(middle, right))
+    # The interface points lie in the doors (x = 4 m and 8 m), the most open border cells.
+    assert abs(o.initiation.center[0] - 4.0) < 0.3 and abs(o.termination.center[0] - 8.0) < 0.3
+    with pytest.raises(UnknownNameError, match="centroid"):
+        synthesize_options(abstraction, "corner")
+
+
+@pytest.mark.parametrize("kind", ["centroid", "interface"])
+def test_guides_stay_in_their_states_and_respect_spacing(abstraction, kind: str) -> None:
+    planner = PlanarGuidePlanner(abstraction, get_robot("point"), epsilon=0.1)
+    for option in synthesize_options(abstraction, kind, 0.5):
+        guide = planner.plan(option, seed=1)
+        assert guide is not None, option.id
+        pts = guide.points
+        np.testing.assert_allclose(pts[0], option.initiation.center)
+        np.testing.assert_allclose(pts[-1], option.termination.center)
+        assert set(abstraction.alpha_many(pts).tolist()) <= set(option.allowed)
+        assert np.linalg.norm(np.diff(pts, axis=0), axis=1).max() < 0.5  # closer than t
+        clearance = np.array([planner.clearance_at(p) for p in pts])
+        assert clearance.min() >= get_robot("point").footprint.inscribed_radius
+
+
+def test_an_option_without_a_guide_is_infeasible(abstraction) -> None:
+    from dataclasses import replace
+
+    planner = PlanarGuidePlanner(abstraction, get_robot("point"), epsilon=0.5, time_limit_s=0.2)
+    option = centroid_options(abstraction, 0.5)[0]
+    # 0.2 m radius + 0.5 m exceeds the doors' 0.6 m half-width: the planner falls back to less
+    # clearance and still finds a guide.
+    guide = planner.plan(option, seed=0)
+    assert guide is not None and guide.epsilon < 0.5
+    # An option from the left room to the right one that may not enter the middle room.
+    left, right = _state_of_room(abstraction, 2.0), _state_of_room(abstraction, 10.0)
+    far = replace(
+        option,
+        id="c-far",
+        initiation=replace(
+            option.initiation, center=tuple(abstraction.centroids[left]), states=(left,)
+        ),
+        termination=replace(
+            option.termination, center=tuple(abstraction.centroids[right]), states=(right,)
+        ),
+        allowed=(left, right),
+    )
+    assert planner.plan(far, seed=0) is None
+
+
+def test_every_reward_case(abstraction) -> None:
+    option = centroid_options(abstraction, 0.5)[0]
+    guide = PlanarGuidePlanner(abstraction, get_robot("point")).plan(option, seed=0)
+    reward = PseudoReward(option, guide)
+    i, j = option.states
+    end = np.asarray(option.termination.center)
+    # r_t in the termination set
+    assert reward(end, j) == (1000.0, RewardEvent.TERMINATED)
+    # r_p in any other state
+    other = next(s for s in abstraction.states if s not in option.allowed)
+    assert reward(end, other) == (-100.0, RewardEvent.DRIFTED)
+    # -(d(x, n(x)) + d(n(x), p_n)) otherwise
+    x = guide.points[3] + [0.0, 0.3]
+    value, event = reward(x, i)
+    k = reward.nearest(x)
+    expected = -(
+        np.linalg.norm(x - guide.points[k]) + np.linalg.norm(guide.points[k] - guide.points[-1])
+    )
+    assert event is RewardEvent.PROGRESS and value == pytest.approx(expected)
+    arc = PseudoReward(option, guide, variant="arc_length")
+    remaining = np.linalg.norm(np.diff(guide.points[k:], axis=0), axis=1).sum()
+    assert arc(x, i)[0] == pytest.approx(-(np.linalg.norm(x - guide.points[k]) + remaining))
+    with pytest.raises(UnknownNameError):
+        PseudoReward(option, guide, variant="sparse")
+
+
+def test_astar_picks_the_cheaper_route_and_avoids_infeasible_options(abstraction) -> None:
+    options = centroid_options(abstraction, 0.5)
+    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    kwargs = dict(
+        start_state=left,
+        goal_state=right,
+        start_position=[1.0, 2.0],
+        goal_position=[11.0, 2.0],
+        step_length=0.1,
+    )
+    plan = plan_options(options, costs={}, **kwargs)
+    assert [o.states for o in plan.options] == [(left, middle), (middle, right)]
+    # Excluding an option on the only route leaves no plan.
+    blocked = next(o.id for o in options if o.states == (middle, right))
+    assert plan_options(options, costs={}, excluded={blocked}, **kwargs) is None
+    assert plan_options(options, costs={}, **{**kwargs, "goal_state": left}).options == ()
+
+
+def test_astar_chooses_by_learned_cost() -> None:
+    from sharp_mj.options import Option, Region
+
+    def option(i: int, j: int) -> Option:
+        return Option(
+            f"c{i}-{j}",
+            "centroid",
+            (i, j),
+            Region((float(i), 0.0), 0.5, (i,)),
+            Region((float(j), 0.0), 0.5, (j,)),
+            (i, j),
+        )
+
+    # 0 -> 1 -> 3 and 0 -> 2 -> 3 are equally long; learned costs decide.
+    options = [option(0, 1), option(1, 3), option(0, 2), option(2, 3)]
+    kwargs = dict(
+        start_state=0, goal_state=3, start_position=[0, 0], goal_position=[3, 0], step_length=1.0
+    )
+    via1 = plan_options(options, costs={"c0-2": 50.0}, **kwargs)
+    via2 = plan_options(options, costs={"c0-1": 50.0}, **kwargs)
+    assert [o.id for o in via1.options] == ["c0-1", "c1-3"]
+    assert [o.id for o in via2.options] == ["c0-2", "c2-3"]
