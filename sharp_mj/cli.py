@@ -18,7 +18,11 @@ Command = Callable[[argparse.Namespace], int]
 
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers and sets
 # ``func`` on them.
-_SUBCOMMAND_MODULES: tuple[str, ...] = ("sharp_mj.replay.cli", "sharp_mj.predictor_cli")
+_SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "sharp_mj.replay.cli",
+    "sharp_mj.predictor_cli",
+    "sharp_mj.solve_cli",
+)
 
 
 def _demo(args: argparse.Namespace) -> int:

@@ -70,6 +70,8 @@ class SolveSettings:
         library_dir: Root folder of option libraries.
         use_cache: Use the abstraction cache.
         weights: Critical-region predictor weights (``None``: the shipped ones).
+        min_success: An option whose learned policy succeeds less often in its evaluation is
+            treated like an option without a guide: left out of the plan, which is recomputed.
     """
 
     options: str = "centroid"
@@ -83,6 +85,7 @@ class SolveSettings:
     library_dir: Path = Path("runs/library")
     use_cache: bool = True
     weights: Path | None = None
+    min_success: float = 0.5
 
 
 @dataclass
@@ -218,7 +221,11 @@ class Solver:
                 "start or goal lies outside the abstraction's free space",
             )
             return None
-        excluded = {k for k, e in self.library.items() if e.status == "infeasible"}
+        excluded = {
+            k
+            for k, e in self.library.items()
+            if e.status == "infeasible" or e.success_rate < self.settings.min_success
+        }
         step = float(self.robot.step_bound[0])
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
@@ -253,12 +260,28 @@ class Solver:
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
                 stage = self._stage(option, start_q if option.kind == "initial" else None, result)
                 if stage is None:
-                    excluded.add(option.id)
+                    blocked = self._blocked_by(option, plan)
+                    if blocked is None:
+                        result.status = "no_plan"
+                        result.reason = f"the task-specific option {option.id} cannot be refined"
+                        return None
+                    excluded.add(blocked)
                     break
                 stages.append(stage)
             else:
                 result.options_in_plan = [o.id for o in chain]
                 return ComposedPolicy(stages, abstraction, self.robot)
+
+    @staticmethod
+    def _blocked_by(option: Option, plan: HighLevelPlan) -> str | None:
+        """The abstract option to leave out when ``option`` cannot be refined: the option itself,
+        or for ``pi_0`` / ``pi_{n+1}`` the plan's first / last option (there is then another way
+        into or out of the abstract path); ``None`` when nothing can be left out."""
+        if option.kind == "initial":
+            return plan.options[0].id if plan.options else None
+        if option.kind == "final":
+            return plan.options[-1].id if plan.options else None
+        return option.id
 
     def _chain(
         self,
@@ -301,6 +324,10 @@ class Solver:
         self, option: Option, start_q: np.ndarray | None, result: SolveResult
     ) -> Stage | None:
         entry = self.library.get(option.id)
+        if entry is not None and (
+            entry.status == "infeasible" or entry.success_rate < self.settings.min_success
+        ):
+            return None  # known from an earlier attempt: no guide, or no reliable policy
         if entry is not None and entry.status == "learned":
             guide = Guide(option.id, np.asarray(entry.guide), float("nan"), 0.0)
             reward = PseudoReward(option, guide, variant=self.settings.reward)
@@ -357,6 +384,11 @@ class Solver:
         )
         if learned.stopped == "deadline":
             raise BudgetExceeded
+        if ev.success_rate < self.settings.min_success:
+            self.progress(
+                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
+            )
+            return None
         return Stage(option, reward, learned.model)  # type: ignore[arg-type]
 
     def _learn(

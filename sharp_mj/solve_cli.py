@@ -1,0 +1,145 @@
+"""``sharp solve``: run SHARP (Algorithm 1) on one task and execute the composed policy."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from sharp_mj.exceptions import TaskError
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected numbers separated by commas, got {text!r}"
+        ) from None
+    if len(values) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"expected X,Y or X,Y,YAW, got {text!r}")
+    return values
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "solve", help="learn a composed policy for one task with SHARP and execute it"
+    )
+    p.add_argument("--robot", default="husky")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--env", help="environment name (s1, s2, l1, l2, l3)")
+    where.add_argument("--map", type=Path, help="a ROS map YAML file (with --start and --goal)")
+    p.add_argument("--task", type=int, default=None, help="task id of the environment (0-4)")
+    p.add_argument("--start", type=_floats, help="X,Y[,YAW] with --map")
+    p.add_argument("--goal", type=_floats, help="X,Y[,YAW] with --map")
+    p.add_argument("--options", choices=("centroid", "interface"), default="centroid")
+    p.add_argument("--profile", choices=("fast", "paper"), default="fast")
+    p.add_argument("--reward", choices=("paper", "arc_length", "potential"), default="paper")
+    p.add_argument(
+        "--radius", type=float, default=0.5, help="threshold distance t of the option sets [m]"
+    )
+    p.add_argument("--noise", type=float, default=None, help="noise delta (default: the robot's)")
+    p.add_argument("--budget", type=float, default=None, help="wall-clock budget [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--executions", type=int, default=20)
+    p.add_argument("--library", type=Path, default=Path("runs/library"))
+    p.add_argument("--weights", type=Path, default=None, help="critical-region predictor weights")
+    p.add_argument("--json", type=Path, default=None, help="write the result here")
+    p.add_argument("--record-dir", type=Path, default=Path("runs/recordings"))
+    p.add_argument("--record-all", action="store_true", help="record every training episode")
+    p.add_argument("--no-record", action="store_true", help="write no recording files")
+    p.set_defaults(func=run)
+
+
+def _task_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {"seed": args.seed}
+    if args.noise is not None:
+        kwargs["noise"] = args.noise
+    if args.map is not None:
+        if args.start is None or args.goal is None or args.task is not None:
+            raise TaskError("--map needs --start X,Y[,YAW] and --goal X,Y[,YAW] (and no --task)")
+        kwargs["start"], kwargs["goal"] = args.start, args.goal
+    else:
+        if args.start is not None or args.goal is not None:
+            raise TaskError("--start/--goal go with --map; with --env give --task")
+        kwargs["task_id"] = 0 if args.task is None else args.task
+    return kwargs
+
+
+def run(args: argparse.Namespace) -> int:
+    from sharp_mj import tasks
+    from sharp_mj.replay import metadata_for, new_run_id, open_run_recorder
+    from sharp_mj.solver import Solver, SolveSettings
+
+    env = tasks.load(
+        args.robot, args.map if args.map is not None else args.env, task_kwargs=_task_kwargs(args)
+    )
+    settings = SolveSettings(
+        options=args.options,
+        radius=args.radius,
+        profile=args.profile,
+        reward=args.reward,
+        budget_s=args.budget,
+        executions=args.executions,
+        seed=args.seed,
+        library_dir=args.library,
+        weights=args.weights,
+    )
+    name = args.env or Path(args.map).stem
+    run_id = new_run_id(f"solve-{args.robot}-{name}")
+    metadata = metadata_for(env, solver=_settings_json(settings), command=" ".join(sys.argv[1:]))
+    start = time.monotonic()
+
+    def progress(message: str) -> None:
+        print(f"[{time.monotonic() - start:7.1f} s] {message}", flush=True)
+
+    with open_run_recorder(
+        args.record_dir,
+        run_id,
+        metadata,
+        world=env.physics.world,
+        record_all=args.record_all,
+        enabled=not args.no_record,
+    ) as recorder:
+        result = Solver(env, settings, recorder=recorder, progress=progress).solve()
+        recorder.finish(result.to_json())
+    _summary(result)
+    if not args.no_record:
+        print(f"recordings: {args.record_dir / run_id}.mcap, .rrd")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_name(f".{args.json.name}.tmp")
+        tmp.write_text(json.dumps(result.to_json(), indent=1))
+        tmp.replace(args.json)
+        print(f"wrote {args.json}")
+    return 0 if result.status == "solved" else 1
+
+
+def _settings_json(settings: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(settings).items()}
+
+
+def _summary(result: Any) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(
+        title=f"SHARP: {result.status}" + (f" ({result.reason})" if result.reason else "")
+    )
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_row("success rate", f"{result.success_rate:.0%} of {len(result.executions)}")
+    table.add_row("mean steps (successful)", f"{result.mean_steps:.1f}")
+    table.add_row("time to policy [s]", f"{result.time_to_policy_s:.1f}")
+    table.add_row("options in plan", str(len(result.options_in_plan)))
+    table.add_row(
+        "options learned / reused", f"{len(result.options_learned)} / {len(result.options_reused)}"
+    )
+    for stage, seconds in result.stage_times_s.items():
+        table.add_row(f"  {stage} [s]", f"{seconds:.1f}")
+    Console().print(table)

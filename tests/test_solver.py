@@ -1,0 +1,68 @@
+"""SHARP end to end on a small map: real guides, real SAC, real noisy executions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sharp_mj import tasks
+from sharp_mj.maps import save_map
+from sharp_mj.option_library import OptionLibrary
+from sharp_mj.solver import Solver, SolveSettings
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+
+@pytest.mark.timeout(900)
+def test_point_robot_solves_a_two_room_task_and_reuses_options(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    abstraction = three_room_abstraction()
+    settings = SolveSettings(library_dir=tmp_path / "library", executions=20, seed=0)
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5), "seed": 1}
+    )
+    result = Solver(env, settings, abstraction=abstraction).solve()
+    assert result.status == "solved", result.reason
+    assert len(result.options_in_plan) == 3  # pi_0, the option between the rooms, pi_{n+1}
+    assert result.options_learned == result.options_in_plan and not result.options_reused
+    assert len(result.executions) == 20
+    assert result.success_rate >= 0.8, result.executions
+    assert result.time_to_policy_s > 0 and set(result.stage_times_s) >= {
+        "learning",
+        "guides",
+        "planning",
+    }
+
+    # A second task in the same rooms reuses the abstract option and learns only its own legs.
+    env2 = tasks.load(
+        "point", path, task_kwargs={"start": (2.5, 2.8), "goal": (5.5, 1.2), "seed": 2}
+    )
+    again = Solver(env2, settings, abstraction=abstraction).solve()
+    assert again.status == "solved"
+    middle = [o for o in result.options_in_plan if o.startswith("c")]
+    assert again.options_reused == middle
+    library = next((tmp_path / "library").iterdir())
+    assert set(middle) <= set(OptionLibrary(library, Solver(env2, settings)._setting(abstraction)))
+
+
+def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
+    import numpy as np
+
+    grid = three_room_map().occupied.copy()
+    grid[:, 79:81] = True  # wall off the right room
+    from sharp_mj.maps import OccupancyMap
+
+    occ = OccupancyMap(grid, 0.1, (0.0, 0.0), "walled")
+    path = save_map(occ, tmp_path / "walled.yaml")
+    from sharp_mj.abstraction import abstract_from_probability
+    from sharp_mj.robots_xml import get_robot
+
+    prob = np.zeros(occ.shape, dtype=np.float32)
+    for cx in (20, 60, 100):
+        prob[15:25, cx - 5 : cx + 5] = 1.0
+    abstraction = abstract_from_probability(occ, prob, get_robot("point"), min_cells=4)
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (10.5, 2.0)})
+    result = Solver(
+        env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction
+    ).solve()
+    assert result.status == "no_plan" and "no abstract path" in result.reason
