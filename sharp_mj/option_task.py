@@ -28,8 +28,10 @@ from sharp_mj.tasks.physics import RobotPhysics
 from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
 
 _START_TRIES = 200
-STEPS_PER_METRE = 25  # episode step limit per metre of guide (a full step covers 0.1 m)
-MIN_STEPS = 60
+# Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
+# 0.08 m per step along a guide, a skid-steer base that turns and lands short about 0.04 m.
+STEPS_PER_METRE = 40
+MIN_STEPS = 80
 
 
 class StateAbstraction(Protocol):
