@@ -5,13 +5,23 @@ point inside the option's allowed abstract states, consecutive points closer tha
 ``t``, and every point with a collision-free epsilon-neighbourhood. For the planar robots guides
 are planned with OMPL in the plane of the robot's position: a point is valid when the free-space
 clearance there is at least the robot's inscribed radius plus ``epsilon`` (a distance-transform
-lookup, so planning is fast) and it lies in an allowed state. When no guide exists at the asked
-``epsilon``, smaller clearances are tried down to zero; no guide at all means the option is
-infeasible (Alg. 1 lines 19-21).
+lookup, so planning is fast) and it lies in an allowed state, at least ``state_margin`` from any
+other abstract state (so that the control noise does not push a robot following the guide into a
+foreign state, which would end the option as a drift). When no guide exists with these margins,
+smaller ones are tried down to zero; no guide at all means the option is infeasible (Alg. 1 lines
+19-21).
+
+A sampling planner's path runs close to corners. Guides are therefore *centred* afterwards: each
+inner point climbs the clearance field (and is smoothed toward its neighbours) for a few
+iterations, as long as it stays valid and its clearance is below the robot's circumscribed radius
+plus ``epsilon``, so a large base following the guide can turn without touching walls. The result
+is resampled to the required spacing and re-checked point by point.
 """
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,8 +34,11 @@ from sharp_mj.options import Option
 from sharp_mj.robot import Robot
 
 DEFAULT_EPSILON = 0.15  # [m]
+DEFAULT_STATE_MARGIN = 0.3  # [m]
+CENTRING_ITERATIONS = 30
+CENTRING_STEP = 0.04  # [m] per iteration
 GUIDE_SPACING = 0.2  # [m], guide points are at most this far apart (and closer than t)
-EPSILON_FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon tried in turn
+FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin tried in turn
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +70,7 @@ class PlanarGuidePlanner:
         abstraction: The abstraction (map, states).
         robot: The planar robot (its footprint sets the clearance).
         epsilon: Wanted clearance beyond the inscribed radius [m].
+        state_margin: Wanted distance from abstract states the option may not visit [m].
         time_limit_s: OMPL time limit per attempt [s].
     """
 
@@ -66,6 +80,7 @@ class PlanarGuidePlanner:
         robot: Robot,
         *,
         epsilon: float = DEFAULT_EPSILON,
+        state_margin: float = DEFAULT_STATE_MARGIN,
         time_limit_s: float = 1.0,
     ) -> None:
         if robot.footprint is None:
@@ -74,7 +89,10 @@ class PlanarGuidePlanner:
         occ = abstraction.occupancy
         self._clearance = ndimage.distance_transform_edt(occ.free) * occ.resolution
         self._inscribed = robot.footprint.inscribed_radius
+        self._circumscribed = robot.footprint.circumscribed_radius
+        self._gradient = self._clearance_gradient()
         self.epsilon = float(epsilon)
+        self.state_margin = float(state_margin)
         self.time_limit_s = float(time_limit_s)
         xmin, xmax, ymin, ymax = occ.bounds
         self._space = PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
@@ -88,19 +106,74 @@ class PlanarGuidePlanner:
             return 0.0
         return float(self._clearance[row, col])
 
+    def _clearance_gradient(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        res = self.abstraction.occupancy.resolution
+        d_row, d_col = np.gradient(self._clearance, res)
+        return d_col, d_row  # d/dx, d/dy
+
+    def centre(
+        self, points: NDArray[np.float64], valid: Callable[[NDArray[np.float64]], bool], step: float
+    ) -> NDArray[np.float64]:
+        """Move inner guide points toward more clearance and smooth them (see module docs)."""
+        occ = self.abstraction.occupancy
+        grad_x, grad_y = self._gradient
+        target = self._circumscribed + self.epsilon
+        pts = np.array(points, dtype=float)
+        for _ in range(CENTRING_ITERATIONS):
+            moved = False
+            for k in range(1, len(pts) - 1):
+                p = pts[k]
+                row, col = occ.cell_of(p)
+                g = np.array([grad_x[row, col], grad_y[row, col]])
+                push = (
+                    g / (np.linalg.norm(g) + 1e-9) * CENTRING_STEP
+                    if self.clearance_at(p) < target
+                    else 0.0
+                )
+                smooth = 0.25 * ((pts[k - 1] + pts[k + 1]) / 2 - p)
+                candidate = p + push + smooth
+                if (
+                    valid(candidate)
+                    and valid((candidate + pts[k - 1]) / 2)
+                    and valid((candidate + pts[k + 1]) / 2)
+                ):
+                    pts[k] = candidate
+                    moved = True
+            if not moved:
+                break
+        return _resample(pts, step)
+
+    def _inside_distance(self, allowed: tuple[int, ...]) -> NDArray[np.float64]:
+        """Distance [m] from each cell to the nearest free cell of a state not in ``allowed``."""
+        labels = self.abstraction.labels
+        foreign = (labels >= 0) & ~np.isin(labels, allowed)
+        if not foreign.any():
+            return np.full(labels.shape, np.inf)
+        res = self.abstraction.occupancy.resolution
+        return np.asarray(ndimage.distance_transform_edt(~foreign) * res)
+
     def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None:
         """The guide of ``option``, or ``None`` if none exists (the option is infeasible)."""
         start = np.asarray(option.initiation.center, dtype=float)
         goal = np.asarray(option.termination.center, dtype=float)
         allowed = set(option.allowed)
+        inside = self._inside_distance(option.allowed)
+        occ = self.abstraction.occupancy
         step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
         spent = 0.0
-        for fraction in EPSILON_FALLBACKS:
+        for fraction in FALLBACKS:
             need = self._inscribed + fraction * self.epsilon
+            margin = fraction * self.state_margin
 
-            def valid(p: NDArray[np.float64], need: float = need) -> bool:
-                return self.clearance_at(p) >= need and self.abstraction.alpha(p) in allowed
+            def valid(p: NDArray[np.float64], need: float = need, margin: float = margin) -> bool:
+                if self.clearance_at(p) < need or self.abstraction.alpha(p) not in allowed:
+                    return False
+                if margin <= 0.0:
+                    return True
+                row, col = occ.cell_of(p)
+                return bool(inside[row, col] >= margin)
 
+            t0 = time.perf_counter()
             result = plan_path(
                 self._space,
                 valid,
@@ -111,7 +184,24 @@ class PlanarGuidePlanner:
                 seed=seed,
                 max_step=step,
             )
-            spent += result.planning_time_s
+            spent += time.perf_counter() - t0
             if result.solved:
-                return Guide(option.id, np.array(result.path), fraction * self.epsilon, spent)
+                t0 = time.perf_counter()
+                points = self.centre(np.array(result.path), valid, step)
+                if not all(valid(p) for p in points):
+                    points = np.array(result.path)  # centring cut a corner: keep the plan
+                spent += time.perf_counter() - t0
+                return Guide(option.id, points, fraction * self.epsilon, spent)
         return None
+
+
+def _resample(points: NDArray[np.float64], step: float) -> NDArray[np.float64]:
+    """Points along the polyline ``points``, consecutive ones less than ``step`` apart, ends kept."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    total = float(seg.sum())
+    if total == 0.0:
+        return np.asarray(points[[0, -1]])
+    n = int(np.floor(total / step)) + 2
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, total, n)
+    return np.stack([np.interp(t, s, points[:, d]) for d in range(points.shape[1])], axis=1)

@@ -407,8 +407,10 @@ class Solver:
 
         def report(steps: int, ev: Any) -> None:
             elapsed = time.monotonic() - self._start
+            outcomes = ", ".join(f"{k} {v}" for k, v in sorted(ev.statuses.items()))
             self.progress(
-                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%}, {elapsed:.0f} s elapsed"
+                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%} "
+                f"({outcomes}), {elapsed:.0f} s elapsed"
             )
 
         try:
