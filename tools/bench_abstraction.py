@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         prob, t, m = measure(lambda occ=occ: predictor.predict(occ), args.repeat)
         stages["prediction"] = (t, m)
 
-        def regions(occ=occ, prob=prob):  # type: ignore[no-untyped-def]
+        def regions(occ=occ, prob=prob, res=res):  # type: ignore[no-untyped-def]
             clearance = ndimage.distance_transform_edt(occ.free) * res
             space = clearance >= inscribed
             return (
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         (clearance, space, labels), t, m = measure(regions, args.repeat)
         stages["critical regions"] = (t, m)
 
-        def rbvd(occ=occ, space=space, labels=labels):  # type: ignore[no-untyped-def]
+        def rbvd(occ=occ, space=space, labels=labels, res=res):  # type: ignore[no-untyped-def]
             diagram = build_rbvd(space, labels, spacing=res)
             return diagram, _fill_free_cells(diagram, occ.free)
 
