@@ -60,6 +60,11 @@ MAX_YAW_RATE = 2.0  # [rad/s], husky_control angular max_velocity
 YAW_RATE_GAIN = 1.5  # [-], proportional yaw-rate feedback on top of the feed-forward
 SCRUB_EFFICIENCY = 0.4  # [-], measured yaw rate / kinematic yaw rate when turning in place
 ALIGN_DISTANCE = 0.04  # [m], below this the yaw target takes over
+# While driving, turning may take a share of the wheel-speed range that grows with the heading error:
+# at least DRIVE_TURN_SHARE, all of it from DRIVE_HEADING on. Small heading errors (those the
+# control noise causes) are then corrected while the base keeps moving instead of stopping it.
+DRIVE_HEADING = 0.5  # [rad]
+DRIVE_TURN_SHARE = 0.35  # [-]
 
 
 class HuskyBinding(FreeBaseBinding):
@@ -101,8 +106,10 @@ class HuskyBinding(FreeBaseBinding):
         if aligning:  # holding the position comes first
             room = MAX_SPEED - abs(speed)
             half_diff = min(max(half_diff, -room), room)
-        else:  # driving: turning toward the target comes first
-            half_diff = min(max(half_diff, -MAX_SPEED), MAX_SPEED)
+        else:  # driving: turning toward the target comes first, unless the heading is nearly right
+            share = min(1.0, max(DRIVE_TURN_SHARE, abs(heading_error) / DRIVE_HEADING))
+            budget = MAX_SPEED * share
+            half_diff = min(max(half_diff, -budget), budget)
             room = MAX_SPEED - abs(half_diff)
             speed = min(max(speed, -room), room)
 

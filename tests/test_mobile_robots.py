@@ -248,7 +248,9 @@ def test_full_steps_along_heading_track_a_straight_line(name: str) -> None:
     assert progress > 0.05  # [m per step] of the 0.1 m bound
 
 
-@pytest.mark.parametrize(("name", "max_cross"), [("husky", 0.06), ("limo", 0.03)])
+# The Husky corrects small heading errors while driving on (fast under control noise), so it
+# swings a little wider on a tight 1 m arc.
+@pytest.mark.parametrize(("name", "max_cross"), [("husky", 0.08), ("limo", 0.03)])
 def test_steps_toward_a_guide_track_a_circle_arc(name: str, max_cross: float) -> None:
     """Each step aims ``u`` (clipped to the step bound) at the guide point 0.1 m past the
     nearest one, as an option policy following its guide would."""
