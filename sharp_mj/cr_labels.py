@@ -13,12 +13,14 @@ Two rules are provided and compared in ``docs/model_card_critical_regions.md``:
   blurred with a 5 x 5 Gaussian and re-binarised.
 * :func:`sharp_label`, the rule the shipped predictor is trained on: **bottlenecks** (cells of the
   openings between rooms that solution paths pass through, grown by ``door_radius`` through
-  free space) plus one **hub** per room (the point where the room's paths meet, grown by
-  ``hub_radius``), lightly smoothed and re-binarised.
+  free space) plus one **hub** per room, or per piece of about :data:`HUB_SPACING` of a long
+  room or corridor (the point where the piece's paths meet, grown by ``hub_radius``), lightly
+  smoothed and re-binarised.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,7 +35,8 @@ HARP_REBINARISE = 0.25  # keeps one-cell-wide lines, drops isolated cells, fills
 DOOR_RADIUS = 0.6  # [m], growth of a used opening into the rooms it joins
 HUB_RADIUS = 0.7  # [m], radius of a room's hub region
 MIN_DOOR_FRACTION = 0.005  # least fraction of the paths through an opening for it to count
-HUB_PRIOR = 1.0  # weight of the room's own cells, in units of their mean pass-through count
+HUB_PRIOR = 4.0  # weight of the room's own cells, in units of their mean pass-through count
+HUB_SPACING = 10.0  # [m], a room side of length L is cut into max(1, round(L / HUB_SPACING)) pieces
 
 
 def interpolate_path(path: ArrayLike, max_step: float) -> NDArray[np.float64]:
@@ -151,18 +154,50 @@ def grow(
     return grown & near
 
 
+def hub_pieces(
+    rooms: NDArray[np.integer], resolution: float, *, spacing: float = HUB_SPACING
+) -> NDArray[np.int32]:
+    """Cut every room into pieces of about ``spacing`` [m] per side; piece id per cell, ``-1``.
+
+    A room (its cells' bounding box) with sides ``w`` and ``h`` becomes a grid of
+    ``max(1, round(w / spacing)) x max(1, round(h / spacing))`` equal pieces, so a hub is never
+    further than about ``spacing`` from the cells it serves however long the room is. The hub of
+    a long corridor is then a property of its neighbourhood, which a convolutional network can
+    see, not of the corridor's far ends.
+    """
+    rooms = np.asarray(rooms)
+    pieces = np.full(rooms.shape, -1, dtype=np.int32)
+    found = ndimage.find_objects(np.where(rooms >= 0, rooms + 1, 0).astype(np.int32))
+    next_id = 0
+    for room, box in enumerate(found):
+        if box is None:
+            continue
+        inside = rooms[box] == room
+        local = np.zeros(inside.shape, dtype=np.int32)
+        splits = [max(1, round(n * resolution / spacing)) for n in inside.shape]
+        for axis, k in enumerate(splits):
+            edges = np.linspace(0, inside.shape[axis], k + 1)
+            index = np.searchsorted(edges, np.arange(inside.shape[axis]), side="right") - 1
+            shape = [1, 1]
+            shape[axis] = -1
+            local = local * k + index.reshape(shape)
+        pieces[box][inside] = next_id + local[inside]
+        next_id += splits[0] * splits[1]
+    return pieces
+
+
 def room_hubs(
     counts: NDArray[np.integer],
     rooms: NDArray[np.integer],
     valid: NDArray[np.bool_],
     *,
     prior: float = HUB_PRIOR,
-    stride: int = 2,
+    max_candidates: int = 2000,
 ) -> dict[int, tuple[int, int]]:
     """The hub cell of every room: where the room's paths meet.
 
     A room's hub is its weighted geometric median over the room's ``valid`` cells: the valid cell
-    (on a sub-grid of ``stride``) that minimises the sum of straight-line distances to the room's
+    (on a sub-grid with at most about ``max_candidates`` cells) that minimises the sum of straight-line distances to the room's
     valid cells, each weighted by its pass-through count plus ``prior`` times the room's mean
     count. With ``prior = 0`` the hub is the centre of the room's traffic; a large prior moves it
     to the centre of the room's free space, which is where a room with no traffic gets its hub.
@@ -179,6 +214,7 @@ def room_hubs(
             continue
         weight = traffic[tuple(cells.T)]
         weight = weight + prior * max(float(weight.mean()), 1.0)
+        stride = max(1, math.ceil(math.sqrt(len(cells) / max_candidates)))
         candidates = cells[(cells[:, 0] % stride == 0) & (cells[:, 1] % stride == 0)]
         if candidates.size == 0:
             candidates = cells
@@ -205,13 +241,15 @@ def sharp_label(
     hub_radius: float = HUB_RADIUS,
     min_door_fraction: float = MIN_DOOR_FRACTION,
     hubs: bool = True,
+    hub_spacing: float = HUB_SPACING,
 ) -> NDArray[np.bool_]:
-    """The label the shipped predictor learns: used bottlenecks plus one hub per room.
+    """The label the shipped predictor learns: used bottlenecks plus hubs.
 
     1. Bottlenecks: the connected pieces of :func:`opening_cells` (one per door) through which at
        least ``min_door_fraction`` of the paths pass (the largest count in the piece), grown by
        ``door_radius`` [m] through free space.
-    2. Hubs (if ``hubs``): each room's :func:`room_hubs` cell, grown by ``hub_radius`` [m].
+    2. Hubs (if ``hubs``): the :func:`room_hubs` cell of every piece of :func:`hub_pieces`
+       (one per room up to about 1.5 ``hub_spacing`` per side), grown by ``hub_radius`` [m].
     3. The union is smoothed with a 3 x 3 box filter and re-binarised at 0.5, then kept to ``free``.
 
     Args:
@@ -225,6 +263,7 @@ def sharp_label(
         hub_radius: Radius of a hub region [m].
         min_door_fraction: Least fraction of the paths through an opening.
         hubs: Whether to add hubs (False gives the bottleneck-only rule).
+        hub_spacing: Side of the pieces of long rooms that get a hub each [m].
     """
     if n_paths < 1:
         raise ValueError(f"n_paths must be >= 1, got {n_paths}")
@@ -239,7 +278,8 @@ def sharp_label(
     label = grow(seed, free, door_radius, resolution)
     if hubs:
         centre = np.zeros(free.shape, dtype=bool)
-        for r, c in room_hubs(counts, rooms, valid).values():
+        pieces = hub_pieces(rooms, resolution, spacing=hub_spacing)
+        for r, c in room_hubs(counts, pieces, valid).values():
             centre[r, c] = True
         label |= grow(centre, free, hub_radius, resolution)
     smooth = ndimage.uniform_filter(label.astype(float), size=3, mode="constant") >= 0.5

@@ -53,16 +53,16 @@ class TrainConfig:
         threads: ``torch.set_num_threads``.
     """
 
-    base: int = 16
+    base: int = 12
     depth: int = 4
     rule: str = "sharp"
     crop: int = 128
     batch_size: int = 8
-    repeats: int = 4
+    repeats: int = 2
     lr: float = 1e-3
     pos_weight: float = 3.0
     max_epochs: int = 100
-    patience: int = 8
+    patience: int = 15
     time_budget_s: float = 3000.0
     seed: int = 0
     threads: int = 2

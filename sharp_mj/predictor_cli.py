@@ -31,6 +31,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--time-budget", type=float, default=defaults.time_budget_s / 60, help="[min] of training"
     )
+    p.add_argument(
+        "--patience", type=int, default=defaults.patience, help="epochs without a better val loss"
+    )
     p.add_argument("--seed", type=int, default=defaults.seed)
     p.add_argument("--base", type=int, default=defaults.base, help="UNet width of level 0")
     p.add_argument("--depth", type=int, default=defaults.depth, help="UNet levels")
@@ -51,14 +54,15 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.rule not in RULES:
         raise UnknownNameError("labelling rule", args.rule, RULES)
-    if args.epochs < 1 or args.time_budget <= 0:
-        raise WeightsError("--epochs must be >= 1 and --time-budget positive")
+    if args.epochs < 1 or args.patience < 1 or args.time_budget <= 0:
+        raise WeightsError("--epochs and --patience must be >= 1 and --time-budget positive")
     config = dataclasses.replace(
         TrainConfig(),
         base=args.base,
         depth=args.depth,
         rule=args.rule,
         max_epochs=args.epochs,
+        patience=args.patience,
         time_budget_s=args.time_budget * 60,
         seed=args.seed,
         threads=args.threads,

@@ -200,3 +200,17 @@ def test_a_few_training_steps_write_loadable_weights_and_resume(tmp_path: Path) 
     other = TrainConfig(**{**config.__dict__, "base": 8})
     with pytest.raises(WeightsError, match="another configuration"):
         train([sample], [sample], tmp_path / "run", config=other)
+
+
+def test_long_rooms_get_one_hub_piece_per_ten_metres() -> None:
+    from sharp_mj.cr_labels import hub_pieces
+
+    rooms = np.full((40, 320), -1, dtype=np.int16)
+    rooms[2:38, 2:298] = 0  # a 29.6 x 3.6 m corridor: three pieces along it
+    rooms[2:38, 300:318] = 1  # a small room: one piece
+    pieces = hub_pieces(rooms, RES)
+    assert sorted(np.unique(pieces[rooms == 0]).tolist()) == [0, 1, 2]
+    assert np.unique(pieces[rooms == 1]).tolist() == [3]
+    assert (pieces[rooms < 0] == -1).all()
+    sizes = np.bincount(pieces[rooms == 0])
+    assert sizes.max() - sizes.min() <= 36  # equal pieces up to one column of cells

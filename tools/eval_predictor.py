@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         print("Validation maps, by threshold and least region size [cells of 0.1 m]:")
         print(HEADER.replace("| maps |", "| threshold, min cells |"))
         for threshold in (0.3, 0.4, 0.5, 0.6, 0.7):
-            for min_cells in (12, 24, 48):
+            for min_cells in (12, 48, 96, 144):
                 rows = [
                     score(s, p, robot, threshold=threshold, min_cells=min_cells)
                     for s, p in zip(samples, probs, strict=True)
