@@ -16,7 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.option_task import StateAbstraction, option_observation
+from sharp_mj.option_task import StateAbstraction, guide_follower_action, option_observation
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
@@ -34,11 +34,16 @@ class Policy(Protocol):
 
 @dataclass(frozen=True, eq=False)
 class Stage:
-    """One controller state: an option, its pseudo-reward (which holds its guide) and policy."""
+    """One controller state: an option, its pseudo-reward (which holds its guide) and policy.
+
+    ``residual`` policies were learned as corrections of the guide follower (see
+    :class:`~sharp_mj.option_task.OptionTask`); their action is added to the follower's.
+    """
 
     option: Option
     reward: PseudoReward
     policy: Policy
+    residual: bool = False
 
 
 @dataclass(frozen=True)
@@ -104,7 +109,12 @@ class ComposedPolicy:
         stage = self.active
         obs = option_observation(self.robot, self.abstraction, stage.reward, q)
         normalised, _ = stage.policy.predict(obs, deterministic=True)
-        return np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
+        u = np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
+        if stage.residual:
+            u = self.robot.clip_action(
+                u + guide_follower_action(self.robot, self.abstraction, stage.reward, q)
+            )
+        return u
 
 
 def execute(policy: ComposedPolicy, env: SharpEnvironment) -> ExecutionResult:

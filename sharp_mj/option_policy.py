@@ -48,6 +48,8 @@ class LearningProfile:
         warmup_steps: Steps collected before learning starts.
         warmup: ``"random"`` (uniform actions, SB3's default) or ``"guided"`` (noisy
             guide-following actions mixed with random ones).
+        action: ``"direct"`` (the policy's action is the intended change, as in the paper) or
+            ``"residual"`` (the policy learns a correction added to the guide follower's action).
         eval_every: Steps between evaluations.
         eval_episodes: Episodes per evaluation.
         stop_on: ``"success"`` (evaluation success rate >= ``threshold``) or ``"reward"`` (mean
@@ -65,6 +67,7 @@ class LearningProfile:
     gradient_steps: int
     warmup_steps: int
     warmup: Literal["random", "guided"]
+    action: Literal["direct", "residual"]
     eval_every: int
     eval_episodes: int
     stop_on: Literal["success", "reward"]
@@ -83,6 +86,7 @@ PROFILES: dict[str, LearningProfile] = {
         gradient_steps=1,
         warmup_steps=1000,
         warmup="random",
+        action="direct",
         eval_every=10_000,
         eval_episodes=20,
         stop_on="reward",
@@ -99,6 +103,7 @@ PROFILES: dict[str, LearningProfile] = {
         gradient_steps=1,
         warmup_steps=3000,
         warmup="guided",
+        action="residual",
         eval_every=2000,
         eval_episodes=20,
         stop_on="success",
@@ -106,6 +111,8 @@ PROFILES: dict[str, LearningProfile] = {
         max_steps=30_000,
     ),
 }
+# ``fast`` with the paper's direct actions: the comparison point for the residual policies.
+PROFILES["fast-direct"] = replace(PROFILES["fast"], name="fast-direct", action="direct")
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:
@@ -188,8 +195,13 @@ def _guided_warmup(
         if rng.random() < 0.3:
             action = rng.uniform(-1.0, 1.0, robot.dim)
         else:
-            u = guide_follower_action(
-                robot, task._abstraction, task.pseudo_reward, env.physics.configuration()
+            # Follow the guide, noisily: in residual mode the task adds the follower itself.
+            u = (
+                np.zeros(robot.dim)
+                if task.residual
+                else guide_follower_action(
+                    robot, task.abstraction, task.pseudo_reward, env.physics.configuration()
+                )
             )
             action = np.clip(u / robot.step_bound + rng.normal(0.0, 0.2, robot.dim), -1.0, 1.0)
         next_obs, reward, terminated, truncated, info = gym_env.step(action)

@@ -71,9 +71,10 @@ def guide_follower_action(
 ) -> NDArray[np.float64]:
     """A simple guide-tracking action: step toward the guide point after the nearest one.
 
-    Used to seed the replay buffer of the ``fast`` learning profile with experience that reaches
-    the termination set now and then; it is not an option policy (it ignores the noise and cuts
-    corners) and never executes a solution.
+    On its own it is not an option policy (it ignores the noise and cuts corners). It seeds the
+    replay buffer of a ``guided`` warm-up, and it is the prior that a ``residual`` option policy
+    corrects: such a policy's action is this action plus the learned one (see
+    :class:`OptionTask`).
     """
     p = abstraction.position(q)
     points = reward.guide.points
@@ -99,6 +100,8 @@ class OptionTask(ReachTask):
         seed: Root seed of the episodes.
         start_configuration: For the initial option, the configuration episodes start from.
         jitter: For the initial option, the real task's start perturbation.
+        residual: Interpret actions as corrections of :func:`guide_follower_action`: the
+            intended change is the follower's plus the given one (clipped to the step bound).
     """
 
     def __init__(
@@ -111,6 +114,7 @@ class OptionTask(ReachTask):
         seed: int = 0,
         start_configuration: ArrayLike | None = None,
         jitter: StartJitter | None = None,
+        residual: bool = False,
     ) -> None:
         option = reward.option
         robot = checker.world.robot
@@ -129,6 +133,7 @@ class OptionTask(ReachTask):
         self._reward_fn = reward
         self._option = option
         self._fixed_start = start_configuration is not None
+        self._residual = bool(residual)
         self._potential = 0.0
         self._obs_dim = len(option_observation(robot, abstraction, reward, start))
 
@@ -150,6 +155,19 @@ class OptionTask(ReachTask):
     @property
     def pseudo_reward(self) -> PseudoReward:
         return self._reward_fn
+
+    @property
+    def residual(self) -> bool:
+        return self._residual
+
+    def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
+        if self._residual:
+            prior = guide_follower_action(
+                self._robot, self._abstraction, self._reward_fn, physics.configuration()
+            )
+            u = np.asarray(action, dtype=float)
+            action = prior + u if u.shape == prior.shape else u  # a bad shape fails in super()
+        super().before_step(action, physics)
 
     def step_limit(self) -> int:
         """Episode length for this option, from its guide length."""
@@ -223,9 +241,10 @@ def make_option_environment(
     seed: int,
     start_configuration: ArrayLike | None = None,
     description: dict[str, Any] | None = None,
+    residual: bool = False,
 ) -> SharpEnvironment:
     """An environment for one option, sharing ``base``'s world, robot and noise (and, for an
-    initial option, its start perturbation)."""
+    initial option, its start perturbation); ``residual`` as in :class:`OptionTask`."""
     world = base.physics.world
     task = OptionTask(
         checker=CollisionChecker(world),
@@ -235,6 +254,7 @@ def make_option_environment(
         seed=seed,
         start_configuration=start_configuration,
         jitter=base.task.jitter if start_configuration is not None else None,
+        residual=residual,
     )
     robot = world.robot
     return SharpEnvironment(

@@ -36,7 +36,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--start", type=_floats, help="X,Y[,YAW] with --map")
     p.add_argument("--goal", type=_floats, help="X,Y[,YAW] with --map")
     p.add_argument("--options", choices=("centroid", "interface"), default="centroid")
-    p.add_argument("--profile", choices=("fast", "paper"), default="fast")
+    p.add_argument(
+        "--profile",
+        choices=("fast", "fast-direct", "paper"),
+        default="fast",
+        help="option learning profile (docs/option_learning.md)",
+    )
     p.add_argument("--reward", choices=("paper", "arc_length", "potential"), default="paper")
     p.add_argument(
         "--radius", type=float, default=0.5, help="threshold distance t of the option sets [m]"

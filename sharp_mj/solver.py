@@ -146,6 +146,7 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.profile = profile(settings.profile)
+        self._residual = self.profile.action == "residual"
         self._times: dict[str, float] = {}
         self._start = 0.0
         self._deadline: float | None = None
@@ -333,7 +334,12 @@ class Solver:
             reward = PseudoReward(option, guide, variant=self.settings.reward)
             if option.id not in result.options_reused:
                 result.options_reused.append(option.id)
-            return Stage(option, reward, load_model(self.library.root / entry.policy_file))  # type: ignore[arg-type]
+            return Stage(
+                option,
+                reward,
+                load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
+                residual=self._residual,
+            )
         self._check_budget()
         t = time.monotonic()
         planned = self.guides.plan(option, seed=_seed_for(self.settings.seed, f"guide:{option.id}"))
@@ -389,17 +395,27 @@ class Solver:
                 f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
             )
             return None
-        return Stage(option, reward, learned.model)  # type: ignore[arg-type]
+        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
 
     def _learn(
         self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
     ) -> LearningResult:
         seed = _seed_for(self.settings.seed, f"learn:{option.id}")
         train = make_option_environment(
-            self.env, self.abstraction, reward, seed=seed, start_configuration=start_q
+            self.env,
+            self.abstraction,
+            reward,
+            seed=seed,
+            start_configuration=start_q,
+            residual=self._residual,
         )
         evaluation = make_option_environment(
-            self.env, self.abstraction, reward, seed=seed + 1, start_configuration=start_q
+            self.env,
+            self.abstraction,
+            reward,
+            seed=seed + 1,
+            start_configuration=start_q,
+            residual=self._residual,
         )
         train.set_recorder(self.recorder, kind="training", option_id=option.id)
         evaluation.set_recorder(self.recorder, kind="evaluation", option_id=option.id)

@@ -89,3 +89,60 @@ def test_drift_ends_the_execution(tmp_path) -> None:
     policy = ComposedPolicy([Stage(option, reward, GoLeft())], abstraction, robot)
     result = execute(policy, env)
     assert result.status == "drift" and result.steps < 40
+
+
+class Zero:
+    """A residual policy that leaves the guide follower's action unchanged."""
+
+    def predict(self, observation, deterministic=True):
+        return np.zeros(2), None
+
+
+def test_a_residual_stage_adds_the_learned_correction_to_the_guide_follower(tmp_path) -> None:
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    task_kwargs = {"start": (6.0, 2.0), "goal": (11.0, 3.0), "noise": 0.5, "seed": 3}
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
+    outcomes = []
+    for residual in (False, True):
+        env = tasks.load("point", path, task_kwargs=task_kwargs)
+        robot = env.physics.robot
+        reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
+        if residual:
+            policy = Zero()
+        else:
+            policy = GuideFollower(robot, abstraction, reward)
+            policy.q = env.physics.configuration
+        stage = Stage(option, reward, policy, residual=residual)
+        outcomes.append(execute(ComposedPolicy([stage], abstraction, robot), env))
+    # A zero correction is the follower itself: the same noisy episode, step for step.
+    assert outcomes[0] == outcomes[1]
+    assert outcomes[0].steps > 10
+
+
+def test_residual_option_task_adds_the_follower_inside_the_environment(tmp_path) -> None:
+    from sharp_mj.option_task import make_option_environment
+
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load("point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0)})
+    robot = base.physics.robot
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (left, middle))
+    reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
+    direct = make_option_environment(base, abstraction, reward, seed=5)
+    residual = make_option_environment(base, abstraction, reward, seed=5, residual=True)
+    ts_d, ts_r = direct.reset(), residual.reset()
+    correction = np.array([0.0, 0.03])
+    for _ in range(15):
+        prior = guide_follower_action(robot, abstraction, reward, direct.physics.configuration())
+        ts_d = direct.step(robot.clip_action(prior + correction))
+        ts_r = residual.step(correction)
+        np.testing.assert_array_equal(
+            direct.physics.configuration(), residual.physics.configuration()
+        )
+        assert ts_d.reward == ts_r.reward
+        if ts_d.last():
+            break
+    assert not np.allclose(direct.physics.configuration()[:2], option.initiation.center)

@@ -85,8 +85,13 @@ def main() -> None:
                 print(f"| {name} | {option.id} | no guide | | | | |")
                 continue
             reward = PseudoReward(option, guide, variant=args.reward)
-            train = make_option_environment(base, abstraction, reward, seed=args.seed + 1)
-            ev = make_option_environment(base, abstraction, reward, seed=args.seed + 2)
+            residual = prof.action == "residual"
+            train = make_option_environment(
+                base, abstraction, reward, seed=args.seed + 1, residual=residual
+            )
+            ev = make_option_environment(
+                base, abstraction, reward, seed=args.seed + 2, residual=residual
+            )
             result = learn_option(train, ev, prof, seed=args.seed)
             times.append(result.wall_time_s)
             successes.append(result.evaluation.success_rate)

@@ -1,0 +1,100 @@
+"""Run ``sharp solve`` on tasks 0-4 of a map in sequence, sharing one option library.
+
+Each task runs in its own process (exactly the ``sharp solve`` a user would type), so the
+figures include everything from reading the map to a finished policy. The library persists
+between tasks: later tasks reuse the options earlier ones learned (the paper's Fig. 5). Each
+task's JSON result lands in ``<out>/<robot>-<env>-<options>/task<k>.json``; a finished task is
+not run again, so an interrupted sequence resumes. The table (markdown) is printed at the end
+and written next to the results.
+
+    python tools/solve_suite.py --robot husky --env s1 --tasks 0 1 2 3 4
+    python tools/solve_suite.py --robot point --env s1 --options interface
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
+    steps = result.get("mean_steps", math.nan)
+    steps_text = "-" if steps is None or not math.isfinite(steps) else f"{steps:.0f}"
+    learned = len(result.get("options_learned", []))
+    reused = len(result.get("options_reused", []))
+    return (
+        f"| {task} | {result['status']} | {result.get('success_rate', 0.0):.0%} | "
+        f"{steps_text} | {result.get('time_to_policy_s', math.nan):.0f} | "
+        f"{len(result.get('options_in_plan', []))} | {learned} | {reused} | {wall_s:.0f} |"
+    )
+
+
+HEADER = (
+    "| task | status | success (20 noisy runs) | mean steps | time to policy [s] | "
+    "options in plan | learned | reused | wall [s] |\n|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="husky")
+    parser.add_argument("--env", default="s1")
+    parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--options", choices=("centroid", "interface"), default="centroid")
+    parser.add_argument("--profile", choices=("fast", "paper"), default="fast")
+    parser.add_argument("--budget", type=float, default=None, help="[s] per task")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("runs/solve_suite"))
+    parser.add_argument("--no-record", action="store_true")
+    args = parser.parse_args(argv)
+
+    folder = args.out / f"{args.robot}-{args.env}-{args.options}"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for task in args.tasks:
+        target = folder / f"task{task}.json"
+        wall_file = folder / f"task{task}.wall"
+        if not target.is_file():
+            command = [
+                sys.executable,
+                "-m",
+                "sharp_mj.cli",
+                "solve",
+                f"--robot={args.robot}",
+                f"--env={args.env}",
+                f"--task={task}",
+                f"--options={args.options}",
+                f"--profile={args.profile}",
+                f"--seed={args.seed}",
+                f"--library={folder / 'library'}",
+                f"--json={target}",
+                f"--record-dir={folder / 'recordings'}",
+            ]
+            if args.budget is not None:
+                command.append(f"--budget={args.budget}")
+            if args.no_record:
+                command.append("--no-record")
+            print("$", " ".join(command[2:]), flush=True)
+            t0 = time.perf_counter()
+            subprocess.run(command, check=False)
+            wall_file.write_text(f"{time.perf_counter() - t0:.1f}")
+        if not target.is_file():
+            print(f"task {task}: no result written", file=sys.stderr)
+            continue
+        wall = float(wall_file.read_text()) if wall_file.is_file() else math.nan
+        rows.append(_row(task, json.loads(target.read_text()), wall))
+    table = f"{args.robot} on {args.env}, {args.options} options, profile {args.profile}\n\n"
+    table += HEADER + "\n" + "\n".join(rows) + "\n"
+    (folder / "table.md").write_text(table)
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
