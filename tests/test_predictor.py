@@ -71,6 +71,25 @@ def test_door_of_a_two_room_map_becomes_a_region(
         assert abstraction.alpha(abstraction.interface(i, j)) in (i, j)
 
 
+def test_alpha_is_the_partition_lookup(
+    shipped: CriticalRegionPredictor, two_room_map: OccupancyMap, tmp_path: Path
+) -> None:
+    abstraction = build_abstraction(
+        robot="husky", env=two_room_map, use_cache=False, cache_dir=tmp_path
+    )
+    occ = abstraction.occupancy
+    rng = np.random.default_rng(0)
+    xmin, xmax, ymin, ymax = occ.bounds
+    points = rng.uniform([xmin, ymin], [xmax, ymax], size=(500, 2))
+    seen = set()
+    for x in points:
+        row, col = occ.cell_of(x)
+        state = abstraction.alpha(np.array([x[0], x[1], 0.3]))  # a yaw does not matter
+        assert state == int(abstraction.labels[row, col])
+        seen.add(state)
+    assert -1 in seen and len(seen - {-1}) == abstraction.n_states  # walls and every state
+
+
 # -- bad weights ----------------------------------------------------------------------------------
 def _tiny(path: Path, base: int = 4) -> Path:
     return CriticalRegionPredictor(UNet(base=base, depth=2)).save(path)
