@@ -156,6 +156,7 @@ class Limo(Robot):
     controller_substeps: ClassVar[int] = 2
     default_noise: ClassVar[float] = 0.5
     footprint: ClassVar[Footprint | None] = Footprint(LENGTH, WIDTH)
+    turning_radius: ClassVar[float] = 1.0 / REACHABLE_CURVATURE
     root_body: ClassVar[str] = "limo"
     xml_file: ClassVar[str] = "limo.xml"
 

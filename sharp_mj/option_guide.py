@@ -16,6 +16,17 @@ inner point climbs the clearance field (and is smoothed toward its neighbours) f
 iterations, as long as it stays valid and its clearance is below the robot's circumscribed radius
 plus ``epsilon``, so a large base following the guide can turn without touching walls. The result
 is resampled to the required spacing and re-checked point by point.
+
+A base with a yaw DOF (Husky, Limo) is not a disc: a position path that is clear for the inscribed
+radius can still make a 1 m long base scrape a door jamb where it turns. Given the world, the
+planner therefore *lifts* the position guide into the robot's configuration space: it plans again
+with OMPL in SE(2) (straight segments with turning in place) or, for a car-like base with a
+turning radius, along Reeds-Shepp curves, checking the robot's real footprint against obstacles
+inflated by ``epsilon`` (halved and then zero when nothing is found), with the same state
+constraints on the position. The guide's ``points`` are then the positions of that plan and its
+``configurations`` the plan itself, which the guide follower tracks. The start and end headings
+are the position guide's directions there, forwards or backwards. When no configuration-space plan
+is found, the position guide is kept.
 """
 
 from __future__ import annotations
@@ -29,9 +40,11 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from sharp_mj.abstraction import Abstraction
+from sharp_mj.collision import CollisionChecker
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.options import Option
 from sharp_mj.robot import Robot
+from sharp_mj.world import World
 
 DEFAULT_EPSILON = 0.15  # [m]
 DEFAULT_STATE_MARGIN = 0.3  # [m]
@@ -50,12 +63,16 @@ class Guide:
         points: ``(n, k)`` guide points ``p_1..p_n`` in the abstraction's position space.
         epsilon: The clearance (beyond the robot's inscribed radius) it was planned with [m].
         planning_time_s: Wall time spent planning it [s].
+        configurations: ``(n, dim)`` robot configurations along the guide when it was planned in
+            configuration space (bases with a yaw DOF), else ``None``; ``points`` are then their
+            positions.
     """
 
     option_id: str
     points: NDArray[np.float64]
     epsilon: float
     planning_time_s: float
+    configurations: NDArray[np.float64] | None = None
 
     @property
     def length(self) -> float:
@@ -72,6 +89,8 @@ class PlanarGuidePlanner:
         epsilon: Wanted clearance beyond the inscribed radius [m].
         state_margin: Wanted distance from abstract states the option may not visit [m].
         time_limit_s: OMPL time limit per attempt [s].
+        world: The robot's world; with it, guides of bases with a yaw DOF are planned in
+            configuration space with the real footprint (see the module docs).
     """
 
     def __init__(
@@ -79,6 +98,7 @@ class PlanarGuidePlanner:
         abstraction: Abstraction,
         robot: Robot,
         *,
+        world: World | None = None,
         epsilon: float = DEFAULT_EPSILON,
         state_margin: float = DEFAULT_STATE_MARGIN,
         time_limit_s: float = 1.0,
@@ -96,6 +116,15 @@ class PlanarGuidePlanner:
         self.time_limit_s = float(time_limit_s)
         xmin, xmax, ymin, ymax = occ.bounds
         self._space = PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
+        self._world = world if world is not None and "yaw" in robot.dof_names else None
+        self._robot = robot
+        if robot.turning_radius > 0:
+            self._lifted_space = PlanningSpace.reeds_shepp(
+                xmin, xmax, ymin, ymax, turning_radius=robot.turning_radius
+            )
+        else:
+            self._lifted_space = PlanningSpace.se2(xmin, xmax, ymin, ymax)
+        self._checkers: dict[float, CollisionChecker] = {}
 
     def clearance_at(self, xy: NDArray[np.float64]) -> float:
         """Free-space clearance [m] at a point (0 outside the map)."""
@@ -154,6 +183,69 @@ class PlanarGuidePlanner:
 
     def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None:
         """The guide of ``option``, or ``None`` if none exists (the option is infeasible)."""
+        guide = self._plan_positions(option, seed=seed, spacing=spacing)
+        if guide is None or self._world is None:
+            return guide
+        return self._lift(option, guide, seed=seed, spacing=spacing)
+
+    def _checker(self, margin: float) -> CollisionChecker:
+        if margin not in self._checkers:
+            assert self._world is not None
+            self._checkers[margin] = CollisionChecker(self._world, margin=margin)
+        return self._checkers[margin]
+
+    def _lift(self, option: Option, guide: Guide, *, seed: int, spacing: float | None) -> Guide:
+        """Plan ``guide`` again in configuration space with the real footprint (module docs)."""
+        pts = guide.points
+        step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
+        allowed = set(option.allowed)
+        inside = self._inside_distance(option.allowed)
+        occ = self.abstraction.occupancy
+        first = _direction(pts[0], pts[min(3, len(pts) - 1)])
+        last = _direction(pts[max(0, len(pts) - 4)], pts[-1])
+        spent = guide.planning_time_s
+        for fraction in FALLBACKS:
+            checker = self._checker(fraction * self.epsilon)
+            margin = fraction * self.state_margin
+
+            def valid(
+                q: NDArray[np.float64], checker: CollisionChecker = checker, margin: float = margin
+            ) -> bool:
+                p = q[:2]
+                if self.abstraction.alpha(p) not in allowed:
+                    return False
+                if margin > 0.0:
+                    row, col = occ.cell_of(p)
+                    if inside[row, col] < margin:
+                        return False
+                return checker.is_free(q)
+
+            starts = _headings(pts[0], first, valid)
+            goals = _headings(pts[-1], last, valid)
+            for start, goal in [(a, b) for a in starts for b in goals]:
+                t0 = time.perf_counter()
+                result = plan_path(
+                    self._lifted_space,
+                    valid,
+                    start,
+                    goal,
+                    planner="rrt_connect",
+                    time_limit_s=self.time_limit_s,
+                    seed=seed,
+                    max_step=step,
+                )
+                spent += time.perf_counter() - t0
+                if result.solved:
+                    q = np.array(result.path)
+                    return Guide(
+                        option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
+                    )
+        return Guide(option.id, pts, guide.epsilon, spent)
+
+    def _plan_positions(
+        self, option: Option, *, seed: int, spacing: float | None = None
+    ) -> Guide | None:
+        """The position guide: planned in the plane, centred (module docs)."""
         start = np.asarray(option.initiation.center, dtype=float)
         goal = np.asarray(option.termination.center, dtype=float)
         allowed = set(option.allowed)
@@ -193,6 +285,38 @@ class PlanarGuidePlanner:
                 spent += time.perf_counter() - t0
                 return Guide(option.id, points, fraction * self.epsilon, spent)
         return None
+
+
+def _headings(
+    position: NDArray[np.float64],
+    direction: float,
+    valid: Callable[[NDArray[np.float64]], bool],
+    *,
+    keep: int = 2,
+) -> list[NDArray[np.float64]]:
+    """Up to ``keep`` valid configurations at ``position``, headings nearest ``direction``.
+
+    Candidates are the 16 headings ``direction + k pi / 8``, ranked by their angle to the line
+    of ``direction`` (forwards or backwards, as the wheeled bases drive both ways).
+    """
+    ranked = sorted(range(16), key=lambda k: min(k % 8, 8 - k % 8) + 0.1 * (k >= 8))
+    found = []
+    for k in ranked:
+        q = np.array([*position, _wrap(direction + k * np.pi / 8)])
+        if valid(q):
+            found.append(q)
+            if len(found) == keep:
+                break
+    return found
+
+
+def _direction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    return float(np.arctan2(d[1], d[0])) if np.any(d) else 0.0
+
+
+def _wrap(angle: float) -> float:
+    return float(np.remainder(angle + np.pi, 2 * np.pi) - np.pi)
 
 
 def _resample(points: NDArray[np.float64], step: float) -> NDArray[np.float64]:

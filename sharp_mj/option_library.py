@@ -37,6 +37,8 @@ class LibraryEntry:
         status: ``"learned"`` (a policy exists) or ``"infeasible"`` (no guide, Alg. 1 line 20).
         endpoints: ``{"initiation": [...], "termination": [...], "radius": t, "allowed": [...]}``.
         guide: The guide's points.
+        guide_configurations: The guide's configurations, for guides planned in configuration
+            space (else empty).
         cost: Option cost for A* (mean steps of successful evaluation episodes).
         success_rate: Evaluation success rate.
         training_steps: SAC steps spent.
@@ -51,6 +53,7 @@ class LibraryEntry:
     status: EntryStatus
     endpoints: dict[str, Any] = field(default_factory=dict)
     guide: list[list[float]] = field(default_factory=list)
+    guide_configurations: list[list[float]] = field(default_factory=list)
     cost: float = float("nan")
     success_rate: float = 0.0
     training_steps: int = 0

@@ -28,6 +28,13 @@ from sharp_mj.tasks.physics import RobotPhysics
 from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
 
 _START_TRIES = 200
+# A start's yaw lies within START_YAW_SPREAD of the guide's initial direction, forwards or
+# backwards (the wheeled bases drive either way): the configurations in which an earlier option
+# delivers the robot. A base placed across a door cannot turn there, and no composed policy
+# produces such a start.
+START_YAW_SPREAD = math.pi / 8
+FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
+_HEADING_LOOKAHEAD = 0.6  # [m] along the guide that define its initial direction
 # Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
 # 0.08 m per step along a guide, a skid-steer base that turns and lands short about 0.04 m.
 STEPS_PER_METRE = 40
@@ -76,8 +83,11 @@ def guide_follower_action(
     corrects: such a policy's action is this action plus the learned one (see
     :class:`OptionTask`).
     """
+    guide = reward.guide
+    if guide.configurations is not None and robot.kind == "planar":
+        return _follow_configurations(robot, guide.configurations, q)
     p = abstraction.position(q)
-    points = reward.guide.points
+    points = guide.points
     aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
     if robot.kind != "planar":
         return robot.clip_action(robot.difference(aim, q))
@@ -86,6 +96,28 @@ def guide_follower_action(
     if "yaw" in robot.dof_names:
         k = robot.dof_names.index("yaw")
         u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
+    return robot.clip_action(u)
+
+
+def _follow_configurations(
+    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Step toward the guide configuration ``FOLLOW_LOOKAHEAD`` beyond the nearest one.
+
+    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|``. The position step keeps the
+    direction to the look-ahead point (scaled down to the step bound, not clipped per axis), so
+    the control noise on a short step does not swing a wheeled base's heading.
+    """
+    d = path - q
+    d[:, 2] = np.remainder(d[:, 2] + math.pi, 2 * math.pi) - math.pi
+    dxy = np.linalg.norm(d[:, :2], axis=1)
+    nearest = int(np.argmin(dxy + 0.5 * np.abs(d[:, 2])))
+    ahead = np.flatnonzero(dxy[nearest:] >= FOLLOW_LOOKAHEAD)
+    aim = nearest + int(ahead[0]) if ahead.size else len(path) - 1
+    u = d[aim].copy()
+    bound = float(robot.step_bound[0])
+    if dxy[aim] > bound:
+        u[:2] *= bound / dxy[aim]
     return robot.clip_action(u)
 
 
@@ -180,14 +212,32 @@ class OptionTask(ReachTask):
         region = self._option.initiation
         robot = self._robot
         centre = np.asarray(region.center)
+        heading = self._guide_heading()
         for _ in range(_START_TRIES):
             r = region.radius * math.sqrt(rng.random())
             angle = rng.uniform(-math.pi, math.pi)
             p = centre + r * np.array([math.cos(angle), math.sin(angle)])
-            q = self._configuration_at(robot, p, rng.uniform(-math.pi, math.pi))
+            yaw = (
+                heading
+                + (math.pi if rng.random() < 0.5 else 0.0)
+                + rng.uniform(-START_YAW_SPREAD, START_YAW_SPREAD)
+            )
+            q = self._configuration_at(robot, p, math.remainder(yaw, 2 * math.pi))
             if region.contains(p, self._abstraction.alpha(q)) and self._checker.is_free(q):
                 return q
         return self._configuration_at(robot, centre, 0.0)
+
+    def _guide_heading(self) -> float:
+        """The guide's first yaw; for a position guide, the direction from its first point to its
+        point ``_HEADING_LOOKAHEAD`` on [rad]."""
+        guide = self._reward_fn.guide
+        if guide.configurations is not None:
+            return float(guide.configurations[0, 2])
+        points = guide.points
+        ahead = np.linalg.norm(points - points[0], axis=1) >= _HEADING_LOOKAHEAD
+        far = points[int(np.argmax(ahead))] if ahead.any() else points[-1]
+        d = far - points[0]
+        return math.atan2(float(d[1]), float(d[0])) if np.any(d) else 0.0
 
     def observation_spec(self, physics: RobotPhysics) -> collections.OrderedDict:
         return collections.OrderedDict(

@@ -141,6 +141,8 @@ class Robot(abc.ABC):
             ``1 / (controller_substeps * timestep)``).
         default_noise: Default noise radius ``delta`` as a fraction of the step bound.
         footprint: Planar footprint, for planar robots.
+        turning_radius: Tightest turning radius of a planar base with a yaw DOF [m]; ``0`` for
+            bases that turn in place (option guides of car-like bases use Reeds-Shepp curves).
         root_body: Name of the robot's root body in its MJCF.
         xml_file: File name of the MJCF inside ``sharp_mj.robots_xml``.
     """
@@ -153,6 +155,7 @@ class Robot(abc.ABC):
     controller_substeps: ClassVar[int] = 2
     default_noise: ClassVar[float] = 0.5
     footprint: ClassVar[Footprint | None] = None
+    turning_radius: ClassVar[float] = 0.0
     root_body: ClassVar[str]
     xml_file: ClassVar[str]
 

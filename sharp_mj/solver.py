@@ -190,7 +190,9 @@ class Solver:
         options = synthesize_options(abstraction, self.settings.options, self.settings.radius)
         self._timed("options", t)
         self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
-        self.guides = PlanarGuidePlanner(abstraction, self.robot, epsilon=self.settings.epsilon)
+        self.guides = PlanarGuidePlanner(
+            abstraction, self.robot, world=self.env.physics.world, epsilon=self.settings.epsilon
+        )
         result = SolveResult(status="running")
         try:
             policy = self._refine(options, result)
@@ -330,7 +332,15 @@ class Solver:
         ):
             return None  # known from an earlier attempt: no guide, or no reliable policy
         if entry is not None and entry.status == "learned":
-            guide = Guide(option.id, np.asarray(entry.guide), float("nan"), 0.0)
+            guide = Guide(
+                option.id,
+                np.asarray(entry.guide),
+                float("nan"),
+                0.0,
+                configurations=(
+                    np.asarray(entry.guide_configurations) if entry.guide_configurations else None
+                ),
+            )
             reward = PseudoReward(option, guide, variant=self.settings.reward)
             if option.id not in result.options_reused:
                 result.options_reused.append(option.id)
@@ -367,6 +377,9 @@ class Solver:
                 "learned",
                 endpoints=_endpoints(option),
                 guide=guide.points.tolist(),
+                guide_configurations=(
+                    [] if guide.configurations is None else guide.configurations.tolist()
+                ),
                 cost=float(cost),
                 success_rate=ev.success_rate,
                 training_steps=learned.steps,

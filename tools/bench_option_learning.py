@@ -71,7 +71,7 @@ def main() -> None:
     abstraction = build_abstraction(robot=args.robot, env=args.env)
     options = centroid_options(abstraction)
     picks = np.linspace(0, len(options) - 1, min(args.options, len(options))).round().astype(int)
-    planner = PlanarGuidePlanner(abstraction, base.physics.robot)
+    planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
     print("| profile | option | guide [m] | SAC steps | time [s] | success | stopped |")
     print("|---|---|---|---|---|---|---|")
     summary = {}
