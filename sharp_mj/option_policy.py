@@ -275,31 +275,43 @@ def _learn(
             device="cpu",
             verbose=0,
         )
-        if prof.warmup == "guided":
-            _guided_warmup(
-                model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed)
-            )
+        if prof.action == "residual":
+            # The policy starts as the guide follower: a zero correction, whatever the input.
+            with torch.no_grad():
+                for parameter in model.actor.mu.parameters():
+                    parameter.zero_()
     else:
         model = initial_model
         model.set_env(gym_env)
+    # A fine-tuned model, and a residual policy (which starts as the guide follower), are
+    # evaluated before learning: they may meet the criterion as they are.
+    evaluation = (
+        evaluate(model, eval_env, prof.eval_episodes)
+        if initial_model is not None or prof.action == "residual"
+        else None
+    )
+    met_already = evaluation is not None and _met(prof, evaluation)
+    if initial_model is None and prof.warmup == "guided" and not met_already:
+        _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     history: list[tuple[int, float, float]] = []
     steps = 0
     stopped: Literal["criterion", "step_cap", "deadline"] = "step_cap"
-    evaluation = (
-        evaluate(model, eval_env, prof.eval_episodes) if initial_model is not None else None
-    )
     if evaluation is not None:
         history.append((0, evaluation.success_rate, evaluation.mean_return))
+        if on_evaluation is not None:
+            on_evaluation(0, evaluation)
         if _met(prof, evaluation):
             return LearningResult(
                 model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion"
             )
+    best = _Best(model, evaluation, 0)
     while steps < prof.max_steps:
         chunk = min(prof.eval_every, prof.max_steps - steps)
         model.learn(chunk, reset_num_timesteps=False)
         steps += chunk
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
         history.append((steps, evaluation.success_rate, evaluation.mean_return))
+        best.offer(model, evaluation, steps)
         if on_evaluation is not None:
             on_evaluation(steps, evaluation)
         if _met(prof, evaluation):
@@ -309,9 +321,40 @@ def _learn(
             stopped = "deadline"
             break
     assert evaluation is not None
+    if stopped != "criterion":
+        evaluation = best.restore(model, evaluation)
     return LearningResult(
         model, evaluation, steps, time.monotonic() - start, tuple(history), stopped
     )
+
+
+class _Best:
+    """The policy of the best evaluation so far (success rate, then return), as SB3's
+    ``EvalCallback`` keeps a best model: a run that ends on the step cap returns it."""
+
+    def __init__(self, model: SAC, evaluation: Evaluation | None, steps: int) -> None:
+        self.evaluation: Evaluation | None = None
+        self.state: dict[str, torch.Tensor] = {}
+        self.steps = steps
+        if evaluation is not None:
+            self.offer(model, evaluation, steps)
+
+    @staticmethod
+    def _key(ev: Evaluation) -> tuple[float, float]:
+        return (ev.success_rate, ev.mean_return)
+
+    def offer(self, model: SAC, evaluation: Evaluation, steps: int) -> None:
+        if self.evaluation is None or self._key(evaluation) > self._key(self.evaluation):
+            self.evaluation = evaluation
+            self.state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+            self.steps = steps
+
+    def restore(self, model: SAC, last: Evaluation) -> Evaluation:
+        """Put the best policy back into ``model``; its evaluation (``last`` if it is the best)."""
+        if self.evaluation is None or self._key(self.evaluation) <= self._key(last):
+            return last
+        model.policy.load_state_dict(self.state)
+        return self.evaluation
 
 
 def save_model(model: SAC, path: Path) -> Path:

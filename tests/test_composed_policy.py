@@ -146,3 +146,47 @@ def test_residual_option_task_adds_the_follower_inside_the_environment(tmp_path)
         if ts_d.last():
             break
     assert not np.allclose(direct.physics.configuration()[:2], option.initiation.center)
+
+
+def _option_environments(tmp_path, noise: float):
+    from sharp_mj.option_task import make_option_environment
+
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load(
+        "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": noise}
+    )
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (left, middle))
+    robot = base.physics.robot
+    reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
+    return [
+        make_option_environment(base, abstraction, reward, seed=s, residual=True) for s in (1, 2)
+    ]
+
+
+def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(tmp_path) -> None:
+    from sharp_mj.option_policy import learn_option, profile
+
+    train, evaluation = _option_environments(tmp_path, noise=0.0)
+    result = learn_option(train, evaluation, profile("fast", eval_episodes=5), seed=0)
+    assert result.steps == 0 and result.stopped == "criterion"
+    assert result.evaluation.success_rate == 1.0
+    assert result.evaluations[0][0] == 0
+
+
+def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -> None:
+    from sharp_mj.option_policy import learn_option, profile
+
+    train, evaluation = _option_environments(tmp_path, noise=1.0)
+    prof = profile(
+        "fast", eval_episodes=4, eval_every=150, max_steps=450, warmup_steps=100, threshold=1.01
+    )
+    result = learn_option(train, evaluation, prof, seed=0)
+    assert result.stopped == "step_cap" and result.steps == 450
+    assert [h[0] for h in result.evaluations] == [0, 150, 300, 450]
+    best = max(result.evaluations, key=lambda h: (h[1], h[2]))
+    assert (result.evaluation.success_rate, result.evaluation.mean_return) == best[1:]
+    # Here the untrained residual policy (a zero correction) evaluated best: its weights are back.
+    assert best[0] == 0
+    assert all(not p.any() for p in result.model.actor.mu.parameters())

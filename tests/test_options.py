@@ -167,3 +167,37 @@ def test_astar_chooses_by_learned_cost() -> None:
     via2 = plan_options(options, costs={"c0-1": 50.0}, **kwargs)
     assert [o.id for o in via1.options] == ["c0-1", "c1-3"]
     assert [o.id for o in via2.options] == ["c0-2", "c2-3"]
+
+
+@pytest.mark.parametrize("robot_name", ["husky", "limo"])
+def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp_path) -> None:
+    from sharp_mj import tasks
+    from sharp_mj.collision import CollisionChecker
+    from sharp_mj.maps import save_map
+    from tests.planner_maps import three_room_map
+
+    abstraction = three_room_abstraction(robot_name)
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load(robot_name, path, task_kwargs={"start": (2.0, 2.0), "goal": (10.0, 2.0)})
+    world = env.physics.world
+    robot = world.robot
+    planner = PlanarGuidePlanner(abstraction, robot, world=world)
+    exact = CollisionChecker(world)
+    for option in centroid_options(abstraction, 0.5):
+        guide = planner.plan(option, seed=0)
+        assert guide is not None and guide.configurations is not None, option.id
+        q = guide.configurations
+        assert q.shape == (len(guide.points), 3)
+        np.testing.assert_array_equal(q[:, :2], guide.points)
+        np.testing.assert_allclose(q[0, :2], option.initiation.center, atol=1e-9)
+        np.testing.assert_allclose(q[-1, :2], option.termination.center, atol=1e-9)
+        assert all(exact.is_free(c) for c in q), option.id  # the body, not only a disc
+        assert set(abstraction.alpha_many(guide.points).tolist()) <= set(option.allowed)
+        assert np.linalg.norm(np.diff(guide.points, axis=0), axis=1).max() < 0.5
+        # Passing a door along x, the base faces along x (forwards or backwards) in the door.
+        door_x = (option.initiation.center[0] + option.termination.center[0]) / 2  # 4 or 8 m
+        assert door_x in (pytest.approx(4.0, abs=0.3), pytest.approx(8.0, abs=0.3))
+        in_door = np.abs(q[:, 0] - door_x) < 0.15
+        assert in_door.any()
+        heading = np.abs(np.cos(q[in_door, 2]))
+        assert heading.min() > 0.8, (option.id, q[in_door])
