@@ -28,13 +28,12 @@ from sharp_mj.tasks.physics import RobotPhysics
 from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
 
 _START_TRIES = 200
-# A start's yaw lies within START_YAW_SPREAD of the guide's initial direction, forwards or
-# backwards (the wheeled bases drive either way): the configurations in which an earlier option
-# delivers the robot. A base placed across a door cannot turn there, and no composed policy
-# produces such a start.
-START_YAW_SPREAD = math.pi / 8
+# Option episodes start anywhere in the initiation set, with any yaw, where the robot is clear of
+# obstacles by START_MARGIN: the configurations in which an earlier option can deliver it (its
+# guide is epsilon-clear). A base placed across a door, which no composed policy produces and
+# which cannot turn there, is not a start.
+START_MARGIN = 0.1  # [m]
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
-_HEADING_LOOKAHEAD = 0.6  # [m] along the guide that define its initial direction
 # Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
 # 0.08 m per step along a guide, a skid-steer base that turns and lands short about 0.04 m.
 STEPS_PER_METRE = 40
@@ -165,6 +164,7 @@ class OptionTask(ReachTask):
         self._reward_fn = reward
         self._option = option
         self._fixed_start = start_configuration is not None
+        self._clear = CollisionChecker(checker.world, margin=START_MARGIN)
         self._residual = bool(residual)
         self._potential = 0.0
         self._obs_dim = len(option_observation(robot, abstraction, reward, start))
@@ -212,32 +212,17 @@ class OptionTask(ReachTask):
         region = self._option.initiation
         robot = self._robot
         centre = np.asarray(region.center)
-        heading = self._guide_heading()
         for _ in range(_START_TRIES):
             r = region.radius * math.sqrt(rng.random())
             angle = rng.uniform(-math.pi, math.pi)
             p = centre + r * np.array([math.cos(angle), math.sin(angle)])
-            yaw = (
-                heading
-                + (math.pi if rng.random() < 0.5 else 0.0)
-                + rng.uniform(-START_YAW_SPREAD, START_YAW_SPREAD)
-            )
-            q = self._configuration_at(robot, p, math.remainder(yaw, 2 * math.pi))
-            if region.contains(p, self._abstraction.alpha(q)) and self._checker.is_free(q):
+            q = self._configuration_at(robot, p, rng.uniform(-math.pi, math.pi))
+            if region.contains(p, self._abstraction.alpha(q)) and self._clear.is_free(q):
                 return q
-        return self._configuration_at(robot, centre, 0.0)
-
-    def _guide_heading(self) -> float:
-        """The guide's first yaw; for a position guide, the direction from its first point to its
-        point ``_HEADING_LOOKAHEAD`` on [rad]."""
         guide = self._reward_fn.guide
         if guide.configurations is not None:
-            return float(guide.configurations[0, 2])
-        points = guide.points
-        ahead = np.linalg.norm(points - points[0], axis=1) >= _HEADING_LOOKAHEAD
-        far = points[int(np.argmax(ahead))] if ahead.any() else points[-1]
-        d = far - points[0]
-        return math.atan2(float(d[1]), float(d[0])) if np.any(d) else 0.0
+            return np.array(guide.configurations[0], dtype=float)
+        return self._configuration_at(robot, centre, 0.0)
 
     def observation_spec(self, physics: RobotPhysics) -> collections.OrderedDict:
         return collections.OrderedDict(
