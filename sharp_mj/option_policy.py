@@ -56,6 +56,8 @@ class LearningProfile:
             evaluation return >= ``threshold``).
         threshold: The stopping threshold.
         max_steps: Step cap.
+        patience: Stop when this many evaluations in a row did not beat the best one so far
+            (``None``: never); the best policy is kept.
     """
 
     name: str
@@ -73,6 +75,7 @@ class LearningProfile:
     stop_on: Literal["success", "reward"]
     threshold: float
     max_steps: int
+    patience: int | None = None
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -109,6 +112,7 @@ PROFILES: dict[str, LearningProfile] = {
         stop_on="success",
         threshold=0.9,
         max_steps=30_000,
+        patience=5,
     ),
 }
 # ``fast`` with the paper's direct actions: the comparison point for the residual policies.
@@ -142,7 +146,7 @@ class LearningResult:
     steps: int
     wall_time_s: float
     evaluations: tuple[tuple[int, float, float], ...]  # (steps, success rate, mean return)
-    stopped: Literal["criterion", "step_cap", "deadline"]
+    stopped: Literal["criterion", "step_cap", "deadline", "no_progress"]
 
 
 def _gym(env: SharpEnvironment) -> RescaleAction:
@@ -295,7 +299,7 @@ def _learn(
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     history: list[tuple[int, float, float]] = []
     steps = 0
-    stopped: Literal["criterion", "step_cap", "deadline"] = "step_cap"
+    stopped: Literal["criterion", "step_cap", "deadline", "no_progress"] = "step_cap"
     if evaluation is not None:
         history.append((0, evaluation.success_rate, evaluation.mean_return))
         if on_evaluation is not None:
@@ -320,6 +324,9 @@ def _learn(
         if deadline is not None and time.monotonic() >= deadline:
             stopped = "deadline"
             break
+        if prof.patience is not None and len(history) - 1 - best.index >= prof.patience:
+            stopped = "no_progress"
+            break
     assert evaluation is not None
     if stopped != "criterion":
         evaluation = best.restore(model, evaluation)
@@ -336,6 +343,8 @@ class _Best:
         self.evaluation: Evaluation | None = None
         self.state: dict[str, torch.Tensor] = {}
         self.steps = steps
+        self.index = 0  # position of the best evaluation in the run's history
+        self._offers = 0
         if evaluation is not None:
             self.offer(model, evaluation, steps)
 
@@ -348,6 +357,8 @@ class _Best:
             self.evaluation = evaluation
             self.state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
             self.steps = steps
+            self.index = self._offers
+        self._offers += 1
 
     def restore(self, model: SAC, last: Evaluation) -> Evaluation:
         """Put the best policy back into ``model``; its evaluation (``last`` if it is the best)."""

@@ -201,3 +201,31 @@ def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp
         assert in_door.any()
         heading = np.abs(np.cos(q[in_door, 2]))
         assert heading.min() > 0.8, (option.id, q[in_door])
+
+
+def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None:
+    from sharp_mj import tasks
+    from sharp_mj.collision import CollisionChecker
+    from sharp_mj.maps import save_map
+    from sharp_mj.option_task import START_MARGIN, make_option_environment
+    from sharp_mj.pseudo_reward import PseudoReward
+    from tests.planner_maps import three_room_map
+
+    abstraction = three_room_abstraction("husky")
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load("husky", path, task_kwargs={"start": (2.0, 2.0), "goal": (10.0, 2.0)})
+    world = base.physics.world
+    option = centroid_options(abstraction, 0.5)[0]
+    guide = PlanarGuidePlanner(abstraction, world.robot, world=world).plan(option, seed=0)
+    env = make_option_environment(base, abstraction, PseudoReward(option, guide), seed=4)
+    clear = CollisionChecker(world, margin=START_MARGIN)
+    yaws = []
+    for _ in range(40):
+        env.reset()
+        q = env.physics.configuration()
+        assert option.initiation.contains(q[:2], abstraction.alpha(q))
+        assert clear.is_free(q)
+        yaws.append(q[2])
+    # Room centres leave every heading open: the starts cover the circle.
+    hist, _ = np.histogram(yaws, bins=4, range=(-np.pi, np.pi))
+    assert hist.min() >= 4, hist
