@@ -190,3 +190,23 @@ def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -
     # Here the untrained residual policy (a zero correction) evaluated best: its weights are back.
     assert best[0] == 0
     assert all(not p.any() for p in result.model.actor.mu.parameters())
+
+
+def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
+    from sharp_mj.option_policy import learn_option, profile
+
+    train, evaluation = _option_environments(tmp_path, noise=1.0)
+    prof = profile(
+        "fast",
+        eval_episodes=4,
+        eval_every=150,
+        max_steps=3000,
+        warmup_steps=100,
+        threshold=1.01,
+        patience=2,
+    )
+    result = learn_option(train, evaluation, prof, seed=0)
+    best = max(range(len(result.evaluations)), key=lambda i: result.evaluations[i][1:])
+    assert result.stopped == "no_progress"
+    assert len(result.evaluations) - 1 - best == 2  # two evaluations in a row without progress
+    assert result.steps < 3000
