@@ -56,8 +56,8 @@ class LearningProfile:
             evaluation return >= ``threshold``).
         threshold: The stopping threshold.
         max_steps: Step cap.
-        patience: Stop when this many evaluations in a row did not beat the best one so far
-            (``None``: never); the best policy is kept.
+        patience: Stop when this many evaluations in a row did not raise the best success rate
+            so far (``None``: never); the best policy is kept.
     """
 
     name: str
@@ -324,7 +324,7 @@ def _learn(
         if deadline is not None and time.monotonic() >= deadline:
             stopped = "deadline"
             break
-        if prof.patience is not None and len(history) - 1 - best.index >= prof.patience:
+        if prof.patience is not None and len(history) - 1 - best.success_index >= prof.patience:
             stopped = "no_progress"
             break
     assert evaluation is not None
@@ -343,7 +343,8 @@ class _Best:
         self.evaluation: Evaluation | None = None
         self.state: dict[str, torch.Tensor] = {}
         self.steps = steps
-        self.index = 0  # position of the best evaluation in the run's history
+        self.success_index = 0  # position in the run's history of the best success rate
+        self._best_success = -1.0
         self._offers = 0
         if evaluation is not None:
             self.offer(model, evaluation, steps)
@@ -357,7 +358,9 @@ class _Best:
             self.evaluation = evaluation
             self.state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
             self.steps = steps
-            self.index = self._offers
+        if evaluation.success_rate > self._best_success:
+            self._best_success = evaluation.success_rate
+            self.success_index = self._offers
         self._offers += 1
 
     def restore(self, model: SAC, last: Evaluation) -> Evaluation:

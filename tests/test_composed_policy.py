@@ -206,7 +206,9 @@ def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
         patience=2,
     )
     result = learn_option(train, evaluation, prof, seed=0)
-    best = max(range(len(result.evaluations)), key=lambda i: result.evaluations[i][1:])
+    successes = [h[1] for h in result.evaluations]
+    first_best = successes.index(max(successes))
     assert result.stopped == "no_progress"
-    assert len(result.evaluations) - 1 - best == 2  # two evaluations in a row without progress
+    # Two evaluations in a row did not raise the best success rate.
+    assert len(result.evaluations) - 1 - first_best == 2
     assert result.steps < 3000
