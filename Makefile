@@ -20,8 +20,12 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# SHARP on map S1, task 0, with the Husky and the shipped predictor weights: learns (or reuses,
+# from runs/library) the options of the plan, executes the composed policy 20 times under control
+# noise, and writes the recordings (.mcap, .rrd) under runs/recordings.
 demo: $(STAMP)
-	$(VENV)/bin/sharp demo --robot husky --env s1 --task 0 --out runs
+	$(VENV)/bin/sharp solve --robot husky --env s1 --task 0 --library runs/library \
+		--record-dir runs/recordings --json runs/demo/solve.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check $(SOURCES)
