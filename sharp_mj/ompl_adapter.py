@@ -51,6 +51,8 @@ from sharp_mj.planning_space import (
 
 ou.setLogLevel(ou.LOG_NONE)
 
+_ALLOC_TRIES = 8  # see _Geometry._alloc
+
 PLANNERS: Final[Mapping[str, Callable[[Any], Any]]] = MappingProxyType(
     {
         "rrt_connect": og.RRTConnect,
@@ -112,9 +114,29 @@ class _Geometry:
         d = self.dim
         return lambda s: np.array(s[0:d])
 
+    def _alloc(self) -> Any:
+        """``si.allocState()``, with the wrapper type of this space.
+
+        nanobind keys its wrappers by address. A wrapper of a state that C++ has freed can
+        still be alive (waiting for the garbage collector), and a new state allocated at the
+        same address then comes back as that stale wrapper, of another space's state type. Such
+        a state is kept aside (so the next allocation gets another address) and allocation is
+        retried.
+        """
+        wanted = ob.SE2StateType if self.space.is_se2 else ob.RealVectorStateType
+        stale = []
+        for _ in range(_ALLOC_TRIES):
+            s = self.si.allocState()
+            if isinstance(s, wanted):
+                return s
+            stale.append(s)
+        raise PlanningError(
+            f"OMPL returned {type(stale[-1]).__name__} states for a {wanted.__name__} space"
+        )
+
     def state(self, q: NDArray[np.float64]) -> Any:
         """A new OMPL state holding ``q``."""
-        s = self.si.allocState()
+        s = self._alloc()
         if self.space.is_se2:
             s.setXY(float(q[0]), float(q[1]))
             s.setYaw(float(q[2]))
@@ -126,7 +148,7 @@ class _Geometry:
         return float(self.ompl_space.distance(a, b))
 
     def interpolate(self, a: Any, b: Any, t: float) -> Any:
-        out = self.si.allocState()
+        out = self._alloc()
         self.ompl_space.interpolate(a, b, t, out)
         return out
 
@@ -154,7 +176,11 @@ class _CountingValidity:
             return False
 
     def __call__(self, state: Any) -> bool:
-        return self.check(self.to_array(state))
+        q = self.to_array(state)
+        # Drop the wrapper now: a kept exception's traceback reaches this frame, and a wrapper
+        # that outlives its C++ state makes nanobind hand out stale wrappers (see _alloc).
+        del state
+        return self.check(q)
 
 
 def _check_options(planner: str, time_limit_s: float, seed: int, **positive: float | None) -> None:
