@@ -50,6 +50,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--budget", type=float, default=None, help="wall-clock budget [s]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--executions", type=int, default=20)
+    p.add_argument(
+        "--min-success",
+        type=float,
+        default=0.5,
+        help="options whose learned policy evaluates below this are planned around",
+    )
     p.add_argument("--library", type=Path, default=Path("runs/library"))
     p.add_argument("--weights", type=Path, default=None, help="critical-region predictor weights")
     p.add_argument("--json", type=Path, default=None, help="write the result here")
@@ -82,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     env = tasks.load(
         args.robot, args.map if args.map is not None else args.env, task_kwargs=_task_kwargs(args)
     )
+    if not 0.0 <= args.min_success <= 1.0:
+        raise TaskError(f"--min-success must lie in [0, 1], got {args.min_success}")
     settings = SolveSettings(
         options=args.options,
         radius=args.radius,
@@ -89,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         reward=args.reward,
         budget_s=args.budget,
         executions=args.executions,
+        min_success=args.min_success,
         seed=args.seed,
         library_dir=args.library,
         weights=args.weights,

@@ -82,3 +82,17 @@ def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path)
     assert result.status == "solved", result.reason
     assert all(result.learning[o]["steps"] > 0 for o in result.options_in_plan)
     assert result.success_rate >= 0.8, result.executions
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--min-success", "1.5"], "--min-success must lie in"),
+        (["--task", "1", "--start", "1,1"], "--start/--goal go with --map"),
+    ],
+)
+def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -> None:
+    from sharp_mj.cli import main
+
+    assert main(["solve", "--robot", "point", "--env", "s1", "--no-record", *extra]) == 2
+    assert message in capsys.readouterr().err

@@ -50,11 +50,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", choices=("fast", "paper"), default="fast")
     parser.add_argument("--budget", type=float, default=None, help="[s] per task")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--min-success", type=float, default=None, help="passed to sharp solve")
     parser.add_argument("--out", type=Path, default=Path("runs/solve_suite"))
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args(argv)
 
     folder = args.out / f"{args.robot}-{args.env}-{args.options}"
+    if args.min_success is not None:
+        folder = folder.with_name(f"{folder.name}-min{args.min_success:g}")
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
     for task in args.tasks:
@@ -78,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             ]
             if args.budget is not None:
                 command.append(f"--budget={args.budget}")
+            if args.min_success is not None:
+                command.append(f"--min-success={args.min_success}")
             if args.no_record:
                 command.append("--no-record")
             print("$", " ".join(command[2:]), flush=True)
