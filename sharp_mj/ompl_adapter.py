@@ -51,8 +51,6 @@ from sharp_mj.planning_space import (
 
 ou.setLogLevel(ou.LOG_NONE)
 
-_ALLOC_TRIES = 8  # see _Geometry._alloc
-
 PLANNERS: Final[Mapping[str, Callable[[Any], Any]]] = MappingProxyType(
     {
         "rrt_connect": og.RRTConnect,
@@ -114,29 +112,9 @@ class _Geometry:
         d = self.dim
         return lambda s: np.array(s[0:d])
 
-    def _alloc(self) -> Any:
-        """``si.allocState()``, with the wrapper type of this space.
-
-        nanobind keys its wrappers by address. A wrapper of a state that C++ has freed can
-        still be alive (waiting for the garbage collector), and a new state allocated at the
-        same address then comes back as that stale wrapper, of another space's state type. Such
-        a state is kept aside (so the next allocation gets another address) and allocation is
-        retried.
-        """
-        wanted = ob.SE2StateType if self.space.is_se2 else ob.RealVectorStateType
-        stale = []
-        for _ in range(_ALLOC_TRIES):
-            s = self.si.allocState()
-            if isinstance(s, wanted):
-                return s
-            stale.append(s)
-        raise PlanningError(
-            f"OMPL returned {type(stale[-1]).__name__} states for a {wanted.__name__} space"
-        )
-
     def state(self, q: NDArray[np.float64]) -> Any:
         """A new OMPL state holding ``q``."""
-        s = self._alloc()
+        s = self.si.allocState()
         if self.space.is_se2:
             s.setXY(float(q[0]), float(q[1]))
             s.setYaw(float(q[2]))
@@ -148,7 +126,7 @@ class _Geometry:
         return float(self.ompl_space.distance(a, b))
 
     def interpolate(self, a: Any, b: Any, t: float) -> Any:
-        out = self._alloc()
+        out = self.si.allocState()
         self.ompl_space.interpolate(a, b, t, out)
         return out
 
@@ -177,8 +155,9 @@ class _CountingValidity:
 
     def __call__(self, state: Any) -> bool:
         q = self.to_array(state)
-        # Drop the wrapper now: a kept exception's traceback reaches this frame, and a wrapper
-        # that outlives its C++ state makes nanobind hand out stale wrappers (see _alloc).
+        # Drop the wrapper now. A kept exception's traceback reaches this frame; a wrapper that
+        # outlived its C++ state would stay in nanobind's table, keyed by address, and a new
+        # state allocated there later would come back as that wrapper, of the wrong state type.
         del state
         return self.check(q)
 

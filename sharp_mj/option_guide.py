@@ -183,10 +183,38 @@ class PlanarGuidePlanner:
 
     def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None:
         """The guide of ``option``, or ``None`` if none exists (the option is infeasible)."""
-        guide = self._plan_positions(option, seed=seed, spacing=spacing)
+        in_states = _StateTest(
+            set(option.allowed), self._inside_distance(option.allowed), self.abstraction
+        )
+        step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
+        guide = self._plan_positions(option, in_states, seed=seed, step=step)
         if guide is None or self._world is None:
             return guide
-        return self._lift(option, guide, seed=seed, spacing=spacing)
+        return self._lift(option, guide, in_states, seed=seed, step=step)
+
+    def _solve(
+        self,
+        space: PlanningSpace,
+        valid: Callable[[NDArray[np.float64]], bool],
+        start: NDArray[np.float64],
+        goal: NDArray[np.float64],
+        *,
+        seed: int,
+        step: float,
+    ) -> tuple[NDArray[np.float64] | None, float]:
+        """One RRT-Connect attempt: the path (``None`` if unsolved) and the seconds it took."""
+        t0 = time.perf_counter()
+        result = plan_path(
+            space,
+            valid,
+            start,
+            goal,
+            planner="rrt_connect",
+            time_limit_s=self.time_limit_s,
+            seed=seed,
+            max_step=step,
+        )
+        return (np.array(result.path) if result.solved else None), time.perf_counter() - t0
 
     def _checker(self, margin: float) -> CollisionChecker:
         if margin not in self._checkers:
@@ -194,13 +222,11 @@ class PlanarGuidePlanner:
             self._checkers[margin] = CollisionChecker(self._world, margin=margin)
         return self._checkers[margin]
 
-    def _lift(self, option: Option, guide: Guide, *, seed: int, spacing: float | None) -> Guide:
+    def _lift(
+        self, option: Option, guide: Guide, in_states: _StateTest, *, seed: int, step: float
+    ) -> Guide:
         """Plan ``guide`` again in configuration space with the real footprint (module docs)."""
         pts = guide.points
-        step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
-        allowed = set(option.allowed)
-        inside = self._inside_distance(option.allowed)
-        occ = self.abstraction.occupancy
         first = _direction(pts[0], pts[min(3, len(pts) - 1)])
         last = _direction(pts[max(0, len(pts) - 4)], pts[-1])
         spent = guide.planning_time_s
@@ -211,80 +237,62 @@ class PlanarGuidePlanner:
             def valid(
                 q: NDArray[np.float64], checker: CollisionChecker = checker, margin: float = margin
             ) -> bool:
-                p = q[:2]
-                if self.abstraction.alpha(p) not in allowed:
-                    return False
-                if margin > 0.0:
-                    row, col = occ.cell_of(p)
-                    if inside[row, col] < margin:
-                        return False
-                return checker.is_free(q)
+                return in_states(q[:2], margin) and checker.is_free(q)
 
             starts = _headings(pts[0], first, valid)
             goals = _headings(pts[-1], last, valid)
             for start, goal in [(a, b) for a in starts for b in goals]:
-                t0 = time.perf_counter()
-                result = plan_path(
-                    self._lifted_space,
-                    valid,
-                    start,
-                    goal,
-                    planner="rrt_connect",
-                    time_limit_s=self.time_limit_s,
-                    seed=seed,
-                    max_step=step,
+                q, seconds = self._solve(
+                    self._lifted_space, valid, start, goal, seed=seed, step=step
                 )
-                spent += time.perf_counter() - t0
-                if result.solved:
-                    q = np.array(result.path)
+                spent += seconds
+                if q is not None:
                     return Guide(
                         option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
                     )
         return Guide(option.id, pts, guide.epsilon, spent)
 
     def _plan_positions(
-        self, option: Option, *, seed: int, spacing: float | None = None
+        self, option: Option, in_states: _StateTest, *, seed: int, step: float
     ) -> Guide | None:
         """The position guide: planned in the plane, centred (module docs)."""
         start = np.asarray(option.initiation.center, dtype=float)
         goal = np.asarray(option.termination.center, dtype=float)
-        allowed = set(option.allowed)
-        inside = self._inside_distance(option.allowed)
-        occ = self.abstraction.occupancy
-        step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
         spent = 0.0
         for fraction in FALLBACKS:
             need = self._inscribed + fraction * self.epsilon
             margin = fraction * self.state_margin
 
             def valid(p: NDArray[np.float64], need: float = need, margin: float = margin) -> bool:
-                if self.clearance_at(p) < need or self.abstraction.alpha(p) not in allowed:
-                    return False
-                if margin <= 0.0:
-                    return True
-                row, col = occ.cell_of(p)
-                return bool(inside[row, col] >= margin)
+                return self.clearance_at(p) >= need and in_states(p, margin)
 
-            t0 = time.perf_counter()
-            result = plan_path(
-                self._space,
-                valid,
-                start,
-                goal,
-                planner="rrt_connect",
-                time_limit_s=self.time_limit_s,
-                seed=seed,
-                max_step=step,
-            )
-            spent += time.perf_counter() - t0
-            if result.solved:
+            path, seconds = self._solve(self._space, valid, start, goal, seed=seed, step=step)
+            spent += seconds
+            if path is not None:
                 t0 = time.perf_counter()
-                points = self.centre(np.array(result.path), valid, step)
+                points = self.centre(path, valid, step)
                 if not all(valid(p) for p in points):
-                    points = np.array(result.path)  # centring cut a corner: keep the plan
+                    points = path  # centring cut a corner: keep the plan
                 spent += time.perf_counter() - t0
                 return Guide(option.id, points, fraction * self.epsilon, spent)
         return None
+
+
+@dataclass(frozen=True, eq=False)
+class _StateTest:
+    """Whether a position lies in an option's allowed states, ``margin`` [m] from the others."""
+
+    allowed: set[int]
+    inside: NDArray[np.float64]  # distance to the nearest foreign state, per cell
+    abstraction: Abstraction
+
+    def __call__(self, p: NDArray[np.float64], margin: float) -> bool:
+        if self.abstraction.alpha(p) not in self.allowed:
+            return False
+        if margin <= 0.0:
+            return True
+        row, col = self.abstraction.occupancy.cell_of(p)
+        return bool(self.inside[row, col] >= margin)
 
 
 def _headings(

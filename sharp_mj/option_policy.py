@@ -308,14 +308,14 @@ def _learn(
             return LearningResult(
                 model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion"
             )
-    best = _Best(model, evaluation, 0)
+    best = _Best(model, evaluation)
     while steps < prof.max_steps:
         chunk = min(prof.eval_every, prof.max_steps - steps)
         model.learn(chunk, reset_num_timesteps=False)
         steps += chunk
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
         history.append((steps, evaluation.success_rate, evaluation.mean_return))
-        best.offer(model, evaluation, steps)
+        best.offer(model, evaluation)
         if on_evaluation is not None:
             on_evaluation(steps, evaluation)
         if _met(prof, evaluation):
@@ -324,7 +324,7 @@ def _learn(
         if deadline is not None and time.monotonic() >= deadline:
             stopped = "deadline"
             break
-        if prof.patience is not None and len(history) - 1 - best.success_index >= prof.patience:
+        if prof.patience is not None and _since_best_success(history) >= prof.patience:
             stopped = "no_progress"
             break
     assert evaluation is not None
@@ -335,33 +335,30 @@ def _learn(
     )
 
 
+def _since_best_success(history: list[tuple[int, float, float]]) -> int:
+    """Evaluations since the first one with the highest success rate so far."""
+    successes = [h[1] for h in history]
+    return len(successes) - 1 - successes.index(max(successes))
+
+
 class _Best:
     """The policy of the best evaluation so far (success rate, then return), as SB3's
     ``EvalCallback`` keeps a best model: a run that ends on the step cap returns it."""
 
-    def __init__(self, model: SAC, evaluation: Evaluation | None, steps: int) -> None:
+    def __init__(self, model: SAC, evaluation: Evaluation | None) -> None:
         self.evaluation: Evaluation | None = None
         self.state: dict[str, torch.Tensor] = {}
-        self.steps = steps
-        self.success_index = 0  # position in the run's history of the best success rate
-        self._best_success = -1.0
-        self._offers = 0
         if evaluation is not None:
-            self.offer(model, evaluation, steps)
+            self.offer(model, evaluation)
 
     @staticmethod
     def _key(ev: Evaluation) -> tuple[float, float]:
         return (ev.success_rate, ev.mean_return)
 
-    def offer(self, model: SAC, evaluation: Evaluation, steps: int) -> None:
+    def offer(self, model: SAC, evaluation: Evaluation) -> None:
         if self.evaluation is None or self._key(evaluation) > self._key(self.evaluation):
             self.evaluation = evaluation
             self.state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
-            self.steps = steps
-        if evaluation.success_rate > self._best_success:
-            self._best_success = evaluation.success_rate
-            self.success_index = self._offers
-        self._offers += 1
 
     def restore(self, model: SAC, last: Evaluation) -> Evaluation:
         """Put the best policy back into ``model``; its evaluation (``last`` if it is the best)."""

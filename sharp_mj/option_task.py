@@ -163,8 +163,12 @@ class OptionTask(ReachTask):
         self._abstraction = abstraction
         self._reward_fn = reward
         self._option = option
-        self._fixed_start = start_configuration is not None
-        self._clear = CollisionChecker(checker.world, margin=START_MARGIN)
+        # Only sampled starts need the inflated checker (a copy of the world's model).
+        self._clear = (
+            None
+            if start_configuration is not None
+            else CollisionChecker(checker.world, margin=START_MARGIN)
+        )
         self._residual = bool(residual)
         self._potential = 0.0
         self._obs_dim = len(option_observation(robot, abstraction, reward, start))
@@ -207,7 +211,7 @@ class OptionTask(ReachTask):
 
     # -- episodes --------------------------------------------------------------------------------
     def _sample_start(self, rng: np.random.Generator) -> NDArray[np.float64]:
-        if self._fixed_start:
+        if self._clear is None:
             return super()._sample_start(rng)
         region = self._option.initiation
         robot = self._robot

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from sharp_mj.abstraction import build_abstraction
+from sharp_mj.abstraction import Abstraction, build_abstraction
 from sharp_mj.exceptions import WeightsError
 from sharp_mj.maps import OccupancyMap
 from sharp_mj.predictor import CriticalRegionPredictor, default_weights_path
@@ -46,12 +46,15 @@ def test_shipped_weights_are_small_and_describe_their_training(
     assert meta["training_time_s"] <= 3600
 
 
-def test_door_of_a_two_room_map_becomes_a_region(
+@pytest.fixture
+def two_room_abstraction(
     shipped: CriticalRegionPredictor, two_room_map: OccupancyMap, tmp_path: Path
-) -> None:
-    abstraction = build_abstraction(
-        robot="husky", env=two_room_map, use_cache=False, cache_dir=tmp_path
-    )
+) -> Abstraction:
+    return build_abstraction(robot="husky", env=two_room_map, use_cache=False, cache_dir=tmp_path)
+
+
+def test_door_of_a_two_room_map_becomes_a_region(two_room_abstraction: Abstraction) -> None:
+    abstraction = two_room_abstraction
     regions = abstraction.region_labels
     door = regions[44:57, 74:76]  # the opening of the conftest map
     assert (door >= 0).any(), "no critical region at the door"
@@ -71,12 +74,8 @@ def test_door_of_a_two_room_map_becomes_a_region(
         assert abstraction.alpha(abstraction.interface(i, j)) in (i, j)
 
 
-def test_alpha_is_the_partition_lookup(
-    shipped: CriticalRegionPredictor, two_room_map: OccupancyMap, tmp_path: Path
-) -> None:
-    abstraction = build_abstraction(
-        robot="husky", env=two_room_map, use_cache=False, cache_dir=tmp_path
-    )
+def test_alpha_is_the_partition_lookup(two_room_abstraction: Abstraction) -> None:
+    abstraction = two_room_abstraction
     occ = abstraction.occupancy
     rng = np.random.default_rng(0)
     xmin, xmax, ymin, ymax = occ.bounds
