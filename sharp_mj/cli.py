@@ -22,6 +22,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sharp_mj.replay.cli",
     "sharp_mj.predictor_cli",
     "sharp_mj.solve_cli",
+    "sharp_mj.bench_cli",
 )
 
 

@@ -20,6 +20,7 @@ from sharp_mj.option_task import StateAbstraction, guide_follower_action, option
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
+from sharp_mj.solve_result import ExecutionResult
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -44,20 +45,6 @@ class Stage:
     reward: PseudoReward
     policy: Policy
     residual: bool = False
-
-
-@dataclass(frozen=True)
-class ExecutionResult:
-    """Outcome of one execution of a composed policy."""
-
-    status: str
-    steps: int
-    option_sequence: tuple[str, ...]
-    final_distance: float
-
-    @property
-    def success(self) -> bool:
-        return self.status == Status.REACHED_GOAL.value
 
 
 class ComposedPolicy:

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
 
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.option_task import OptionTask, guide_follower_action
@@ -239,7 +240,8 @@ def learn_option(
         eval_env: Option environment for evaluations (same option, other seeds).
         prof: The learning profile.
         seed: Seed of the learning stream (network initialisation, warm-up, SAC sampling).
-        deadline: ``time.monotonic()`` value after which learning stops at the next evaluation.
+        deadline: ``time.monotonic()`` value at which learning stops (between two SAC steps;
+            the policy is then evaluated once more).
         initial_model: Start from this model (fine-tuning) instead of a fresh one.
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
     """
@@ -311,8 +313,9 @@ def _learn(
     best = _Best(model, evaluation)
     while steps < prof.max_steps:
         chunk = min(prof.eval_every, prof.max_steps - steps)
-        model.learn(chunk, reset_num_timesteps=False)
-        steps += chunk
+        before = model.num_timesteps
+        model.learn(chunk, reset_num_timesteps=False, callback=_StopAt(deadline))
+        steps += model.num_timesteps - before
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
         history.append((steps, evaluation.success_rate, evaluation.mean_return))
         best.offer(model, evaluation)
@@ -333,6 +336,17 @@ def _learn(
     return LearningResult(
         model, evaluation, steps, time.monotonic() - start, tuple(history), stopped
     )
+
+
+class _StopAt(BaseCallback):
+    """Ends ``model.learn`` at a ``time.monotonic()`` deadline (never, for ``None``)."""
+
+    def __init__(self, deadline: float | None) -> None:
+        super().__init__()
+        self.deadline = deadline
+
+    def _on_step(self) -> bool:
+        return self.deadline is None or time.monotonic() < self.deadline
 
 
 def _since_best_success(history: list[tuple[int, float, float]]) -> int:

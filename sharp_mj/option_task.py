@@ -84,7 +84,7 @@ def guide_follower_action(
     """
     guide = reward.guide
     if guide.configurations is not None and robot.kind == "planar":
-        return _follow_configurations(robot, guide.configurations, q)
+        return follow_path(robot, guide.configurations, q)
     p = abstraction.position(q)
     points = guide.points
     aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
@@ -98,20 +98,29 @@ def guide_follower_action(
     return robot.clip_action(u)
 
 
-def _follow_configurations(
-    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64]
+def follow_path(
+    robot: Robot,
+    path: NDArray[np.float64],
+    q: NDArray[np.float64],
+    *,
+    lookahead: float = FOLLOW_LOOKAHEAD,
 ) -> NDArray[np.float64]:
-    """Step toward the guide configuration ``FOLLOW_LOOKAHEAD`` beyond the nearest one.
+    """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
 
-    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|``. The position step keeps the
-    direction to the look-ahead point (scaled down to the step bound, not clipped per axis), so
-    the control noise on a short step does not swing a wheeled base's heading.
+    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF).
+    The position step keeps the direction to the look-ahead point (scaled down to the step
+    bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
+    base's heading. ``path`` holds configurations of a planar robot.
     """
     d = path - q
-    d[:, 2] = np.remainder(d[:, 2] + math.pi, 2 * math.pi) - math.pi
     dxy = np.linalg.norm(d[:, :2], axis=1)
-    nearest = int(np.argmin(dxy + 0.5 * np.abs(d[:, 2])))
-    ahead = np.flatnonzero(dxy[nearest:] >= FOLLOW_LOOKAHEAD)
+    score = dxy
+    if "yaw" in robot.dof_names:
+        k = robot.dof_names.index("yaw")
+        d[:, k] = np.remainder(d[:, k] + math.pi, 2 * math.pi) - math.pi
+        score = dxy + 0.5 * np.abs(d[:, k])
+    nearest = int(np.argmin(score))
+    ahead = np.flatnonzero(dxy[nearest:] >= lookahead)
     aim = nearest + int(ahead[0]) if ahead.size else len(path) - 1
     u = d[aim].copy()
     bound = float(robot.step_bound[0])

@@ -10,6 +10,7 @@ recorded in every replay file.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from typing import Final, Literal
 
@@ -82,3 +83,13 @@ def as_generator(rng: np.random.Generator | int | None) -> np.random.Generator:
     if rng is None:
         return np.random.default_rng()
     return np.random.default_rng(_check_seed(rng))
+
+
+def derive_seed(root: int, name: str) -> int:
+    """A seed in ``[0, 2**31)`` for the named use of a run's root seed (e.g. ``"guide:o3"``).
+
+    Different names give independent seeds; the same root and name always give the same one.
+    """
+    sequence = np.random.SeedSequence([_check_seed(root), zlib.crc32(name.encode())])
+    state = sequence.generate_state(1)
+    return int(state[0] >> 1)

@@ -1,4 +1,4 @@
-"""``sharp solve``: run SHARP (Algorithm 1) on one task and execute the composed policy."""
+"""``sharp solve``: run SHARP (Algorithm 1) or a baseline on one task and execute its policy."""
 
 from __future__ import annotations
 
@@ -26,7 +26,14 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
-        "solve", help="learn a composed policy for one task with SHARP and execute it"
+        "solve",
+        help="learn a composed policy for one task with SHARP (or a baseline) and execute it",
+    )
+    p.add_argument(
+        "--method",
+        choices=("sharp", "sac", "rrt-replan"),
+        default="sharp",
+        help="SHARP, flat SAC or RRT-replan (docs/baselines.md)",
     )
     p.add_argument("--robot", default="husky")
     where = p.add_mutually_exclusive_group(required=True)
@@ -82,8 +89,9 @@ def _task_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from sharp_mj import tasks
+    from sharp_mj.methods import solve
     from sharp_mj.replay import metadata_for, new_run_id, open_run_recorder
-    from sharp_mj.solver import Solver, SolveSettings
+    from sharp_mj.solver import SolveSettings
 
     env = tasks.load(
         args.robot, args.map if args.map is not None else args.env, task_kwargs=_task_kwargs(args)
@@ -103,8 +111,12 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
     )
     name = args.env or Path(args.map).stem
-    run_id = new_run_id(f"solve-{args.robot}-{name}")
-    metadata = metadata_for(env, solver=_settings_json(settings), command=" ".join(sys.argv[1:]))
+    run_id = new_run_id(f"{args.method}-{args.robot}-{name}")
+    metadata = metadata_for(
+        env,
+        solver=_settings_json(settings) | {"method": args.method},
+        command=" ".join(sys.argv[1:]),
+    )
     start = time.monotonic()
 
     def progress(message: str) -> None:
@@ -118,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         record_all=args.record_all,
         enabled=not args.no_record,
     ) as recorder:
-        result = Solver(env, settings, recorder=recorder, progress=progress).solve()
+        result = solve(args.method, env, settings, recorder=recorder, progress=progress)
         recorder.finish(result.to_json())
     _summary(result)
     if not args.no_record:
@@ -143,7 +155,7 @@ def _summary(result: Any) -> None:
     from rich.table import Table
 
     table = Table(
-        title=f"SHARP: {result.status}" + (f" ({result.reason})" if result.reason else "")
+        title=f"{result.method}: {result.status}" + (f" ({result.reason})" if result.reason else "")
     )
     table.add_column("metric")
     table.add_column("value", justify="right")

@@ -13,18 +13,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
-import zlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from sharp_mj.abstraction import Abstraction, build_abstraction
-from sharp_mj.composed_policy import ComposedPolicy, ExecutionResult, Stage, execute
+from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.events import (
     NULL_RECORDER,
     AbstractionDescribed,
@@ -49,6 +47,8 @@ from sharp_mj.options import (
     synthesize_options,
 )
 from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.seeding import derive_seed
+from sharp_mj.solve_result import SolveResult, record_executions
 from sharp_mj.tasks.environment import SharpEnvironment
 
 Progress = Callable[[str], None]
@@ -88,35 +88,8 @@ class SolveSettings:
     min_success: float = 0.5
 
 
-@dataclass
-class SolveResult:
-    """What ``sharp solve`` reports (also written as JSON)."""
-
-    status: str
-    reason: str = ""
-    success_rate: float = 0.0
-    executions: list[dict[str, Any]] = field(default_factory=list)
-    mean_steps: float = math.nan
-    time_to_policy_s: float = math.nan
-    options_in_plan: list[str] = field(default_factory=list)
-    options_learned: list[str] = field(default_factory=list)
-    options_reused: list[str] = field(default_factory=list)
-    options_infeasible: list[str] = field(default_factory=list)
-    stage_times_s: dict[str, float] = field(default_factory=dict)
-    learning: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        data = asdict(self)
-        return json.loads(json.dumps(data, default=float, allow_nan=True))
-
-
 class BudgetExceeded(Exception):
     """The wall-clock budget ran out."""
-
-
-def _seed_for(root: int, name: str) -> int:
-    state = np.random.SeedSequence([root, zlib.crc32(name.encode())]).generate_state(1)
-    return int(state[0] >> 1)
 
 
 class Solver:
@@ -193,7 +166,7 @@ class Solver:
         self.guides = PlanarGuidePlanner(
             abstraction, self.robot, world=self.env.physics.world, epsilon=self.settings.epsilon
         )
-        result = SolveResult(status="running")
+        result = SolveResult(status="running", method="sharp")
         try:
             policy = self._refine(options, result)
         except BudgetExceeded:
@@ -352,7 +325,9 @@ class Solver:
             )
         self._check_budget()
         t = time.monotonic()
-        planned = self.guides.plan(option, seed=_seed_for(self.settings.seed, f"guide:{option.id}"))
+        planned = self.guides.plan(
+            option, seed=derive_seed(self.settings.seed, f"guide:{option.id}")
+        )
         self._timed("guides", t)
         if planned is None:
             self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
@@ -413,7 +388,7 @@ class Solver:
     def _learn(
         self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
     ) -> LearningResult:
-        seed = _seed_for(self.settings.seed, f"learn:{option.id}")
+        seed = derive_seed(self.settings.seed, f"learn:{option.id}")
         train = make_option_environment(
             self.env,
             self.abstraction,
@@ -458,13 +433,7 @@ class Solver:
     def _execute(self, policy: ComposedPolicy, result: SolveResult) -> None:
         self.env.set_recorder(self.recorder, kind="execution")
         self.env.task.set_next_episode(0)
-        runs: list[ExecutionResult] = [
-            execute(policy, self.env) for _ in range(self.settings.executions)
-        ]
-        result.executions = [asdict(r) | {"success": r.success} for r in runs]
-        successes = [r for r in runs if r.success]
-        result.success_rate = len(successes) / max(len(runs), 1)
-        result.mean_steps = float(np.mean([r.steps for r in successes])) if successes else math.nan
+        record_executions(result, lambda: execute(policy, self.env), self.settings.executions)
 
     # -- library ---------------------------------------------------------------------------------
     def _setting(self, abstraction: Abstraction) -> dict[str, Any]:
