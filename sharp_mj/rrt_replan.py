@@ -133,7 +133,7 @@ class RRTReplan:
             f: CollisionChecker(env.physics.world, margin=f * settings.epsilon) for f in FALLBACKS
         }
         self.plans = 0
-        self.replans = 0
+        self.replans: list[str] = []  # why each replan happened: "off the plan" or "no progress"
         self.attempts = 0
         self.planning_time_s = 0.0
 
@@ -190,11 +190,8 @@ class RRTReplan:
                 best, since = (nearest, 0) if nearest > best else (best, since + 1)
                 off = distance[nearest] > self.settings.deviation
                 if not ts.last() and (off or since >= self.settings.stall_steps):
-                    self.replans += 1
-                    self.progress(
-                        f"  replanning at step {env.steps} "
-                        f"({'off the plan' if off else 'no progress'})"
-                    )
+                    self.replans.append("off the plan" if off else "no progress")
+                    self.progress(f"  replanning at step {env.steps} ({self.replans[-1]})")
                     break
             segments.append(path if ts.last() else path[: best + 1])
         return segments if env.status is Status.REACHED_GOAL else None
@@ -218,7 +215,8 @@ class RRTReplan:
         result.learning["rrt-replan"] = {
             "attempts": self.attempts,
             "plans": self.plans,
-            "replans": self.replans,
+            "replans": len(self.replans),
+            "off_plan_replans": self.replans.count("off the plan"),
             "planning_time_s": self.planning_time_s,
         }
         result.stage_times_s = {
