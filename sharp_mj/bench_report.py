@@ -133,6 +133,7 @@ def _plot_solved_vs_time(runs: Sequence[Mapping[str, Any]], out: Path) -> list[P
         ax.set_ylabel("fraction of tasks solved")
         ax.set_ylim(-0.02, 1.02)
         ax.set_xscale("symlog", linthresh=1.0)
+        ax.set_xlim(0.0, budget)
         ax.set_title(f"{robot} on {env.upper()} (noise {noise})")
         ax.legend(loc="lower right")
         fig.tight_layout()
@@ -151,6 +152,7 @@ def _plot_steps_success(runs: Sequence[Mapping[str, Any]], out: Path) -> Path:
     methods = _methods(runs)
     width = 0.8 / max(len(methods), 1)
     fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(groups)), 3.8))
+    labelled: set[str] = set()
     for k, method in enumerate(methods):
         for g, group in enumerate(groups):
             row = next(
@@ -165,7 +167,9 @@ def _plot_steps_success(runs: Sequence[Mapping[str, Any]], out: Path) -> Path:
                 continue
             x = g + (k - (len(methods) - 1) / 2) * width
             height = row["mean_steps"] if _finite(row["mean_steps"]) else 0.0
-            ax.bar(x, height, width, color=COLOURS.get(method), label=method if g == 0 else None)
+            label = None if method in labelled else method
+            labelled.add(method)
+            ax.bar(x, height, width, color=COLOURS.get(method), label=label)
             rate = row["mean_success_rate"]
             ax.text(x, height, _fmt(rate, "{:.0%}"), ha="center", va="bottom", fontsize=7)
     ax.set_xticks(
