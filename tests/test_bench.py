@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib.image
@@ -152,13 +153,16 @@ def test_bench_cli_reports_bad_input(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["bench", "report", str(tmp_path / "missing.jsonl"), "-o", str(tmp_path)]) == 2
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(600)
 def test_ray_backend_runs_a_two_cell_grid_on_a_local_ray(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     results = tmp_path / "results.jsonl"
+    # Ray's workers run at a low priority: a generous budget keeps the result independent of
+    # what else the machine runs (on an idle machine each run takes a few seconds).
+    cells = [replace(c, budget_s=600.0) for c in _rrt_cells([0, 1])]
     try:
         state = run_bench(
-            _rrt_cells([0, 1]),
+            cells,
             results,
             out_dir=tmp_path,
             workers=2,
