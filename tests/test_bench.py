@@ -26,7 +26,10 @@ QUICK = bench_profile("quick")
 
 
 def _rrt_cells(tasks: list[int]) -> list:
-    return grid(methods=["rrt-replan"], robots=["point"], envs=["s1"], profile=QUICK, tasks=tasks)
+    """RRT-replan runs of the point robot on S1 (a few seconds each), with a budget generous
+    enough that the outcome does not depend on the machine's load."""
+    cells = grid(methods=["rrt-replan"], robots=["point"], envs=["s1"], profile=QUICK, tasks=tasks)
+    return [replace(c, budget_s=600.0) for c in cells]
 
 
 def test_grid_orders_chains_by_task_and_validates_names() -> None:
@@ -157,9 +160,7 @@ def test_bench_cli_reports_bad_input(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_ray_backend_runs_a_two_cell_grid_on_a_local_ray(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     results = tmp_path / "results.jsonl"
-    # Ray's workers run at a low priority: a generous budget keeps the result independent of
-    # what else the machine runs (on an idle machine each run takes a few seconds).
-    cells = [replace(c, budget_s=600.0) for c in _rrt_cells([0, 1])]
+    cells = _rrt_cells([0, 1])  # Ray's workers run at a low priority (nice 15)
     try:
         state = run_bench(
             cells,
