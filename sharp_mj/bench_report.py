@@ -45,7 +45,7 @@ def summary_rows(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for (robot, env, noise, method), group in sorted(
         _group(runs, "robot", "env", "noise", "method").items(),
-        key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]), _rank(kv[0][3])),
+        key=lambda kv: (kv[0][0], kv[0][1], noise_order(kv[0][2]), _rank(kv[0][3])),
     ):
         solved = [r for r in group if _solved(r)]
         times = [float(r["time_to_policy_s"]) for r in solved]
@@ -68,6 +68,17 @@ def summary_rows(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def noise_order(noise: Any) -> float:
+    """Sort key of a noise level: ``0x`` < ``default`` (``1x``) < ``2x``; deltas after those."""
+    text = str(noise).lower()
+    if text == "default":
+        return 1.0
+    try:
+        return float(text[:-1]) if text.endswith("x") else 1000.0 + float(text)
+    except ValueError:
+        return 2000.0
 
 
 def _rank(method: str) -> int:
@@ -102,14 +113,15 @@ def markdown_table(runs: Sequence[Mapping[str, Any]]) -> str:
         )
     lines += [
         "",
-        "| run | status | time to policy [s] | success rate | mean steps | wall [s] |",
-        "|---|---|---|---|---|---|",
+        "| run | status | time to policy [s] | success rate | mean steps | wall [s] | reason |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in sorted(runs, key=lambda r: r["key"]):
         lines.append(
             f"| {r['key']} | {r['status']} | {_fmt(r.get('time_to_policy_s', math.nan), '{:.1f}')} "
             f"| {_fmt(r.get('success_rate', math.nan), '{:.0%}') if _solved(r) else '-'} "
-            f"| {_fmt(r.get('mean_steps', math.nan), '{:.0f}')} | {_fmt(r.get('wall_s', math.nan), '{:.0f}')} |"
+            f"| {_fmt(r.get('mean_steps', math.nan), '{:.0f}')} | {_fmt(r.get('wall_s', math.nan), '{:.0f}')} "
+            f"| {r.get('reason', '')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -148,7 +160,10 @@ def _plot_steps_success(runs: Sequence[Mapping[str, Any]], out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     rows = summary_rows(runs)
-    groups = sorted({(r["robot"], r["env"], r["noise"]) for r in rows}, key=str)
+    groups = sorted(
+        {(r["robot"], r["env"], r["noise"]) for r in rows},
+        key=lambda g: (g[0], g[1], noise_order(g[2])),
+    )
     methods = _methods(runs)
     width = 0.8 / max(len(methods), 1)
     fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(groups)), 3.8))
