@@ -317,7 +317,14 @@ class _Backend:
                 raise BenchError("--backend ray needs Ray: pip install 'sharp-mj[ray]'") from None
             if not ray.is_initialized():
                 if address is None:
-                    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+                    # Benchmark runs are the job, not background work: Ray's default worker
+                    # niceness (15) would let any other process on the machine starve them.
+                    ray.init(
+                        num_cpus=workers,
+                        include_dashboard=False,
+                        log_to_driver=False,
+                        _system_config={"worker_niceness": 0},
+                    )
                 else:
                     ray.init(address=address, log_to_driver=False)
             self.remote = ray.remote(num_cpus=1)(run_cell)

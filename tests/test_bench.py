@@ -160,7 +160,7 @@ def test_bench_cli_reports_bad_input(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_ray_backend_runs_a_two_cell_grid_on_a_local_ray(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     results = tmp_path / "results.jsonl"
-    cells = _rrt_cells([0, 1])  # Ray's workers run at a low priority (nice 15)
+    cells = _rrt_cells([0, 1])
     try:
         state = run_bench(
             cells,
