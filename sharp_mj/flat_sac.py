@@ -173,9 +173,11 @@ def solve_flat_sac(
     result.status = "solved"
     result.time_to_policy_s = elapsed
     controller = SACController(learned.model, env)
-    t = time.monotonic()
-    env.set_recorder(recorder, kind="execution")
-    env.task.set_next_episode(0)
-    record_executions(result, lambda: execute_controller(controller, env), executions)
-    result.stage_times_s["execution"] = time.monotonic() - t
+    record_executions(
+        result,
+        env,
+        lambda env: execute_controller(controller, env),
+        executions=executions,
+        recorder=recorder,
+    )
     return result

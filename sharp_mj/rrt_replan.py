@@ -141,7 +141,7 @@ class RRTReplan:
     def plan(self, q: NDArray[np.float64], deadline: float | None) -> NDArray[np.float64] | None:
         """An RRT plan from ``q`` to the goal (with the epsilon fallbacks), or ``None``."""
         goal = np.asarray(self.env.task.goal.configuration, dtype=float)
-        for fraction, checker in self._checkers.items():
+        for checker in self._checkers.values():
             limit = self.settings.plan_time_s
             if deadline is not None:
                 limit = min(limit, deadline - time.monotonic())
@@ -161,8 +161,6 @@ class RRTReplan:
             self.planning_time_s += result.planning_time_s
             if result.solved:
                 return np.array(result.path)
-            if fraction == FALLBACKS[-1]:
-                break
         return None
 
     # -- the plan-execute loop -------------------------------------------------------------------
@@ -230,9 +228,11 @@ class RRTReplan:
         result.status = "solved"
         result.time_to_policy_s = elapsed
         follower = PathFollower(self.robot, solution, lookahead=self.settings.lookahead)
-        t = time.monotonic()
-        self.env.set_recorder(self.recorder, kind="execution")
-        self.env.task.set_next_episode(0)
-        record_executions(result, lambda: execute_controller(follower, self.env), self.executions)
-        result.stage_times_s["execution"] = time.monotonic() - t
+        record_executions(
+            result,
+            self.env,
+            lambda env: execute_controller(follower, env),
+            executions=self.executions,
+            recorder=self.recorder,
+        )
         return result

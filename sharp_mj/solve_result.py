@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
@@ -15,17 +16,17 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
-
-# Statuses of a run. ``solved``: a policy exists (and was executed); ``timeout``: the budget ran
-# out first; ``no_plan``: the method proved it cannot produce one (with ``reason``).
-RUN_STATUSES = ("solved", "timeout", "no_plan")
 
 
 @dataclass
 class SolveResult:
     """What ``sharp solve`` reports (also written as JSON).
+
+    ``status``: ``solved`` (a policy exists and was executed), ``timeout`` (the budget ran out
+    first) or ``no_plan`` (the method cannot produce one; ``reason`` says why).
 
     ``time_to_policy_s`` counts everything from reading the map to a finished policy; the
     ``stage_times_s`` split it (and the executions after it) by stage.
@@ -82,11 +83,25 @@ def execute_controller(controller: Controller, env: SharpEnvironment) -> Executi
 
 
 def record_executions(
-    result: SolveResult, run: Callable[[], ExecutionResult], executions: int
+    result: SolveResult,
+    env: SharpEnvironment,
+    execute_one: Callable[[SharpEnvironment], ExecutionResult],
+    *,
+    executions: int,
+    recorder: Recorder = NULL_RECORDER,
 ) -> None:
-    """Run ``executions`` executions and store them with their success rate and mean steps."""
-    runs: Sequence[ExecutionResult] = [run() for _ in range(executions)]
+    """Execute a policy ``executions`` times on the real task ``env`` and store the outcome.
+
+    Every method's executions are the task's episodes 0, 1, ... (the same start perturbations
+    and noise for every method), recorded as ``execution`` episodes. Stores the executions, their
+    success rate, the mean steps of the successful ones, and ``stage_times_s["execution"]``.
+    """
+    start = time.monotonic()
+    env.set_recorder(recorder, kind="execution")
+    env.task.set_next_episode(0)
+    runs: Sequence[ExecutionResult] = [execute_one(env) for _ in range(executions)]
     result.executions = [asdict(r) | {"success": r.success} for r in runs]
     successes = [r for r in runs if r.success]
     result.success_rate = len(successes) / max(len(runs), 1)
     result.mean_steps = float(np.mean([r.steps for r in successes])) if successes else math.nan
+    result.stage_times_s["execution"] = time.monotonic() - start

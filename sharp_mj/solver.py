@@ -179,10 +179,14 @@ class Solver:
             return result
         result.time_to_policy_s = time.monotonic() - self._start
         result.status = "solved"
-        t = time.monotonic()
-        self._execute(policy, result)
-        self._timed("execution", t)
         result.stage_times_s = dict(self._times)
+        record_executions(
+            result,
+            self.env,
+            lambda env: execute(policy, env),
+            executions=self.settings.executions,
+            recorder=self.recorder,
+        )
         return result
 
     def _refine(self, options: list[Option], result: SolveResult) -> ComposedPolicy | None:
@@ -428,12 +432,6 @@ class Solver:
             )
         finally:
             self._timed("learning", t)
-
-    # -- execution -------------------------------------------------------------------------------
-    def _execute(self, policy: ComposedPolicy, result: SolveResult) -> None:
-        self.env.set_recorder(self.recorder, kind="execution")
-        self.env.task.set_next_episode(0)
-        record_executions(result, lambda: execute(policy, self.env), self.settings.executions)
 
     # -- library ---------------------------------------------------------------------------------
     def _setting(self, abstraction: Abstraction) -> dict[str, Any]:
