@@ -15,7 +15,7 @@ import json
 import os
 import warnings
 from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -47,6 +47,9 @@ class LibraryEntry:
         policy_sha256: Digest of the policy file.
         origin: How the policy came about (``"learned"``; later kinds such as ``"zero_shot"`` or
             ``"fine_tuned"`` use the same field).
+        handovers: Per preceding option, how this option fares from the states that option
+            hands over (:mod:`sharp_mj.handover`): ``success_rate``, ``mean_steps``, and, where
+            a fine-tuned copy takes over from it, ``policy_file`` and ``policy_sha256``.
     """
 
     option_id: str
@@ -61,6 +64,7 @@ class LibraryEntry:
     policy_file: str = ""
     policy_sha256: str = ""
     origin: str = "learned"
+    handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def file_sha256(path: Path) -> str:
@@ -131,7 +135,7 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
             if problem:
                 self.problems.append(problem)
                 continue
-            self._entries[option_id] = entry
+            self._entries[option_id] = self._checked_handovers(entry)
         for problem in self.problems:
             warnings.warn(problem, stacklevel=2)
 
@@ -144,6 +148,24 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
         if file_sha256(policy) != entry.policy_sha256:
             return f"{self.root}: policy of option {entry.option_id!r} does not match its sha256; relearning it"
         return None
+
+    def _checked_handovers(self, entry: LibraryEntry) -> LibraryEntry:
+        """``entry`` without the handovers whose fine-tuned policy is missing or damaged (they
+        are checked again, not loaded)."""
+        kept = {}
+        for predecessor, record in entry.handovers.items():
+            policy = record.get("policy_file")
+            if policy and (
+                not (self.root / policy).is_file()
+                or file_sha256(self.root / policy) != record.get("policy_sha256")
+            ):
+                self.problems.append(
+                    f"{self.root}: handover policy {predecessor!r} -> {entry.option_id!r} is "
+                    "missing or does not match its sha256; checking it again"
+                )
+                continue
+            kept[predecessor] = record
+        return entry if len(kept) == len(entry.handovers) else replace(entry, handovers=kept)
 
     # -- Mapping -------------------------------------------------------------------------------
     def __getitem__(self, option_id: str) -> LibraryEntry:
@@ -159,6 +181,21 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
     def policy_path(self, option_id: str) -> Path:
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in option_id)
         return self.root / "policies" / f"{safe}.zip"
+
+    def handover_policy_path(self, predecessor: str, option_id: str) -> Path:
+        path = self.policy_path(f"{predecessor}>{option_id}")
+        return path.with_name("handover-" + path.name)
+
+    def add_handover(self, option_id: str, predecessor: str, record: Mapping[str, Any]) -> None:
+        """Record how ``option_id`` fares when ``predecessor`` hands over (a fine-tuned policy
+        named in ``record`` must already be in place) and rewrite the manifest."""
+        entry = self._entries[option_id]
+        policy = record.get("policy_file")
+        if policy and file_sha256(self.root / policy) != record.get("policy_sha256"):
+            raise LibraryError(f"{self.root / policy}: does not match the recorded sha256")
+        handovers = {**entry.handovers, predecessor: dict(record)}
+        self._entries[option_id] = replace(entry, handovers=handovers)
+        self._write()
 
     def add(self, entry: LibraryEntry) -> None:
         """Record ``entry`` (its policy file must already be in place) and rewrite the manifest."""

@@ -297,7 +297,7 @@ def _learn(
         else None
     )
     met_already = evaluation is not None and _met(prof, evaluation)
-    if initial_model is None and prof.warmup == "guided" and not met_already:
+    if prof.warmup == "guided" and not met_already:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     history: list[tuple[int, float, float]] = []
     steps = 0

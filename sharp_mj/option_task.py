@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -142,6 +143,10 @@ class OptionTask(ReachTask):
         jitter: For the initial option, the real task's start perturbation.
         residual: Interpret actions as corrections of :func:`guide_follower_action`: the
             intended change is the follower's plus the given one (clipped to the step bound).
+        arrivals: Physics states (:meth:`RobotPhysics.state`) in which a preceding option
+            hands the robot over, moving; see :mod:`sharp_mj.handover`.
+        arrival_share: Share of episodes that start from one of ``arrivals`` (drawn uniformly)
+            instead of a sampled configuration at rest.
     """
 
     def __init__(
@@ -155,7 +160,13 @@ class OptionTask(ReachTask):
         start_configuration: ArrayLike | None = None,
         jitter: StartJitter | None = None,
         residual: bool = False,
+        arrivals: Sequence[NDArray[np.float64]] = (),
+        arrival_share: float = 0.0,
     ) -> None:
+        if not 0.0 <= arrival_share <= 1.0:
+            raise ValueError(f"arrival_share must lie in [0, 1], got {arrival_share}")
+        if arrival_share > 0.0 and not arrivals:
+            raise ValueError("arrival_share > 0 needs arrival states")
         option = reward.option
         robot = checker.world.robot
         centre = np.asarray(option.termination.center, dtype=float)
@@ -179,6 +190,9 @@ class OptionTask(ReachTask):
             else CollisionChecker(checker.world, margin=START_MARGIN)
         )
         self._residual = bool(residual)
+        self._arrivals = tuple(np.array(a, dtype=float) for a in arrivals)
+        self._arrival_share = float(arrival_share)
+        self._pending_state: NDArray[np.float64] | None = None
         self._potential = 0.0
         self._obs_dim = len(option_observation(robot, abstraction, reward, start))
 
@@ -220,6 +234,9 @@ class OptionTask(ReachTask):
 
     # -- episodes --------------------------------------------------------------------------------
     def _sample_start(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        if self._arrival_share > 0.0 and rng.random() < self._arrival_share:
+            self._pending_state = self._arrivals[int(rng.integers(len(self._arrivals)))]
+            return self._start  # at rest here for a moment; initialize_episode restores the state
         if self._clear is None:
             return super()._sample_start(rng)
         region = self._option.initiation
@@ -252,7 +269,10 @@ class OptionTask(ReachTask):
         return self._reward_fn(self._abstraction.position(q), self._abstraction.alpha(q))
 
     def initialize_episode(self, physics: RobotPhysics) -> None:
+        self._pending_state = None
         super().initialize_episode(physics)
+        if self._pending_state is not None:
+            physics.set_state(self._pending_state)
         self._potential = self._reward_fn.potential(
             self._abstraction.position(physics.configuration())
         )
@@ -290,9 +310,12 @@ def make_option_environment(
     start_configuration: ArrayLike | None = None,
     description: dict[str, Any] | None = None,
     residual: bool = False,
+    arrivals: Sequence[NDArray[np.float64]] = (),
+    arrival_share: float = 0.0,
 ) -> SharpEnvironment:
     """An environment for one option, sharing ``base``'s world, robot and noise (and, for an
-    initial option, its start perturbation); ``residual`` as in :class:`OptionTask`."""
+    initial option, its start perturbation); ``residual``, ``arrivals`` and ``arrival_share`` as
+    in :class:`OptionTask`."""
     world = base.physics.world
     task = OptionTask(
         checker=CollisionChecker(world),
@@ -303,6 +326,8 @@ def make_option_environment(
         start_configuration=start_configuration,
         jitter=base.task.jitter if start_configuration is not None else None,
         residual=residual,
+        arrivals=arrivals,
+        arrival_share=arrival_share,
     )
     robot = world.robot
     return SharpEnvironment(

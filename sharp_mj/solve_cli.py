@@ -63,6 +63,11 @@ def register(subparsers: Any) -> None:
         default=0.5,
         help="options whose learned policy evaluates below this are planned around",
     )
+    p.add_argument(
+        "--no-handover",
+        action="store_true",
+        help="skip checking options from the states their predecessor hands over",
+    )
     p.add_argument("--library", type=Path, default=Path("runs/library"))
     p.add_argument("--weights", type=Path, default=None, help="critical-region predictor weights")
     p.add_argument("--json", type=Path, default=None, help="write the result here")
@@ -106,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         budget_s=args.budget,
         executions=args.executions,
         min_success=args.min_success,
+        handover=not args.no_handover,
         seed=args.seed,
         library_dir=args.library,
         weights=args.weights,

@@ -45,6 +45,7 @@ class SolveResult:
     options_infeasible: list[str] = field(default_factory=list)
     stage_times_s: dict[str, float] = field(default_factory=dict)
     learning: dict[str, dict[str, Any]] = field(default_factory=dict)
+    handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)

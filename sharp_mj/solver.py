@@ -15,7 +15,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from sharp_mj.events import (
     Recorder,
 )
 from sharp_mj.exceptions import TaskError
+from sharp_mj.handover import arrival_states, check_handover
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, Guide, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
@@ -72,6 +73,8 @@ class SolveSettings:
         weights: Critical-region predictor weights (``None``: the shipped ones).
         min_success: An option whose learned policy succeeds less often in its evaluation is
             treated like an option without a guide: left out of the plan, which is recomputed.
+        handover: Check every option of the plan from the states its predecessor hands over
+            and fine-tune it where it falls short (:mod:`sharp_mj.handover`).
     """
 
     options: str = "centroid"
@@ -86,6 +89,7 @@ class SolveSettings:
     use_cache: bool = True
     weights: Path | None = None
     min_success: float = 0.5
+    handover: bool = True
 
 
 class BudgetExceeded(Exception):
@@ -239,6 +243,8 @@ class Solver:
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
                 stage = self._stage(option, start_q if option.kind == "initial" else None, result)
+                if stage is not None and stages and self.settings.handover:
+                    stage = self._handover(stages[-1], stage, start_q, result)
                 if stage is None:
                     blocked = self._blocked_by(option, plan)
                     if blocked is None:
@@ -389,6 +395,89 @@ class Solver:
             return None
         return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
 
+    # -- handover from the previous option ----------------------------------------------------
+    def _handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> Stage | None:
+        """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
+        needed), or ``None`` when it cannot take over reliably."""
+        before, after = previous.option.id, stage.option.id
+        record = self.library[after].handovers.get(before)
+        if record is None:
+            record = self._check_handover(previous, stage, start_q, result)
+        if record["success_rate"] < self.settings.min_success:
+            self.progress(
+                f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
+                "replanning without it"
+            )
+            return None
+        if record.get("policy_file"):
+            model = load_model(self.library.root / record["policy_file"])
+            return replace(stage, policy=model)  # type: ignore[arg-type]
+        return stage
+
+    def _check_handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> dict[str, Any]:
+        self._check_budget()
+        t = time.monotonic()
+        before, after = previous.option.id, stage.option.id
+        delivering = make_option_environment(
+            self.env,
+            self.abstraction,
+            previous.reward,
+            seed=derive_seed(self.settings.seed, f"arrive:{before}"),
+            start_configuration=start_q if previous.option.kind == "initial" else None,
+            residual=self._residual,
+        )
+        arrivals = arrival_states(delivering, previous.policy)
+
+        def environment(seed: int, share: float) -> Any:
+            return make_option_environment(
+                self.env,
+                self.abstraction,
+                stage.reward,
+                seed=seed,
+                residual=self._residual,
+                arrivals=arrivals,
+                arrival_share=share,
+            )
+
+        def report(steps: int, ev: Any) -> None:
+            self.progress(
+                f"  {before} -> {after}: {steps} SAC steps, success from the handover "
+                f"{ev.success_rate:.0%}, {time.monotonic() - self._start:.0f} s elapsed"
+            )
+
+        try:
+            check = check_handover(
+                before,
+                after,
+                arrivals,
+                model=load_model(self.library.root / self.library[after].policy_file),
+                environment=environment,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
+                deadline=self._deadline,
+                on_evaluation=report,
+            )
+        finally:
+            self._timed("handover", t)
+        result.handovers[f"{before} > {after}"] = check.summary()
+        if check.stopped == "deadline":
+            raise BudgetExceeded
+        record: dict[str, Any] = {
+            "success_rate": check.success_rate,
+            "mean_steps": check.mean_steps,
+            **check.summary(),
+        }
+        if check.model is not None:
+            path = save_model(check.model, self.library.handover_policy_path(before, after))
+            record["policy_file"] = str(path.relative_to(self.library.root))
+            record["policy_sha256"] = file_sha256(path)
+        self.library.add_handover(after, before, record)
+        return record
+
     def _learn(
         self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
     ) -> LearningResult:
@@ -461,8 +550,6 @@ def _region_key(region: Region) -> str:
 
 
 def _renamed(option: Option, new_id: str) -> Option:
-    from dataclasses import replace
-
     return replace(option, id=new_id)
 
 

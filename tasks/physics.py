@@ -116,6 +116,24 @@ class RobotPhysics(dm_mujoco.Physics):
         self.set_target(self.robot.normalize(q))
         mujoco.mj_forward(self.model.ptr, self.data.ptr)
 
+    def state(self) -> NDArray[np.float64]:
+        """A copy of the full integration state (positions, velocities, controller target)."""
+        state = np.empty_like(self._state)
+        mujoco.mj_getState(self.model.ptr, self.data.ptr, state, _STATE)
+        return state
+
+    def set_state(self, state: ArrayLike) -> None:
+        """Restore a state taken with :meth:`state`; the clock restarts at zero (an episode that
+        starts from it has its whole time limit)."""
+        values = np.asarray(state, dtype=float)
+        if values.shape != self._state.shape:
+            raise ValueError(
+                f"a state of this model has {self._state.size} values, got shape {values.shape}"
+            )
+        mujoco.mj_setState(self.model.ptr, self.data.ptr, values, _STATE)
+        self.data.ptr.time = 0.0
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
     def position(self) -> NDArray[np.float64]:
         """The point that goals constrain: ``(x, y)`` of a mobile base, the end effector of an arm."""
         if self.robot.kind == "arm":

@@ -31,7 +31,12 @@ def test_point_robot_solves_a_two_room_task_and_reuses_options(tmp_path: Path) -
         "learning",
         "guides",
         "planning",
+        "handover",
     }
+    # Every option was checked from the states its predecessor hands over.
+    plan = result.options_in_plan
+    assert set(result.handovers) == {f"{a} > {b}" for a, b in zip(plan, plan[1:], strict=False)}
+    assert all(h["arrivals"] > 0 for h in result.handovers.values())
 
     # A second task in the same rooms reuses the abstract option and learns only its own legs.
     env2 = tasks.load(

@@ -1,0 +1,202 @@
+"""Handover between options: physics states, arrival starts, the check and its fine-tuning."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sharp_mj import tasks
+from sharp_mj.handover import arrival_states, check_handover
+from sharp_mj.maps import save_map
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.option_policy import learn_option, profile
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import centroid_options
+from sharp_mj.pseudo_reward import PseudoReward
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+
+def _rooms(tmp_path: Path, robot: str, noise: float):
+    abstraction = three_room_abstraction(robot)
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load(
+        robot, path, task_kwargs={"start": (1.0, 2.0), "goal": (11.0, 2.0), "noise": noise}
+    )
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    by_states = {o.states: o for o in centroid_options(abstraction, 0.5)}
+    planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
+    rewards = [
+        PseudoReward(by_states[pair], planner.plan(by_states[pair], seed=0))
+        for pair in ((left, middle), (middle, right))
+    ]
+    return base, abstraction, rewards
+
+
+def test_a_physics_state_restores_motion_and_restarts_the_clock(tmp_path: Path) -> None:
+    env = tasks.load("husky", "s1", task_kwargs={"task_id": 0, "noise": 0.0})
+    env.reset()
+    for _ in range(5):
+        env.step(np.array([0.1, 0.0, 0.0]))
+    physics = env.physics
+    state, q, v = physics.state(), physics.configuration(), physics.velocity()
+    assert np.linalg.norm(v[:2]) > 0.1  # moving
+    for _ in range(5):
+        env.step(np.array([0.0, 0.1, 0.0]))
+    physics.set_state(state)
+    np.testing.assert_allclose(physics.configuration(), q)
+    np.testing.assert_allclose(physics.velocity(), v)
+    assert physics.time() == 0.0
+    with pytest.raises(ValueError, match="values"):
+        physics.set_state(state[:-1])
+
+
+def test_option_episodes_start_from_arrival_states_in_their_share(tmp_path: Path) -> None:
+    base, abstraction, (first, second) = _rooms(tmp_path, "point", noise=0.0)
+    delivering = make_option_environment(base, abstraction, first, seed=3)
+    delivering.reset()
+    for _ in range(4):
+        delivering.step(np.array([0.1, 0.05]))
+    arrival = delivering.physics.state()
+    q, v = delivering.physics.configuration(), delivering.physics.velocity()
+
+    always = make_option_environment(
+        base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=1.0
+    )
+    for _ in range(3):
+        always.reset()
+        np.testing.assert_allclose(always.physics.configuration(), q)
+        np.testing.assert_allclose(always.physics.velocity(), v)
+
+    half = make_option_environment(
+        base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=0.5
+    )
+    starts = []
+    for _ in range(20):
+        half.reset()
+        starts.append(np.allclose(half.physics.configuration(), q))
+    assert 3 <= sum(starts) <= 17  # both kinds of start occur
+    again = make_option_environment(
+        base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=0.5
+    )
+    repeat = []
+    for _ in range(20):
+        again.reset()
+        repeat.append(np.allclose(again.physics.configuration(), q))
+    assert repeat == starts  # the same seed draws the same starts
+
+    with pytest.raises(ValueError, match="arrival states"):
+        make_option_environment(base, abstraction, second, seed=4, arrival_share=0.5)
+
+
+def _follower_model(base, abstraction, reward):
+    """The residual policy before learning (a zero correction of the guide follower)."""
+    train, evaluation = (
+        make_option_environment(base, abstraction, reward, seed=s, residual=True) for s in (1, 2)
+    )
+    result = learn_option(train, evaluation, profile("fast", eval_episodes=3), seed=0)
+    assert result.steps == 0
+    return result.model
+
+
+def test_arrivals_lie_in_the_termination_set_and_a_good_successor_passes(tmp_path) -> None:
+    base, abstraction, (first, second) = _rooms(tmp_path, "point", noise=0.0)
+    model = _follower_model(base, abstraction, first)
+    delivering = make_option_environment(base, abstraction, first, seed=5, residual=True)
+    arrivals = arrival_states(delivering, model, count=4, episodes=6)
+    assert len(arrivals) == 4
+    physics = delivering.physics
+    for state in arrivals:
+        physics.set_state(state)
+        assert first.option.termination.contains(
+            physics.position(), abstraction.alpha(physics.configuration())
+        )
+
+    def environment(seed: int, share: float):
+        return make_option_environment(
+            base, abstraction, second, seed=seed, residual=True, arrivals=arrivals,
+            arrival_share=share,
+        )  # fmt: skip
+
+    check = check_handover(
+        first.option.id,
+        second.option.id,
+        arrivals,
+        model=model,
+        environment=environment,
+        prof=profile("fast", eval_episodes=4),
+        seed=0,
+    )
+    assert check.success_before == 1.0 and check.success_rate == 1.0
+    assert check.model is None and check.steps == 0 and check.success_after is None
+
+
+def test_a_successor_below_the_criterion_is_fine_tuned_from_the_arrivals(tmp_path) -> None:
+    base, abstraction, (first, second) = _rooms(tmp_path, "point", noise=1.0)
+    model = _follower_model(base, abstraction, first)
+    delivering = make_option_environment(base, abstraction, first, seed=5, residual=True)
+    arrivals = arrival_states(delivering, model, count=3, episodes=10)
+    assert arrivals
+
+    def environment(seed: int, share: float):
+        return make_option_environment(
+            base, abstraction, second, seed=seed, residual=True, arrivals=arrivals,
+            arrival_share=share,
+        )  # fmt: skip
+
+    prof = profile(
+        "fast", eval_episodes=3, eval_every=100, max_steps=200, warmup_steps=50, threshold=1.01
+    )
+    check = check_handover(
+        first.option.id,
+        second.option.id,
+        arrivals,
+        model=model,
+        environment=environment,
+        prof=prof,
+        seed=0,
+    )
+    assert check.steps == 200 and check.stopped == "step_cap"
+    assert check.model is model and check.success_after is not None
+    assert check.success_rate == check.success_after >= check.success_before
+
+
+def test_handover_records_survive_and_a_damaged_handover_policy_is_checked_again(
+    tmp_path: Path,
+) -> None:
+    setting = {"robot": "point", "abstraction": "abc"}
+    library = OptionLibrary(tmp_path / "lib", setting)
+    policy = library.policy_path("c1-2")
+    policy.parent.mkdir(parents=True, exist_ok=True)
+    policy.write_bytes(b"policy")
+    library.add(
+        LibraryEntry(
+            "c1-2",
+            "learned",
+            policy_file=str(policy.relative_to(library.root)),
+            policy_sha256=file_sha256(policy),
+            success_rate=0.95,
+        )
+    )
+    tuned = library.handover_policy_path("c0-1", "c1-2")
+    tuned.write_bytes(b"fine-tuned policy")
+    record = {
+        "success_rate": 0.9,
+        "policy_file": str(tuned.relative_to(library.root)),
+        "policy_sha256": file_sha256(tuned),
+    }
+    library.add_handover("c1-2", "c0-1", record)
+    library.add_handover("c1-2", "c3-1", {"success_rate": 1.0})
+    again = OptionLibrary(tmp_path / "lib", setting)
+    assert again["c1-2"].handovers == {"c0-1": record, "c3-1": {"success_rate": 1.0}}
+
+    tuned.write_bytes(b"changed")
+    with pytest.warns(UserWarning, match="handover policy"):
+        damaged = OptionLibrary(tmp_path / "lib", setting)
+    assert damaged["c1-2"].handovers == {"c3-1": {"success_rate": 1.0}}  # the option stays
+    from sharp_mj.exceptions import LibraryError
+
+    with pytest.raises(LibraryError, match="sha256"):
+        damaged.add_handover("c1-2", "c0-1", record)
