@@ -2,14 +2,15 @@
 
 The controller has one state per option ``pi_0, pi_1, ..., pi_n, pi_{n+1}``; in state ``q_i`` it
 acts with ``pi_i`` and it moves to ``q_{i+1}`` when the robot reaches a configuration in the
-initiation set of option ``i + 1``. :func:`execute` runs it on a real task under control noise and
+initiation set of option ``i + 1`` (for a robot with a footprint: one where it is also clear of
+obstacles, as in the option tasks, see :data:`~sharp_mj.option_task.START_MARGIN`). :func:`execute` runs it on a real task under control noise and
 reports the outcome: reached goal, collision, drift (the robot entered an abstract state that
 neither the active option nor the next one may visit), timeout or physics error.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -48,13 +49,23 @@ class Stage:
 
 
 class ComposedPolicy:
-    """Finite-state controller over ``stages`` (in plan order)."""
+    """Finite-state controller over ``stages`` (in plan order).
+
+    ``settled(q)`` says whether the robot at ``q`` may be handed to the next option (``None``:
+    whenever it is in the next initiation set).
+    """
 
     def __init__(
-        self, stages: Sequence[Stage], abstraction: StateAbstraction, robot: Robot
+        self,
+        stages: Sequence[Stage],
+        abstraction: StateAbstraction,
+        robot: Robot,
+        *,
+        settled: Callable[[NDArray[np.float64]], bool] | None = None,
     ) -> None:
         if not stages:
             raise ValueError("a composed policy needs at least one stage")
+        self.settled = settled
         self.stages = tuple(stages)
         self.abstraction = abstraction
         self.robot = robot
@@ -78,6 +89,8 @@ class ComposedPolicy:
         switched = False
         while self.index + 1 < len(self.stages):
             if not self.stages[self.index + 1].option.initiation.contains(position, state):
+                break
+            if self.settled is not None and not self.settled(q):
                 break
             self.index += 1
             switched = True

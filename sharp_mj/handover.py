@@ -86,7 +86,11 @@ class HandoverCheck:
 
 
 def arrival_states(
-    env: SharpEnvironment, policy: Policy, *, count: int = ARRIVALS, episodes: int = ARRIVAL_EPISODES
+    env: SharpEnvironment,
+    policy: Policy,
+    *,
+    count: int = ARRIVALS,
+    episodes: int = ARRIVAL_EPISODES,
 ) -> list[NDArray[np.float64]]:
     """Physics states in which ``policy`` reaches the termination set of ``env``'s option.
 

@@ -22,6 +22,7 @@ import torch
 from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure as configure_logger
 
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.option_task import OptionTask, guide_follower_action
@@ -299,6 +300,8 @@ def _learn(
     met_already = evaluation is not None and _met(prof, evaluation)
     if prof.warmup == "guided" and not met_already:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
+    if initial_model is not None and not met_already:
+        _settle(model, prof)
     history: list[tuple[int, float, float]] = []
     steps = 0
     stopped: Literal["criterion", "step_cap", "deadline", "no_progress"] = "step_cap"
@@ -336,6 +339,44 @@ def _learn(
     return LearningResult(
         model, evaluation, steps, time.monotonic() - start, tuple(history), stopped
     )
+
+
+# Fine-tuning a policy whose critics never saw its task (a residual policy accepted before any
+# SAC step, or one learned elsewhere) first fits the critics to the warm-up data with the actor
+# held, and starts from a narrow exploration: the untrained critics' gradients and SAC's initial
+# entropy bonus (exploration noise of the whole action range) otherwise undo the policy first.
+SETTLE_CRITIC_STEPS = 1000
+SETTLE_LOG_STD = -1.5  # initial log standard deviation of the exploration (before the tanh)
+SETTLE_ENT_COEF = 0.05  # initial entropy coefficient (SAC's automatic tuning goes on from it)
+
+
+class _Held(torch.optim.Adam):
+    """An optimizer that takes no step (SB3 still sets its learning rate)."""
+
+    def step(self, closure: Any = None) -> None:  # type: ignore[override]
+        return None
+
+
+def _settle(model: SAC, prof: LearningProfile) -> None:
+    with torch.no_grad():
+        log_std = model.actor.log_std
+        if isinstance(log_std, torch.nn.Linear):
+            log_std.weight.zero_()
+            log_std.bias.fill_(SETTLE_LOG_STD)
+        if model.log_ent_coef is not None:
+            model.log_ent_coef.fill_(math.log(SETTLE_ENT_COEF))
+    if SETTLE_CRITIC_STEPS <= 0 or model.replay_buffer is None or model.replay_buffer.size() == 0:
+        return
+    if not hasattr(model, "_logger"):  # set by ``learn``; training before it needs one
+        model.set_logger(configure_logger(None, []))
+    actor_optimizer, ent_optimizer = model.actor.optimizer, model.ent_coef_optimizer
+    model.actor.optimizer = _Held(model.actor.parameters())
+    if ent_optimizer is not None:
+        model.ent_coef_optimizer = _Held([model.log_ent_coef])
+    try:
+        model.train(SETTLE_CRITIC_STEPS, prof.batch_size)
+    finally:
+        model.actor.optimizer, model.ent_coef_optimizer = actor_optimizer, ent_optimizer
 
 
 class _StopAt(BaseCallback):

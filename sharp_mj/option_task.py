@@ -32,7 +32,10 @@ _START_TRIES = 200
 # Option episodes start anywhere in the initiation set, with any yaw, where the robot is clear of
 # obstacles by START_MARGIN: the configurations in which an earlier option can deliver it (its
 # guide is epsilon-clear). A base placed across a door, which no composed policy produces and
-# which cannot turn there, is not a start.
+# which cannot turn there, is not a start. For the same reason an option terminates (hands over
+# to the next one) only once the robot is in its termination set *and* that clear: a base whose
+# centre has entered the set while its rear is still in the door would otherwise be handed to a
+# successor that turns at once and sweeps its corners into the jamb.
 START_MARGIN = 0.1  # [m]
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 # Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
@@ -183,12 +186,12 @@ class OptionTask(ReachTask):
         self._abstraction = abstraction
         self._reward_fn = reward
         self._option = option
-        # Only sampled starts need the inflated checker (a copy of the world's model).
+        # Sampled starts and the termination test use an inflated checker (a copy of the model).
+        self._sampled = start_configuration is None
         self._clear = (
-            None
-            if start_configuration is not None
-            else CollisionChecker(checker.world, margin=START_MARGIN)
+            CollisionChecker(checker.world, margin=START_MARGIN) if robot.kind == "planar" else None
         )
+        self._final = option.kind == "final"
         self._residual = bool(residual)
         self._arrivals = tuple(np.array(a, dtype=float) for a in arrivals)
         self._arrival_share = float(arrival_share)
@@ -237,7 +240,7 @@ class OptionTask(ReachTask):
         if self._arrival_share > 0.0 and rng.random() < self._arrival_share:
             self._pending_state = self._arrivals[int(rng.integers(len(self._arrivals)))]
             return self._start  # at rest here for a moment; initialize_episode restores the state
-        if self._clear is None:
+        if not self._sampled or self._clear is None:
             return super()._sample_start(rng)
         region = self._option.initiation
         robot = self._robot
@@ -266,7 +269,15 @@ class OptionTask(ReachTask):
 
     def _evaluate(self, physics: RobotPhysics) -> tuple[float, RewardEvent]:
         q = physics.configuration()
-        return self._reward_fn(self._abstraction.position(q), self._abstraction.alpha(q))
+        p = self._abstraction.position(q)
+        reward, event = self._reward_fn(p, self._abstraction.alpha(q))
+        if event is RewardEvent.TERMINATED and not self._final and not self.settled(q):
+            return self._reward_fn.progress_term(p), RewardEvent.PROGRESS
+        return reward, event
+
+    def settled(self, q: NDArray[np.float64]) -> bool:
+        """Whether the robot at ``q`` is clear enough to be handed over (see START_MARGIN)."""
+        return self._clear is None or self._clear.is_free(q)
 
     def initialize_episode(self, physics: RobotPhysics) -> None:
         self._pending_state = None
