@@ -2,8 +2,8 @@
 
 The controller has one state per option ``pi_0, pi_1, ..., pi_n, pi_{n+1}``; in state ``q_i`` it
 acts with ``pi_i`` and it moves to ``q_{i+1}`` when the robot reaches a configuration in the
-initiation set of option ``i + 1`` (for a robot with a footprint: one where it is also clear of
-obstacles, as in the option tasks, see :data:`~sharp_mj.option_task.START_MARGIN`). :func:`execute` runs it on a real task under control noise and
+initiation set of option ``i + 1`` (for a robot with a footprint: once it may be handed over, as
+in the option tasks, see :class:`~sharp_mj.option_task.HandoverTest`). :func:`execute` runs it on a real task under control noise and
 reports the outcome: reached goal, collision, drift (the robot entered an abstract state that
 neither the active option nor the next one may visit), timeout or physics error.
 """
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.option_task import StateAbstraction, guide_follower_action, option_observation
-from sharp_mj.options import Option
+from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
 from sharp_mj.solve_result import ExecutionResult
@@ -51,8 +51,8 @@ class Stage:
 class ComposedPolicy:
     """Finite-state controller over ``stages`` (in plan order).
 
-    ``settled(q)`` says whether the robot at ``q`` may be handed to the next option (``None``:
-    whenever it is in the next initiation set).
+    ``settled(q, region)`` says whether the robot at ``q`` in the next option's initiation set
+    ``region`` may be handed over (``None``: whenever it is in the set).
     """
 
     def __init__(
@@ -61,7 +61,7 @@ class ComposedPolicy:
         abstraction: StateAbstraction,
         robot: Robot,
         *,
-        settled: Callable[[NDArray[np.float64]], bool] | None = None,
+        settled: Callable[[NDArray[np.float64], Region], bool] | None = None,
     ) -> None:
         if not stages:
             raise ValueError("a composed policy needs at least one stage")
@@ -88,9 +88,10 @@ class ComposedPolicy:
         state = self.abstraction.alpha(q)
         switched = False
         while self.index + 1 < len(self.stages):
-            if not self.stages[self.index + 1].option.initiation.contains(position, state):
+            initiation = self.stages[self.index + 1].option.initiation
+            if not initiation.contains(position, state):
                 break
-            if self.settled is not None and not self.settled(q):
+            if self.settled is not None and not self.settled(q, initiation):
                 break
             self.index += 1
             switched = True

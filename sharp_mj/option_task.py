@@ -18,24 +18,23 @@ from typing import Any, Protocol
 import numpy as np
 from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.noise import ControlNoise
-from sharp_mj.options import Option
+from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
 from sharp_mj.robot import Robot
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.physics import RobotPhysics
 from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
+from sharp_mj.world import World
 
 _START_TRIES = 200
 # Option episodes start anywhere in the initiation set, with any yaw, where the robot is clear of
 # obstacles by START_MARGIN: the configurations in which an earlier option can deliver it (its
 # guide is epsilon-clear). A base placed across a door, which no composed policy produces and
-# which cannot turn there, is not a start. For the same reason an option terminates (hands over
-# to the next one) only once the robot is in its termination set *and* that clear: a base whose
-# centre has entered the set while its rear is still in the door would otherwise be handed to a
-# successor that turns at once and sweeps its corners into the jamb.
+# which cannot turn there, is not a start.
 START_MARGIN = 0.1  # [m]
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 # Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
@@ -133,6 +132,46 @@ def follow_path(
     return robot.clip_action(u)
 
 
+class HandoverTest:
+    """When a robot in a termination set is handed over to the next option.
+
+    A base whose centre has entered the set while its rear is still in a door would be handed to
+    a successor that turns at once and sweeps its corners into the jamb (measured: every failed
+    Husky execution of the earlier composed policies). So a robot with a footprint is handed over
+    only once it is START_MARGIN clear and either free to turn in place (no obstacle within its
+    circumscribed radius plus START_MARGIN) or within half the set's radius of its centre (a set
+    in a narrow corridor, where turning is never free).
+    """
+
+    def __init__(self, world: World) -> None:
+        robot = world.robot
+        occupancy = world.scene.occupancy
+        self._active = robot.kind == "planar" and occupancy is not None
+        if not self._active:
+            return
+        assert occupancy is not None
+        self._clear = CollisionChecker(world, margin=START_MARGIN)
+        self._occupancy = occupancy
+        # Distance from each cell centre to the nearest obstacle cell, less half a cell.
+        distance = ndimage.distance_transform_edt(occupancy.free) * occupancy.resolution
+        self._distance = distance - 0.5 * occupancy.resolution
+        footprint = robot.footprint
+        radius = 0.0 if footprint is None else footprint.circumscribed_radius
+        self._turning = radius + START_MARGIN
+
+    def __call__(self, q: NDArray[np.float64], region: Region) -> bool:
+        if not self._active:
+            return True
+        if not self._clear.is_free(q):
+            return False
+        p = np.asarray(q[:2], dtype=float)
+        row, col = self._occupancy.cell_of(p)
+        rows, cols = self._distance.shape
+        if 0 <= row < rows and 0 <= col < cols and self._distance[row, col] >= self._turning:
+            return True
+        return bool(np.linalg.norm(p - np.asarray(region.center)) <= 0.5 * region.radius)
+
+
 class OptionTask(ReachTask):
     """Learn or evaluate one option.
 
@@ -186,12 +225,13 @@ class OptionTask(ReachTask):
         self._abstraction = abstraction
         self._reward_fn = reward
         self._option = option
-        # Sampled starts and the termination test use an inflated checker (a copy of the model).
-        self._sampled = start_configuration is None
+        # Only sampled starts need the inflated checker (a copy of the world's model).
         self._clear = (
-            CollisionChecker(checker.world, margin=START_MARGIN) if robot.kind == "planar" else None
+            None
+            if start_configuration is not None
+            else CollisionChecker(checker.world, margin=START_MARGIN)
         )
-        self._final = option.kind == "final"
+        self._handover = None if option.kind == "final" else HandoverTest(checker.world)
         self._residual = bool(residual)
         self._arrivals = tuple(np.array(a, dtype=float) for a in arrivals)
         self._arrival_share = float(arrival_share)
@@ -240,7 +280,7 @@ class OptionTask(ReachTask):
         if self._arrival_share > 0.0 and rng.random() < self._arrival_share:
             self._pending_state = self._arrivals[int(rng.integers(len(self._arrivals)))]
             return self._start  # at rest here for a moment; initialize_episode restores the state
-        if not self._sampled or self._clear is None:
+        if self._clear is None:
             return super()._sample_start(rng)
         region = self._option.initiation
         robot = self._robot
@@ -271,13 +311,13 @@ class OptionTask(ReachTask):
         q = physics.configuration()
         p = self._abstraction.position(q)
         reward, event = self._reward_fn(p, self._abstraction.alpha(q))
-        if event is RewardEvent.TERMINATED and not self._final and not self.settled(q):
+        if (
+            event is RewardEvent.TERMINATED
+            and self._handover is not None
+            and not self._handover(q, self._option.termination)
+        ):
             return self._reward_fn.progress_term(p), RewardEvent.PROGRESS
         return reward, event
-
-    def settled(self, q: NDArray[np.float64]) -> bool:
-        """Whether the robot at ``q`` is clear enough to be handed over (see START_MARGIN)."""
-        return self._clear is None or self._clear.is_free(q)
 
     def initialize_episode(self, physics: RobotPhysics) -> None:
         self._pending_state = None

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from sharp_mj.abstraction import Abstraction, build_abstraction
-from sharp_mj.collision import CollisionChecker
 from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.events import (
     NULL_RECORDER,
@@ -37,7 +36,7 @@ from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, Guide, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import LearningResult, learn_option, load_model, profile, save_model
-from sharp_mj.option_task import START_MARGIN, make_option_environment
+from sharp_mj.option_task import HandoverTest, make_option_environment
 from sharp_mj.options import (
     DEFAULT_RADIUS,
     Option,
@@ -257,7 +256,7 @@ class Solver:
                 stages.append(stage)
             else:
                 result.options_in_plan = [o.id for o in chain]
-                settled = CollisionChecker(self.env.physics.world, margin=START_MARGIN).is_free
+                settled = HandoverTest(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
 
     @staticmethod
@@ -536,7 +535,7 @@ class Solver:
             "reward": self.settings.reward,
             "profile": self.settings.profile,
             "epsilon": self.settings.epsilon,
-            "termination": "settled",  # in the set and START_MARGIN clear (option_task)
+            "termination": "handover-test",  # option_task.HandoverTest
         }
 
     def _library_folder(self, abstraction: Abstraction) -> Path:

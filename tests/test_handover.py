@@ -202,12 +202,12 @@ def test_handover_records_survive_and_a_damaged_handover_policy_is_checked_again
         damaged.add_handover("c1-2", "c0-1", record)
 
 
-def test_an_option_hands_over_only_once_the_base_is_clear(tmp_path: Path) -> None:
+def test_an_option_hands_over_only_once_the_base_is_clear_and_free_to_turn(tmp_path) -> None:
     from dataclasses import replace
 
     from sharp_mj.collision import CollisionChecker
     from sharp_mj.composed_policy import ComposedPolicy, Stage
-    from sharp_mj.option_task import START_MARGIN
+    from sharp_mj.option_task import START_MARGIN, HandoverTest
     from sharp_mj.options import Region
     from sharp_mj.pseudo_reward import RewardEvent
     from sharp_mj.tasks.reach import Status
@@ -216,33 +216,37 @@ def test_an_option_hands_over_only_once_the_base_is_clear(tmp_path: Path) -> Non
     world = base.physics.world
     middle = abstraction.alpha([6.0, 2.0])
     # A termination set next to the door at x = 4 (as a region centre close to a door has).
-    near_door = Region((4.7, 2.0), 0.6, (middle,))
+    near_door = Region((4.75, 2.0), 0.5, (middle,))
     option = replace(first.option, termination=near_door)
     reward = PseudoReward(option, first.guide)
     env = make_option_environment(base, abstraction, reward, seed=0)
     free, clear = CollisionChecker(world), CollisionChecker(world, margin=START_MARGIN)
-    # Half through the door, turned: in the set and collision-free, but not clear.
-    stuck = np.array([4.5, 1.8, 0.3])
-    assert near_door.contains(stuck[:2], abstraction.alpha(stuck))
+    handover = HandoverTest(world)
+    stuck = np.array([4.5, 1.8, 0.3])  # half through the door, turned: free, not clear
+    cramped = np.array([4.4, 2.0, 0.0])  # clear, but a jamb within turning distance
+    inside = np.array([4.9, 2.0, 0.3])  # well inside the set
+    for q in (stuck, cramped, inside):
+        assert near_door.contains(q[:2], abstraction.alpha(q))
+        assert reward(q[:2], abstraction.alpha(q))[1] is RewardEvent.TERMINATED
     assert free.is_free(stuck) and not clear.is_free(stuck)
+    assert clear.is_free(cramped)
+    assert [handover(q, near_door) for q in (stuck, cramped, inside)] == [False, False, True]
+
     env.reset()
-    env.physics.set_configuration(stuck)
     task = env.task
-    assert task.status(env.physics) is Status.RUNNING
-    assert task.get_reward(env.physics) == reward.progress_term(stuck[:2])
-    assert reward(stuck[:2], abstraction.alpha(stuck))[1] is RewardEvent.TERMINATED
-    inside = np.array([4.9, 2.0, 0.3])
+    for q in (stuck, cramped):
+        env.physics.set_configuration(q)
+        assert task.status(env.physics) is Status.RUNNING
+        assert task.get_reward(env.physics) == reward.progress_term(q[:2])
     env.physics.set_configuration(inside)
     assert task.status(env.physics) is Status.REACHED_GOAL
     assert task.get_reward(env.physics) == reward.r_t
 
     # The composed policy switches to the next option at the same moment.
-    stages = [
-        Stage(option, reward, None),
-        Stage(replace(second.option, initiation=near_door), second, None),
-    ]  # type: ignore[arg-type]
-    policy = ComposedPolicy(stages, abstraction, world.robot, settled=clear.is_free)
-    assert not policy.update(stuck) and policy.index == 0
+    successor = replace(second.option, initiation=near_door)
+    stages = [Stage(option, reward, None), Stage(successor, second, None)]  # type: ignore[arg-type]
+    policy = ComposedPolicy(stages, abstraction, world.robot, settled=handover)
+    assert not policy.update(stuck) and not policy.update(cramped) and policy.index == 0
     assert policy.update(inside) and policy.index == 1
     eager = ComposedPolicy(stages, abstraction, world.robot)
     assert eager.update(stuck)
