@@ -68,6 +68,12 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="skip checking options from the states their predecessor hands over",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes that learn the options of a plan concurrently",
+    )
     p.add_argument("--library", type=Path, default=Path("runs/library"))
     p.add_argument("--weights", type=Path, default=None, help="critical-region predictor weights")
     p.add_argument("--json", type=Path, default=None, help="write the result here")
@@ -103,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.min_success <= 1.0:
         raise TaskError(f"--min-success must lie in [0, 1], got {args.min_success}")
+    if args.workers < 1:
+        raise TaskError(f"--workers must be at least 1, got {args.workers}")
     settings = SolveSettings(
         options=args.options,
         radius=args.radius,
@@ -112,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         executions=args.executions,
         min_success=args.min_success,
         handover=not args.no_handover,
+        workers=args.workers,
         seed=args.seed,
         library_dir=args.library,
         weights=args.weights,

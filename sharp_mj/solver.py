@@ -31,11 +31,17 @@ from sharp_mj.events import (
     Recorder,
 )
 from sharp_mj.exceptions import TaskError
-from sharp_mj.handover import arrival_states, check_handover
+from sharp_mj.handover import arrival_states, check_handover, handover_profile
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, Guide, PlanarGuidePlanner
+from sharp_mj.option_learning import (
+    LearningJob,
+    WorkerSetup,
+    learn_concurrently,
+    learn_planned_option,
+)
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import LearningResult, learn_option, load_model, profile, save_model
+from sharp_mj.option_policy import Evaluation, LearningResult, load_model, profile, save_model
 from sharp_mj.option_task import HandoverTest, make_option_environment
 from sharp_mj.options import (
     DEFAULT_RADIUS,
@@ -75,6 +81,8 @@ class SolveSettings:
             treated like an option without a guide: left out of the plan, which is recomputed.
         handover: Check every option of the plan from the states its predecessor hands over
             and fine-tune it where it falls short (:mod:`sharp_mj.handover`).
+        workers: Processes that learn the options of a plan concurrently (1: one after the
+            other, in this process, with progress for every evaluation and recorded training).
     """
 
     options: str = "centroid"
@@ -90,6 +98,7 @@ class SolveSettings:
     weights: Path | None = None
     min_success: float = 0.5
     handover: bool = True
+    workers: int = 1
 
 
 class BudgetExceeded(Exception):
@@ -239,6 +248,8 @@ class Solver:
             self.progress(
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated)"
             )
+            if self.settings.workers > 1:
+                self._learn_ahead(chain, start_q, result)
             stages = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
@@ -326,7 +337,7 @@ class Solver:
                 ),
             )
             reward = PseudoReward(option, guide, variant=self.settings.reward)
-            if option.id not in result.options_reused:
+            if option.id not in result.options_reused + result.options_learned:
                 result.options_reused.append(option.id)
             return Stage(
                 option,
@@ -335,23 +346,50 @@ class Solver:
                 residual=self._residual,
             )
         self._check_budget()
+        guide = self._guide(option, result)
+        if guide is None:
+            return None
+        reward = PseudoReward(option, guide, variant=self.settings.reward)
+        learned = self._learn(option, reward, start_q)
+        path = save_model(learned.model, self.library.policy_path(option.id))
+        self._record_learned(
+            option, guide, path, learned.evaluation, learned.steps, learned.wall_time_s,
+            learned.stopped, result,
+        )  # fmt: skip
+        if learned.stopped == "deadline":
+            raise BudgetExceeded
+        if learned.evaluation.success_rate < self.settings.min_success:
+            self.progress(
+                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
+            )
+            return None
+        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
+
+    def _guide(self, option: Option, result: SolveResult) -> Guide | None:
+        """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
         t = time.monotonic()
-        planned = self.guides.plan(
-            option, seed=derive_seed(self.settings.seed, f"guide:{option.id}")
-        )
+        guide = self.guides.plan(option, seed=derive_seed(self.settings.seed, f"guide:{option.id}"))
         self._timed("guides", t)
-        if planned is None:
+        if guide is None:
             self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
             result.options_infeasible.append(option.id)
             self.progress(f"  {option.id}: no guide, option infeasible; replanning")
             return None
-        guide = planned
         self.recorder.emit(GuideComputed(option.id, guide.points))
-        reward = PseudoReward(option, guide, variant=self.settings.reward)
-        learned = self._learn(option, reward, start_q)
-        path = self.library.policy_path(option.id)
-        save_model(learned.model, path)
-        ev = learned.evaluation
+        return guide
+
+    def _record_learned(
+        self,
+        option: Option,
+        guide: Guide,
+        path: Path,
+        ev: Evaluation,
+        steps: int,
+        wall_time_s: float,
+        stopped: str,
+        result: SolveResult,
+    ) -> None:
+        """Add a learned option (its policy already at ``path``) to the library and the result."""
         cost = (
             ev.mean_steps
             if np.isfinite(ev.mean_steps)
@@ -368,33 +406,25 @@ class Solver:
                 ),
                 cost=float(cost),
                 success_rate=ev.success_rate,
-                training_steps=learned.steps,
-                training_time_s=learned.wall_time_s,
+                training_steps=steps,
+                training_time_s=wall_time_s,
                 policy_file=str(path.relative_to(self.library.root)),
                 policy_sha256=file_sha256(path),
             )
         )
         result.options_learned.append(option.id)
         result.learning[option.id] = {
-            "steps": learned.steps,
-            "time_s": learned.wall_time_s,
+            "steps": steps,
+            "time_s": wall_time_s,
             "success_rate": ev.success_rate,
             "mean_steps": ev.mean_steps,
-            "stopped": learned.stopped,
+            "stopped": stopped,
             "guide_length_m": guide.length,
         }
         self.progress(
-            f"  {option.id}: learned in {learned.steps} SAC steps, {learned.wall_time_s:.0f} s, "
-            f"evaluation success {ev.success_rate:.0%} ({learned.stopped})"
+            f"  {option.id}: learned in {steps} SAC steps, {wall_time_s:.0f} s, "
+            f"evaluation success {ev.success_rate:.0%} ({stopped})"
         )
-        if learned.stopped == "deadline":
-            raise BudgetExceeded
-        if ev.success_rate < self.settings.min_success:
-            self.progress(
-                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
-            )
-            return None
-        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
 
     # -- handover from the previous option ----------------------------------------------------
     def _handover(
@@ -404,7 +434,10 @@ class Solver:
         needed), or ``None`` when it cannot take over reliably."""
         before, after = previous.option.id, stage.option.id
         record = self.library[after].handovers.get(before)
-        if record is None:
+        criterion = handover_profile(self.profile).threshold
+        if record is None or (
+            record["success_rate"] < criterion and record.get("criterion", 0.0) < criterion
+        ):  # never checked, or checked against a lower bar
             record = self._check_handover(previous, stage, start_q, result)
         if record["success_rate"] < self.settings.min_success:
             self.progress(
@@ -468,6 +501,7 @@ class Solver:
         if check.stopped == "deadline":
             raise BudgetExceeded
         record: dict[str, Any] = {
+            "criterion": handover_profile(self.profile).threshold,
             "success_rate": check.success_rate,
             "mean_steps": check.mean_steps,
             **check.summary(),
@@ -482,25 +516,6 @@ class Solver:
     def _learn(
         self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
     ) -> LearningResult:
-        seed = derive_seed(self.settings.seed, f"learn:{option.id}")
-        train = make_option_environment(
-            self.env,
-            self.abstraction,
-            reward,
-            seed=seed,
-            start_configuration=start_q,
-            residual=self._residual,
-        )
-        evaluation = make_option_environment(
-            self.env,
-            self.abstraction,
-            reward,
-            seed=seed + 1,
-            start_configuration=start_q,
-            residual=self._residual,
-        )
-        train.set_recorder(self.recorder, kind="training", option_id=option.id)
-        evaluation.set_recorder(self.recorder, kind="evaluation", option_id=option.id)
         t = time.monotonic()
 
         def report(steps: int, ev: Any) -> None:
@@ -512,16 +527,67 @@ class Solver:
             )
 
         try:
-            return learn_option(
-                train,
-                evaluation,
-                self.profile,
-                seed=seed,
+            return learn_planned_option(
+                self.env,
+                self.abstraction,
+                reward,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
+                residual=self._residual,
+                start_configuration=start_q,
                 deadline=self._deadline,
+                recorder=self.recorder,
                 on_evaluation=report,
             )
         finally:
             self._timed("learning", t)
+
+    def _learn_ahead(self, chain: list[Option], start_q: np.ndarray, result: SolveResult) -> None:
+        """Learn the chain's options that the library lacks on ``settings.workers`` processes
+        (the sequential pass then finds them in the library)."""
+        jobs = []
+        for option in chain:
+            if option.id in self.library:
+                continue
+            self._check_budget()
+            guide = self._guide(option, result)
+            if guide is None:
+                continue
+            jobs.append(
+                LearningJob(
+                    option,
+                    guide,
+                    derive_seed(self.settings.seed, f"learn:{option.id}"),
+                    self.library.policy_path(option.id),
+                    tuple(start_q.tolist()) if option.kind == "initial" else None,
+                )
+            )
+        if len(jobs) < 2:
+            return  # nothing to gain: the sequential pass learns it with progress reports
+        workers = min(self.settings.workers, len(jobs))
+        self.progress(f"learning {len(jobs)} options on {workers} processes")
+        setup = WorkerSetup(
+            dict(self.env.description),
+            self.abstraction,
+            self.profile,
+            self.settings.reward,
+            self._residual,
+            self._deadline,
+        )
+        by_id = {job.option.id: job for job in jobs}
+        t = time.monotonic()
+        try:
+            done = learn_concurrently(setup, jobs, workers=workers)
+        finally:
+            self._timed("learning", t)
+        for learned in done:
+            job = by_id[learned.option_id]
+            self._record_learned(
+                job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
+                learned.wall_time_s, learned.stopped, result,
+            )  # fmt: skip
+        if any(learned.stopped == "deadline" for learned in done):
+            raise BudgetExceeded
 
     # -- library ---------------------------------------------------------------------------------
     def _setting(self, abstraction: Abstraction) -> dict[str, Any]:

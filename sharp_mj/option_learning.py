@@ -1,0 +1,186 @@
+"""Learning the options of a plan: one after the other, or concurrently on a process pool.
+
+:func:`learn_planned_option` is the one way an option of a plan is learned: an option task for
+training and one for evaluation (seeds ``seed`` and ``seed + 1``) on the real task's robot,
+physics and noise, then :func:`~sharp_mj.option_policy.learn_option`. Once their guides are
+known, the options of a plan are independent of each other, so :func:`learn_concurrently` runs
+several in worker processes (spawned, one torch thread each, so ``workers`` processes never
+oversubscribe the cores). Every job carries its own seeds, so a policy learned in a worker is the
+one the same job gives in the main process.
+
+Workers rebuild the real task from its description (``robot``, ``env``, ``task_kwargs``, as
+:func:`sharp_mj.tasks.load` takes them); they write each policy atomically to its library path
+and return what the library records. Only the main process writes the library's manifest.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sharp_mj.events import NULL_RECORDER, Recorder
+from sharp_mj.option_guide import Guide
+from sharp_mj.option_policy import (
+    Evaluation,
+    LearningProfile,
+    LearningResult,
+    learn_option,
+    save_model,
+)
+from sharp_mj.option_task import StateAbstraction, make_option_environment
+from sharp_mj.options import Option
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.tasks.environment import SharpEnvironment
+
+
+def learn_planned_option(
+    base: SharpEnvironment,
+    abstraction: StateAbstraction,
+    reward: PseudoReward,
+    *,
+    prof: LearningProfile,
+    seed: int,
+    residual: bool,
+    start_configuration: np.ndarray | None = None,
+    deadline: float | None = None,
+    recorder: Recorder = NULL_RECORDER,
+    on_evaluation: Callable[[int, Evaluation], None] | None = None,
+) -> LearningResult:
+    """Learn the option of ``reward`` on ``base``'s robot, physics and noise."""
+    environments = [
+        make_option_environment(
+            base,
+            abstraction,
+            reward,
+            seed=s,
+            start_configuration=start_configuration,
+            residual=residual,
+        )
+        for s in (seed, seed + 1)
+    ]
+    train, evaluation = environments
+    option_id = reward.option.id
+    train.set_recorder(recorder, kind="training", option_id=option_id)
+    evaluation.set_recorder(recorder, kind="evaluation", option_id=option_id)
+    return learn_option(
+        train, evaluation, prof, seed=seed, deadline=deadline, on_evaluation=on_evaluation
+    )
+
+
+@dataclass(frozen=True)
+class LearningJob:
+    """One option to learn in a worker.
+
+    Attributes:
+        option: The option.
+        guide: Its guide.
+        seed: Seed of its learning (as the sequential path derives it).
+        policy_path: Where the policy is written.
+        start_configuration: For the initial option, the task's start configuration.
+    """
+
+    option: Option
+    guide: Guide
+    seed: int
+    policy_path: Path
+    start_configuration: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """What a worker learned for one :class:`LearningJob` (the policy is at ``policy_path``)."""
+
+    option_id: str
+    evaluation: Evaluation
+    steps: int
+    wall_time_s: float
+    stopped: str
+    policy_path: Path
+
+
+@dataclass(frozen=True)
+class WorkerSetup:
+    """What every worker needs besides its jobs."""
+
+    description: dict[str, Any]
+    abstraction: Any
+    prof: LearningProfile
+    reward_variant: str
+    residual: bool
+    deadline: float | None
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(setup: WorkerSetup) -> None:
+    from sharp_mj import tasks
+
+    torch.set_num_threads(1)
+    d = setup.description
+    _WORKER["setup"] = setup
+    _WORKER["base"] = tasks.load(d["robot"], d["env"], task_kwargs=d.get("task_kwargs") or {})
+
+
+def _run_job(job: LearningJob) -> JobResult:
+    setup: WorkerSetup = _WORKER["setup"]
+    reward = PseudoReward(job.option, job.guide, variant=setup.reward_variant)
+    start = None if job.start_configuration is None else np.asarray(job.start_configuration)
+    learned = learn_planned_option(
+        _WORKER["base"],
+        setup.abstraction,
+        reward,
+        prof=setup.prof,
+        seed=job.seed,
+        residual=setup.residual,
+        start_configuration=start,
+        deadline=setup.deadline,
+    )
+    save_model(learned.model, job.policy_path)
+    return JobResult(
+        job.option.id,
+        learned.evaluation,
+        learned.steps,
+        learned.wall_time_s,
+        learned.stopped,
+        job.policy_path,
+    )
+
+
+def learn_concurrently(
+    setup: WorkerSetup,
+    jobs: Sequence[LearningJob],
+    *,
+    workers: int,
+    on_result: Callable[[JobResult], None] | None = None,
+) -> list[JobResult]:
+    """Learn ``jobs`` on ``workers`` spawned processes; results in the order of ``jobs``.
+
+    ``on_result`` is called in the main process as each job finishes.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if not jobs:
+        return []
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(jobs)),
+        mp_context=context,
+        initializer=_start_worker,
+        initargs=(setup,),
+    ) as pool:
+        futures = {pool.submit(_run_job, job): k for k, job in enumerate(jobs)}
+        results: list[JobResult | None] = [None] * len(jobs)
+        for future in as_completed(futures):
+            result = future.result()
+            results[futures[future]] = result
+            if on_result is not None:
+                on_result(result)
+    return [r for r in results if r is not None]

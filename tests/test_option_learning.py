@@ -1,0 +1,105 @@
+"""Learning the options of a plan concurrently gives what learning them one by one gives."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sharp_mj import tasks
+from sharp_mj.maps import save_map
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_learning import (
+    LearningJob,
+    WorkerSetup,
+    learn_concurrently,
+    learn_planned_option,
+)
+from sharp_mj.option_library import OptionLibrary
+from sharp_mj.option_policy import load_model, profile
+from sharp_mj.options import centroid_options
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.solver import Solver, SolveSettings
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+# SAC from scratch with a few hundred steps: enough to change every weight.
+SMALL = profile(
+    "fast-direct", eval_episodes=2, eval_every=150, max_steps=300, warmup_steps=100, threshold=1.01
+)
+
+
+def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load(
+        "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": 0.5}
+    )
+    abstraction = three_room_abstraction()
+    planner = PlanarGuidePlanner(abstraction, base.physics.robot)
+    options = centroid_options(abstraction, 0.5)[:2]
+    jobs = [
+        LearningJob(o, planner.plan(o, seed=0), seed=10 + k, policy_path=tmp_path / f"{k}.zip")
+        for k, o in enumerate(options)
+    ]
+    setup = WorkerSetup(dict(base.description), abstraction, SMALL, "paper", False, None)
+    finished: list[str] = []
+    results = learn_concurrently(
+        setup, jobs, workers=2, on_result=lambda r: finished.append(r.option_id)
+    )
+    assert [r.option_id for r in results] == [o.id for o in options]
+    assert sorted(finished) == sorted(o.id for o in options)
+    for job, result in zip(jobs, results, strict=True):
+        here = learn_planned_option(
+            base,
+            abstraction,
+            PseudoReward(job.option, job.guide),
+            prof=SMALL,
+            seed=job.seed,
+            residual=False,
+        )
+        assert result.steps == here.steps == 300
+        a, b = result.evaluation, here.evaluation
+        assert (a.success_rate, a.mean_return, a.statuses) == (
+            b.success_rate,
+            b.mean_return,
+            b.statuses,
+        )
+        there = load_model(result.policy_path).policy.state_dict()
+        for name, value in here.model.policy.state_dict().items():
+            assert torch.equal(value, there[name]), name
+    with pytest.raises(ValueError, match="workers"):
+        learn_concurrently(setup, jobs, workers=0)
+
+
+def test_the_solver_learns_a_plan_on_two_processes_as_on_one(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    abstraction = three_room_abstraction()
+    kwargs = {"start": (1.5, 1.5), "goal": (10.5, 2.5), "seed": 1}
+    results, libraries = [], []
+    for workers in (1, 2):
+        settings = SolveSettings(
+            library_dir=tmp_path / f"library{workers}", executions=5, workers=workers
+        )
+        env = tasks.load("point", path, task_kwargs=kwargs)
+        solver = Solver(env, settings, abstraction=abstraction)
+        results.append(solver.solve())
+        libraries.append(solver.library)
+    sequential, parallel = results
+    assert sequential.status == parallel.status == "solved"
+    assert parallel.options_learned == sequential.options_learned  # the same, in plan order
+    assert not parallel.options_reused
+    assert [e["success"] for e in parallel.executions] == [
+        e["success"] for e in sequential.executions
+    ]
+    one, two = libraries
+    assert set(one) == set(two)
+    for option_id in one:
+        a, b = one[option_id], two[option_id]
+        assert (a.success_rate, a.cost, a.training_steps) == (
+            b.success_rate,
+            b.cost,
+            b.training_steps,
+        )
+        np.testing.assert_array_equal(a.guide, b.guide)
+    assert isinstance(two, OptionLibrary)
