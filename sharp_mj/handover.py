@@ -34,10 +34,10 @@ from sharp_mj.tasks.reach import Status
 ARRIVALS = 20  # arrival states collected per predecessor
 ARRIVAL_EPISODES = 40  # most predecessor episodes run to collect them
 TRAINING_SHARE = 0.5  # share of fine-tuning episodes that start from an arrival state
-# Success from the arrivals that a handover needs (for profiles that stop on success): stricter
-# than an option's own criterion, because the failures of the options of a plan add up and a
-# policy at 85 % passes a 90 % bar on 20 episodes two times in five.
-HANDOVER_CRITERION = 0.95
+# Success from the arrivals that a handover needs (for profiles that stop on success), at least.
+# 0.95 was measured too: on Husky S1 task 4 it sent a pair at 90 % to 10k SAC steps of
+# fine-tuning that ended at 20 %, and the task's success stayed at 85 %.
+HANDOVER_CRITERION = 0.9
 
 
 def handover_profile(prof: LearningProfile) -> LearningProfile:

@@ -69,6 +69,12 @@ def register(subparsers: Any) -> None:
         help="skip checking options from the states their predecessor hands over",
     )
     p.add_argument(
+        "--failure-cost",
+        type=float,
+        default=1000.0,
+        help="A* charges a learned option this times -ln(success rate) steps (0: mean steps only)",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=1,
@@ -109,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.min_success <= 1.0:
         raise TaskError(f"--min-success must lie in [0, 1], got {args.min_success}")
+    if args.failure_cost < 0:
+        raise TaskError(f"--failure-cost must not be negative, got {args.failure_cost}")
     if args.workers < 1:
         raise TaskError(f"--workers must be at least 1, got {args.workers}")
     settings = SolveSettings(
@@ -121,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
         min_success=args.min_success,
         handover=not args.no_handover,
         workers=args.workers,
+        failure_cost=args.failure_cost,
         seed=args.seed,
         library_dir=args.library,
         weights=args.weights,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -59,6 +60,8 @@ from sharp_mj.solve_result import SolveResult, record_executions
 from sharp_mj.tasks.environment import SharpEnvironment
 
 Progress = Callable[[str], None]
+RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
+MIN_SUCCESS_FOR_COST = 0.01
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,10 @@ class SolveSettings:
             and fine-tune it where it falls short (:mod:`sharp_mj.handover`).
         workers: Processes that learn the options of a plan concurrently (1: one after the
             other, in this process, with progress for every evaluation and recorded training).
+        failure_cost: A* charges a learned option ``failure_cost * -ln(success rate)`` steps on
+            top of its mean steps, and an option that evaluates below 90 % triggers a new plan
+            with that cost, so that a route through reliable options wins over a slightly
+            shorter one through an unreliable option (0: the paper's costs, mean steps only).
     """
 
     options: str = "centroid"
@@ -99,6 +106,7 @@ class SolveSettings:
     min_success: float = 0.5
     handover: bool = True
     workers: int = 1
+    failure_cost: float = 1000.0
 
 
 class BudgetExceeded(Exception):
@@ -220,11 +228,14 @@ class Solver:
             if e.status == "infeasible" or e.success_rate < self.settings.min_success
         }
         step = float(self.robot.step_bound[0])
+        replanned: set[str] = set()
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
             self._check_budget()
             t = time.monotonic()
-            costs = {k: e.cost for k, e in self.library.items() if e.status == "learned"}
+            costs = {
+                k: self._planning_cost(e) for k, e in self.library.items() if e.status == "learned"
+            }
             plan = plan_options(
                 options,
                 start_state=s_i,
@@ -256,6 +267,8 @@ class Solver:
                 stage = self._stage(option, start_q if option.kind == "initial" else None, result)
                 if stage is not None and stages and self.settings.handover:
                     stage = self._handover(stages[-1], stage, start_q, result)
+                if stage is not None and self._replan_after(option, result, replanned):
+                    break
                 if stage is None:
                     blocked = self._blocked_by(option, plan)
                     if blocked is None:
@@ -269,6 +282,29 @@ class Solver:
                 result.options_in_plan = [o.id for o in chain]
                 settled = HandoverTest(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
+
+    def _planning_cost(self, entry: LibraryEntry) -> float:
+        """A* cost of a learned option: mean steps, plus the failure cost of its success rate."""
+        success = max(entry.success_rate, MIN_SUCCESS_FOR_COST)
+        return entry.cost - self.settings.failure_cost * math.log(success)
+
+    def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:
+        """Whether ``option``, just learned below :data:`RELIABLE_SUCCESS`, calls for a new plan
+        with its measured cost (once per option; not for the task's own first and last legs)."""
+        if (
+            self.settings.failure_cost <= 0
+            or option.kind in ("initial", "final")
+            or option.id in replanned
+            or option.id not in result.options_learned
+            or self.library[option.id].success_rate >= RELIABLE_SUCCESS
+        ):
+            return False
+        replanned.add(option.id)
+        self.progress(
+            f"  {option.id}: {self.library[option.id].success_rate:.0%} reliable; "
+            "planning again with its measured cost"
+        )
+        return True
 
     @staticmethod
     def _blocked_by(option: Option, plan: HighLevelPlan) -> str | None:

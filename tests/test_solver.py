@@ -101,3 +101,34 @@ def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -
 
     assert main(["solve", "--robot", "point", "--env", "s1", "--no-record", *extra]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) -> None:
+    import math
+
+    from sharp_mj.option_library import LibraryEntry
+    from sharp_mj.options import centroid_options
+    from sharp_mj.solve_result import SolveResult
+
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    abstraction = three_room_abstraction()
+    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
+    paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", failure_cost=0.0))
+    weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85)
+    sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0)
+    assert solver._planning_cost(weak) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
+    assert solver._planning_cost(sure) == paper._planning_cost(weak) == 50.0
+
+    option = centroid_options(abstraction, 0.5)[0]
+    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
+    solver.library._entries[option.id] = weak  # as if just learned at 85 %
+    result, replanned = SolveResult(status="running"), set()
+    assert not solver._replan_after(option, result, replanned)  # reused, not learned now
+    result.options_learned.append(option.id)
+    assert solver._replan_after(option, result, replanned)
+    assert not solver._replan_after(option, result, replanned)  # once per option
+    paper.library = solver.library
+    assert not paper._replan_after(
+        option, SolveResult("running", options_learned=[option.id]), set()
+    )

@@ -9,6 +9,10 @@ and written next to the results.
 
     python tools/solve_suite.py --robot husky --env s1 --tasks 0 1 2 3 4
     python tools/solve_suite.py --robot point --env s1 --options interface
+    python tools/solve_suite.py --robot husky --env s1 --tag paper-costs --failure-cost 0
+
+Options this script does not know are passed on to ``sharp solve``; ``--tag`` names the result
+folder for such a variant.
 """
 
 from __future__ import annotations
@@ -53,11 +57,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--min-success", type=float, default=None, help="passed to sharp solve")
     parser.add_argument("--out", type=Path, default=Path("runs/solve_suite"))
     parser.add_argument("--no-record", action="store_true")
-    args = parser.parse_args(argv)
+    parser.add_argument("--tag", default="", help="suffix of the result folder")
+    args, extra = parser.parse_known_args(argv)
 
     folder = args.out / f"{args.robot}-{args.env}-{args.options}"
     if args.min_success is not None:
         folder = folder.with_name(f"{folder.name}-min{args.min_success:g}")
+    if args.tag:
+        folder = folder.with_name(f"{folder.name}-{args.tag}")
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
     for task in args.tasks:
@@ -85,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 command.append(f"--min-success={args.min_success}")
             if args.no_record:
                 command.append("--no-record")
+            command.extend(extra)
             print("$", " ".join(command[2:]), flush=True)
             t0 = time.perf_counter()
             subprocess.run(command, check=False)
