@@ -23,27 +23,20 @@ from typing import Any
 import numpy as np
 
 from sharp_mj.abstraction import Abstraction, build_abstraction
-from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
+from sharp_mj.composed_policy import ComposedPolicy, execute
 from sharp_mj.events import (
     NULL_RECORDER,
     AbstractionDescribed,
-    GuideComputed,
     PlanComputed,
     Recorder,
 )
 from sharp_mj.exceptions import TaskError
-from sharp_mj.handover import arrival_states, check_handover, handover_profile
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
-from sharp_mj.option_guide import DEFAULT_EPSILON, Guide, PlanarGuidePlanner
-from sharp_mj.option_learning import (
-    LearningJob,
-    WorkerSetup,
-    learn_concurrently,
-    learn_planned_option,
-)
-from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import Evaluation, LearningResult, load_model, profile, save_model
-from sharp_mj.option_task import HandoverTest, make_option_environment
+from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
+from sharp_mj.option_library import LibraryEntry, OptionLibrary
+from sharp_mj.option_policy import profile
+from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
+from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (
     DEFAULT_RADIUS,
     Option,
@@ -54,8 +47,6 @@ from sharp_mj.options import (
     interface_region,
     synthesize_options,
 )
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.seeding import derive_seed
 from sharp_mj.solve_result import SolveResult, record_executions
 from sharp_mj.tasks.environment import SharpEnvironment
 
@@ -109,10 +100,6 @@ class SolveSettings:
     failure_cost: float = 1000.0
 
 
-class BudgetExceeded(Exception):
-    """The wall-clock budget ran out."""
-
-
 class Solver:
     """Algorithm 1 for one task.
 
@@ -140,24 +127,11 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.profile = profile(settings.profile)
-        self._residual = self.profile.action == "residual"
-        self._times: dict[str, float] = {}
-        self._start = 0.0
-        self._deadline: float | None = None
-
-    # -- timing ------------------------------------------------------------------------------
-    def _timed(self, stage: str, start: float) -> None:
-        self._times[stage] = self._times.get(stage, 0.0) + time.monotonic() - start
-
-    def _check_budget(self) -> None:
-        if self._deadline is not None and time.monotonic() >= self._deadline:
-            raise BudgetExceeded
+        self.clock = Clock(settings.budget_s)
 
     # -- the algorithm -----------------------------------------------------------------------
     def solve(self) -> SolveResult:
-        self._start = time.monotonic()
-        if self.settings.budget_s is not None:
-            self._deadline = self._start + self.settings.budget_s
+        self.clock = clock = Clock(self.settings.budget_s)
         occupancy = self.env.physics.world.scene.occupancy
         if occupancy is None:
             raise TaskError("this solver handles map-based (navigation) environments")
@@ -169,7 +143,7 @@ class Solver:
             use_cache=self.settings.use_cache,
             weights=self.settings.weights,
         )
-        self._timed("abstraction", t)
+        self.clock.timed("abstraction", t)
         self.abstraction = abstraction
         self.recorder.emit(
             AbstractionDescribed(
@@ -182,10 +156,20 @@ class Solver:
         )
         t = time.monotonic()
         options = synthesize_options(abstraction, self.settings.options, self.settings.radius)
-        self._timed("options", t)
+        self.clock.timed("options", t)
         self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
-        self.guides = PlanarGuidePlanner(
-            abstraction, self.robot, world=self.env.physics.world, epsilon=self.settings.epsilon
+        self.refiner = OptionRefiner(
+            env=self.env,
+            abstraction=abstraction,
+            library=self.library,
+            guides=PlanarGuidePlanner(
+                abstraction, self.robot, world=self.env.physics.world, epsilon=self.settings.epsilon
+            ),
+            settings=self.settings,
+            prof=self.profile,
+            clock=clock,
+            recorder=self.recorder,
+            progress=self.progress,
         )
         result = SolveResult(status="running", method="sharp")
         try:
@@ -193,14 +177,14 @@ class Solver:
         except BudgetExceeded:
             result.status = "timeout"
             result.reason = f"the budget of {self.settings.budget_s} s ran out; what was learned is in the library"
-            result.stage_times_s = dict(self._times)
+            result.stage_times_s = dict(clock.times)
             return result
         if policy is None:
-            result.stage_times_s = dict(self._times)
+            result.stage_times_s = dict(clock.times)
             return result
-        result.time_to_policy_s = time.monotonic() - self._start
+        result.time_to_policy_s = time.monotonic() - clock.start
         result.status = "solved"
-        result.stage_times_s = dict(self._times)
+        result.stage_times_s = dict(clock.times)
         record_executions(
             result,
             self.env,
@@ -231,7 +215,7 @@ class Solver:
         replanned: set[str] = set()
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
-            self._check_budget()
+            self.clock.check()
             t = time.monotonic()
             costs = {
                 k: self._planning_cost(e) for k, e in self.library.items() if e.status == "learned"
@@ -247,7 +231,7 @@ class Solver:
                 step_length=step,
                 interfaces=interfaces,
             )
-            self._timed("planning", t)
+            self.clock.timed("planning", t)
             if plan is None:
                 result.status = "no_plan"
                 result.reason = (
@@ -260,13 +244,15 @@ class Solver:
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated)"
             )
             if self.settings.workers > 1:
-                self._learn_ahead(chain, start_q, result)
+                self.refiner.learn_ahead(chain, start_q, result)
             stages = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
-                stage = self._stage(option, start_q if option.kind == "initial" else None, result)
+                stage = self.refiner.stage(
+                    option, start_q if option.kind == "initial" else None, result
+                )
                 if stage is not None and stages and self.settings.handover:
-                    stage = self._handover(stages[-1], stage, start_q, result)
+                    stage = self.refiner.handover(stages[-1], stage, start_q, result)
                 if stage is not None and self._replan_after(option, result, replanned):
                     break
                 if stage is None:
@@ -353,278 +339,6 @@ class Solver:
         chain.append(_renamed(pi_n1, f"{_region_key(last)}>goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"))
         return chain
 
-    # -- one option: reuse, or guide + learn ----------------------------------------------------
-    def _stage(
-        self, option: Option, start_q: np.ndarray | None, result: SolveResult
-    ) -> Stage | None:
-        entry = self.library.get(option.id)
-        if entry is not None and (
-            entry.status == "infeasible" or entry.success_rate < self.settings.min_success
-        ):
-            return None  # known from an earlier attempt: no guide, or no reliable policy
-        if entry is not None and entry.status == "learned":
-            guide = Guide(
-                option.id,
-                np.asarray(entry.guide),
-                float("nan"),
-                0.0,
-                configurations=(
-                    np.asarray(entry.guide_configurations) if entry.guide_configurations else None
-                ),
-            )
-            reward = PseudoReward(option, guide, variant=self.settings.reward)
-            if option.id not in result.options_reused + result.options_learned:
-                result.options_reused.append(option.id)
-            return Stage(
-                option,
-                reward,
-                load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
-                residual=self._residual,
-            )
-        self._check_budget()
-        guide = self._guide(option, result)
-        if guide is None:
-            return None
-        reward = PseudoReward(option, guide, variant=self.settings.reward)
-        learned = self._learn(option, reward, start_q)
-        path = save_model(learned.model, self.library.policy_path(option.id))
-        self._record_learned(
-            option, guide, path, learned.evaluation, learned.steps, learned.wall_time_s,
-            learned.stopped, result,
-        )  # fmt: skip
-        if learned.stopped == "deadline":
-            raise BudgetExceeded
-        if learned.evaluation.success_rate < self.settings.min_success:
-            self.progress(
-                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
-            )
-            return None
-        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
-
-    def _guide(self, option: Option, result: SolveResult) -> Guide | None:
-        """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
-        t = time.monotonic()
-        guide = self.guides.plan(option, seed=derive_seed(self.settings.seed, f"guide:{option.id}"))
-        self._timed("guides", t)
-        if guide is None:
-            self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
-            result.options_infeasible.append(option.id)
-            self.progress(f"  {option.id}: no guide, option infeasible; replanning")
-            return None
-        self.recorder.emit(GuideComputed(option.id, guide.points))
-        return guide
-
-    def _record_learned(
-        self,
-        option: Option,
-        guide: Guide,
-        path: Path,
-        ev: Evaluation,
-        steps: int,
-        wall_time_s: float,
-        stopped: str,
-        result: SolveResult,
-    ) -> None:
-        """Add a learned option (its policy already at ``path``) to the library and the result."""
-        cost = (
-            ev.mean_steps
-            if np.isfinite(ev.mean_steps)
-            else option.euclidean_cost / self.robot.step_bound[0] * 10
-        )
-        self.library.add(
-            LibraryEntry(
-                option.id,
-                "learned",
-                endpoints=_endpoints(option),
-                guide=guide.points.tolist(),
-                guide_configurations=(
-                    [] if guide.configurations is None else guide.configurations.tolist()
-                ),
-                cost=float(cost),
-                success_rate=ev.success_rate,
-                training_steps=steps,
-                training_time_s=wall_time_s,
-                policy_file=str(path.relative_to(self.library.root)),
-                policy_sha256=file_sha256(path),
-            )
-        )
-        result.options_learned.append(option.id)
-        result.learning[option.id] = {
-            "steps": steps,
-            "time_s": wall_time_s,
-            "success_rate": ev.success_rate,
-            "mean_steps": ev.mean_steps,
-            "stopped": stopped,
-            "guide_length_m": guide.length,
-        }
-        self.progress(
-            f"  {option.id}: learned in {steps} SAC steps, {wall_time_s:.0f} s, "
-            f"evaluation success {ev.success_rate:.0%} ({stopped})"
-        )
-
-    # -- handover from the previous option ----------------------------------------------------
-    def _handover(
-        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
-    ) -> Stage | None:
-        """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
-        needed), or ``None`` when it cannot take over reliably."""
-        before, after = previous.option.id, stage.option.id
-        record = self.library[after].handovers.get(before)
-        criterion = handover_profile(self.profile).threshold
-        if record is None or (
-            record["success_rate"] < criterion and record.get("criterion", 0.0) < criterion
-        ):  # never checked, or checked against a lower bar
-            record = self._check_handover(previous, stage, start_q, result)
-        if record["success_rate"] < self.settings.min_success:
-            self.progress(
-                f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
-                "replanning without it"
-            )
-            return None
-        if record.get("policy_file"):
-            model = load_model(self.library.root / record["policy_file"])
-            return replace(stage, policy=model)  # type: ignore[arg-type]
-        return stage
-
-    def _check_handover(
-        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
-    ) -> dict[str, Any]:
-        self._check_budget()
-        t = time.monotonic()
-        before, after = previous.option.id, stage.option.id
-        delivering = make_option_environment(
-            self.env,
-            self.abstraction,
-            previous.reward,
-            seed=derive_seed(self.settings.seed, f"arrive:{before}"),
-            start_configuration=start_q if previous.option.kind == "initial" else None,
-            residual=self._residual,
-        )
-        arrivals = arrival_states(delivering, previous.policy)
-
-        def environment(seed: int, share: float) -> Any:
-            return make_option_environment(
-                self.env,
-                self.abstraction,
-                stage.reward,
-                seed=seed,
-                residual=self._residual,
-                arrivals=arrivals,
-                arrival_share=share,
-            )
-
-        def report(steps: int, ev: Any) -> None:
-            self.progress(
-                f"  {before} -> {after}: {steps} SAC steps, success from the handover "
-                f"{ev.success_rate:.0%}, {time.monotonic() - self._start:.0f} s elapsed"
-            )
-
-        try:
-            check = check_handover(
-                before,
-                after,
-                arrivals,
-                model=load_model(self.library.root / self.library[after].policy_file),
-                environment=environment,
-                prof=self.profile,
-                seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
-                deadline=self._deadline,
-                on_evaluation=report,
-            )
-        finally:
-            self._timed("handover", t)
-        result.handovers[f"{before} > {after}"] = check.summary()
-        if check.stopped == "deadline":
-            raise BudgetExceeded
-        record: dict[str, Any] = {
-            "criterion": handover_profile(self.profile).threshold,
-            "success_rate": check.success_rate,
-            "mean_steps": check.mean_steps,
-            **check.summary(),
-        }
-        if check.model is not None:
-            path = save_model(check.model, self.library.handover_policy_path(before, after))
-            record["policy_file"] = str(path.relative_to(self.library.root))
-            record["policy_sha256"] = file_sha256(path)
-        self.library.add_handover(after, before, record)
-        return record
-
-    def _learn(
-        self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
-    ) -> LearningResult:
-        t = time.monotonic()
-
-        def report(steps: int, ev: Any) -> None:
-            elapsed = time.monotonic() - self._start
-            outcomes = ", ".join(f"{k} {v}" for k, v in sorted(ev.statuses.items()))
-            self.progress(
-                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%} "
-                f"({outcomes}), {elapsed:.0f} s elapsed"
-            )
-
-        try:
-            return learn_planned_option(
-                self.env,
-                self.abstraction,
-                reward,
-                prof=self.profile,
-                seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
-                residual=self._residual,
-                start_configuration=start_q,
-                deadline=self._deadline,
-                recorder=self.recorder,
-                on_evaluation=report,
-            )
-        finally:
-            self._timed("learning", t)
-
-    def _learn_ahead(self, chain: list[Option], start_q: np.ndarray, result: SolveResult) -> None:
-        """Learn the chain's options that the library lacks on ``settings.workers`` processes
-        (the sequential pass then finds them in the library)."""
-        jobs = []
-        for option in chain:
-            if option.id in self.library:
-                continue
-            self._check_budget()
-            guide = self._guide(option, result)
-            if guide is None:
-                continue
-            jobs.append(
-                LearningJob(
-                    option,
-                    guide,
-                    derive_seed(self.settings.seed, f"learn:{option.id}"),
-                    self.library.policy_path(option.id),
-                    tuple(start_q.tolist()) if option.kind == "initial" else None,
-                )
-            )
-        if len(jobs) < 2:
-            return  # nothing to gain: the sequential pass learns it with progress reports
-        workers = min(self.settings.workers, len(jobs))
-        self.progress(f"learning {len(jobs)} options on {workers} processes")
-        setup = WorkerSetup(
-            dict(self.env.description),
-            self.abstraction,
-            self.profile,
-            self.settings.reward,
-            self._residual,
-            self._deadline,
-        )
-        by_id = {job.option.id: job for job in jobs}
-        t = time.monotonic()
-        try:
-            done = learn_concurrently(setup, jobs, workers=workers)
-        finally:
-            self._timed("learning", t)
-        for learned in done:
-            job = by_id[learned.option_id]
-            self._record_learned(
-                job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
-                learned.wall_time_s, learned.stopped, result,
-            )  # fmt: skip
-        if any(learned.stopped == "deadline" for learned in done):
-            raise BudgetExceeded
-
     # -- library ---------------------------------------------------------------------------------
     def _setting(self, abstraction: Abstraction) -> dict[str, Any]:
         noise = self.env.task.noise
@@ -655,14 +369,3 @@ def _region_key(region: Region) -> str:
 
 def _renamed(option: Option, new_id: str) -> Option:
     return replace(option, id=new_id)
-
-
-def _endpoints(option: Option) -> dict[str, Any]:
-    return {
-        "kind": option.kind,
-        "states": list(option.states),
-        "initiation": list(option.initiation.center),
-        "termination": list(option.termination.center),
-        "radius": option.termination.radius,
-        "allowed": list(option.allowed),
-    }

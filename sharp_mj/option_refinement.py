@@ -1,0 +1,395 @@
+"""Refining the options of a plan (Alg. 1 lines 16-24): reuse, or guide and learning; handovers.
+
+:class:`OptionRefiner` turns one abstract (or task-specific) option into a stage of the composed
+policy: from the option library when it holds the option, otherwise by planning its guide (no
+guide marks it infeasible) and learning its policy, here or, for several options of a plan at
+once, on worker processes (:mod:`sharp_mj.option_learning`). It also checks every stage from the
+states its predecessor hands over (:mod:`sharp_mj.handover`). Everything it learns goes to the
+library at once, so a run whose budget runs out keeps it. :class:`Clock` holds the budget and the
+time spent per stage.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sharp_mj.composed_policy import Stage
+from sharp_mj.events import GuideComputed, Recorder
+from sharp_mj.handover import arrival_states, check_handover, handover_profile
+from sharp_mj.option_guide import Guide, PlanarGuidePlanner
+from sharp_mj.option_learning import (
+    LearningJob,
+    WorkerSetup,
+    learn_concurrently,
+    learn_planned_option,
+)
+from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.option_policy import (
+    Evaluation,
+    LearningProfile,
+    LearningResult,
+    load_model,
+    save_model,
+)
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import Option
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.seeding import derive_seed
+from sharp_mj.solve_result import SolveResult
+from sharp_mj.tasks.environment import SharpEnvironment
+
+if TYPE_CHECKING:
+    from sharp_mj.abstraction import Abstraction
+    from sharp_mj.solver import SolveSettings
+
+
+class BudgetExceeded(Exception):
+    """The wall-clock budget ran out."""
+
+
+class Clock:
+    """The wall-clock budget of a solve and the time spent per stage."""
+
+    def __init__(self, budget_s: float | None) -> None:
+        self.start = time.monotonic()
+        self.deadline = None if budget_s is None else self.start + budget_s
+        self.times: dict[str, float] = {}
+
+    def timed(self, stage: str, start: float) -> None:
+        """Add the time since ``start`` (a ``time.monotonic()`` value) to ``stage``."""
+        self.times[stage] = self.times.get(stage, 0.0) + time.monotonic() - start
+
+    def check(self) -> None:
+        """Raise :class:`BudgetExceeded` once the budget is spent."""
+        if self.deadline is not None and time.monotonic() >= self.deadline:
+            raise BudgetExceeded
+
+
+class OptionRefiner:
+    """Stages of the composed policy for the options of one task's plans.
+
+    Args:
+        env: The real task.
+        abstraction: Its abstraction.
+        library: The option library of the setting.
+        guides: The guide planner.
+        settings: The solver's settings.
+        prof: The learning profile.
+        clock: Budget and stage times.
+        recorder: Receives the events of learning and evaluation episodes.
+        progress: Called with one-line progress messages.
+    """
+
+    def __init__(
+        self,
+        *,
+        env: SharpEnvironment,
+        abstraction: Abstraction,
+        library: OptionLibrary,
+        guides: PlanarGuidePlanner,
+        settings: SolveSettings,
+        prof: LearningProfile,
+        clock: Clock,
+        recorder: Recorder,
+        progress: Callable[[str], None],
+    ) -> None:
+        self.env = env
+        self.abstraction = abstraction
+        self.library = library
+        self.guides = guides
+        self.settings = settings
+        self.profile = prof
+        self.clock = clock
+        self.recorder = recorder
+        self.progress = progress
+        self.robot = env.physics.robot
+        self._residual = prof.action == "residual"
+
+    # -- one option: reuse, or guide + learn ----------------------------------------------------
+    def stage(
+        self, option: Option, start_q: np.ndarray | None, result: SolveResult
+    ) -> Stage | None:
+        entry = self.library.get(option.id)
+        if entry is not None and (
+            entry.status == "infeasible" or entry.success_rate < self.settings.min_success
+        ):
+            return None  # known from an earlier attempt: no guide, or no reliable policy
+        if entry is not None and entry.status == "learned":
+            guide = Guide(
+                option.id,
+                np.asarray(entry.guide),
+                float("nan"),
+                0.0,
+                configurations=(
+                    np.asarray(entry.guide_configurations) if entry.guide_configurations else None
+                ),
+            )
+            reward = PseudoReward(option, guide, variant=self.settings.reward)
+            if option.id not in result.options_reused + result.options_learned:
+                result.options_reused.append(option.id)
+            return Stage(
+                option,
+                reward,
+                load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
+                residual=self._residual,
+            )
+        self.clock.check()
+        guide = self._guide(option, result)
+        if guide is None:
+            return None
+        reward = PseudoReward(option, guide, variant=self.settings.reward)
+        learned = self._learn(option, reward, start_q)
+        path = save_model(learned.model, self.library.policy_path(option.id))
+        self._record_learned(
+            option, guide, path, learned.evaluation, learned.steps, learned.wall_time_s,
+            learned.stopped, result,
+        )  # fmt: skip
+        if learned.stopped == "deadline":
+            raise BudgetExceeded
+        if learned.evaluation.success_rate < self.settings.min_success:
+            self.progress(
+                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
+            )
+            return None
+        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
+
+    def _guide(self, option: Option, result: SolveResult) -> Guide | None:
+        """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
+        t = time.monotonic()
+        guide = self.guides.plan(option, seed=derive_seed(self.settings.seed, f"guide:{option.id}"))
+        self.clock.timed("guides", t)
+        if guide is None:
+            self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
+            result.options_infeasible.append(option.id)
+            self.progress(f"  {option.id}: no guide, option infeasible; replanning")
+            return None
+        self.recorder.emit(GuideComputed(option.id, guide.points))
+        return guide
+
+    def _record_learned(
+        self,
+        option: Option,
+        guide: Guide,
+        path: Path,
+        ev: Evaluation,
+        steps: int,
+        wall_time_s: float,
+        stopped: str,
+        result: SolveResult,
+    ) -> None:
+        """Add a learned option (its policy already at ``path``) to the library and the result."""
+        cost = (
+            ev.mean_steps
+            if np.isfinite(ev.mean_steps)
+            else option.euclidean_cost / self.robot.step_bound[0] * 10
+        )
+        self.library.add(
+            LibraryEntry(
+                option.id,
+                "learned",
+                endpoints=_endpoints(option),
+                guide=guide.points.tolist(),
+                guide_configurations=(
+                    [] if guide.configurations is None else guide.configurations.tolist()
+                ),
+                cost=float(cost),
+                success_rate=ev.success_rate,
+                training_steps=steps,
+                training_time_s=wall_time_s,
+                policy_file=str(path.relative_to(self.library.root)),
+                policy_sha256=file_sha256(path),
+            )
+        )
+        result.options_learned.append(option.id)
+        result.learning[option.id] = {
+            "steps": steps,
+            "time_s": wall_time_s,
+            "success_rate": ev.success_rate,
+            "mean_steps": ev.mean_steps,
+            "stopped": stopped,
+            "guide_length_m": guide.length,
+        }
+        self.progress(
+            f"  {option.id}: learned in {steps} SAC steps, {wall_time_s:.0f} s, "
+            f"evaluation success {ev.success_rate:.0%} ({stopped})"
+        )
+
+    # -- handover from the previous option ----------------------------------------------------
+    def handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> Stage | None:
+        """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
+        needed), or ``None`` when it cannot take over reliably."""
+        before, after = previous.option.id, stage.option.id
+        record = self.library[after].handovers.get(before)
+        criterion = handover_profile(self.profile).threshold
+        if record is None or (
+            record["success_rate"] < criterion and record.get("criterion", 0.0) < criterion
+        ):  # never checked, or checked against a lower bar
+            record = self._check_handover(previous, stage, start_q, result)
+        if record["success_rate"] < self.settings.min_success:
+            self.progress(
+                f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
+                "replanning without it"
+            )
+            return None
+        if record.get("policy_file"):
+            model = load_model(self.library.root / record["policy_file"])
+            return replace(stage, policy=model)  # type: ignore[arg-type]
+        return stage
+
+    def _check_handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> dict[str, Any]:
+        self.clock.check()
+        t = time.monotonic()
+        before, after = previous.option.id, stage.option.id
+        delivering = make_option_environment(
+            self.env,
+            self.abstraction,
+            previous.reward,
+            seed=derive_seed(self.settings.seed, f"arrive:{before}"),
+            start_configuration=start_q if previous.option.kind == "initial" else None,
+            residual=self._residual,
+        )
+        arrivals = arrival_states(delivering, previous.policy)
+
+        def environment(seed: int, share: float) -> Any:
+            return make_option_environment(
+                self.env,
+                self.abstraction,
+                stage.reward,
+                seed=seed,
+                residual=self._residual,
+                arrivals=arrivals,
+                arrival_share=share,
+            )
+
+        def report(steps: int, ev: Any) -> None:
+            self.progress(
+                f"  {before} -> {after}: {steps} SAC steps, success from the handover "
+                f"{ev.success_rate:.0%}, {time.monotonic() - self.clock.start:.0f} s elapsed"
+            )
+
+        try:
+            check = check_handover(
+                before,
+                after,
+                arrivals,
+                model=load_model(self.library.root / self.library[after].policy_file),
+                environment=environment,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
+                deadline=self.clock.deadline,
+                on_evaluation=report,
+            )
+        finally:
+            self.clock.timed("handover", t)
+        result.handovers[f"{before} > {after}"] = check.summary()
+        if check.stopped == "deadline":
+            raise BudgetExceeded
+        record: dict[str, Any] = {
+            "criterion": handover_profile(self.profile).threshold,
+            "success_rate": check.success_rate,
+            "mean_steps": check.mean_steps,
+            **check.summary(),
+        }
+        if check.model is not None:
+            path = save_model(check.model, self.library.handover_policy_path(before, after))
+            record["policy_file"] = str(path.relative_to(self.library.root))
+            record["policy_sha256"] = file_sha256(path)
+        self.library.add_handover(after, before, record)
+        return record
+
+    def _learn(
+        self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
+    ) -> LearningResult:
+        t = time.monotonic()
+
+        def report(steps: int, ev: Any) -> None:
+            elapsed = time.monotonic() - self.clock.start
+            outcomes = ", ".join(f"{k} {v}" for k, v in sorted(ev.statuses.items()))
+            self.progress(
+                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%} "
+                f"({outcomes}), {elapsed:.0f} s elapsed"
+            )
+
+        try:
+            return learn_planned_option(
+                self.env,
+                self.abstraction,
+                reward,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
+                residual=self._residual,
+                start_configuration=start_q,
+                deadline=self.clock.deadline,
+                recorder=self.recorder,
+                on_evaluation=report,
+            )
+        finally:
+            self.clock.timed("learning", t)
+
+    def learn_ahead(self, chain: list[Option], start_q: np.ndarray, result: SolveResult) -> None:
+        """Learn the chain's options that the library lacks on ``settings.workers`` processes
+        (the sequential pass then finds them in the library)."""
+        jobs = []
+        for option in chain:
+            if option.id in self.library:
+                continue
+            self.clock.check()
+            guide = self._guide(option, result)
+            if guide is None:
+                continue
+            jobs.append(
+                LearningJob(
+                    option,
+                    guide,
+                    derive_seed(self.settings.seed, f"learn:{option.id}"),
+                    self.library.policy_path(option.id),
+                    tuple(start_q.tolist()) if option.kind == "initial" else None,
+                )
+            )
+        if len(jobs) < 2:
+            return  # nothing to gain: the sequential pass learns it with progress reports
+        workers = min(self.settings.workers, len(jobs))
+        self.progress(f"learning {len(jobs)} options on {workers} processes")
+        setup = WorkerSetup(
+            dict(self.env.description),
+            self.abstraction,
+            self.profile,
+            self.settings.reward,
+            self._residual,
+            self.clock.deadline,
+        )
+        by_id = {job.option.id: job for job in jobs}
+        t = time.monotonic()
+        try:
+            done = learn_concurrently(setup, jobs, workers=workers)
+        finally:
+            self.clock.timed("learning", t)
+        for learned in done:
+            job = by_id[learned.option_id]
+            self._record_learned(
+                job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
+                learned.wall_time_s, learned.stopped, result,
+            )  # fmt: skip
+        if any(learned.stopped == "deadline" for learned in done):
+            raise BudgetExceeded
+
+
+def _endpoints(option: Option) -> dict[str, Any]:
+    return {
+        "kind": option.kind,
+        "states": list(option.states),
+        "initiation": list(option.initiation.center),
+        "termination": list(option.termination.center),
+        "radius": option.termination.radius,
+        "allowed": list(option.allowed),
+    }
