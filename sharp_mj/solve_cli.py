@@ -72,7 +72,7 @@ def register(subparsers: Any) -> None:
         "--failure-cost",
         type=float,
         default=1000.0,
-        help="A* charges a learned option this times -ln(success rate) steps (0: mean steps only)",
+        help="A* charges a learned option this times -ln(its success) steps (0: mean steps only)",
     )
     p.add_argument(
         "--workers",

@@ -77,9 +77,9 @@ class SolveSettings:
             and fine-tune it where it falls short (:mod:`sharp_mj.handover`).
         workers: Processes that learn the options of a plan concurrently (1: one after the
             other, in this process, with progress for every evaluation and recorded training).
-        failure_cost: A* charges a learned option ``failure_cost * -ln(success rate)`` steps on
-            top of its mean steps, and an option that evaluates below 90 % triggers a new plan
-            with that cost, so that a route through reliable options wins over a slightly
+        failure_cost: A* charges a learned option ``failure_cost * -ln(success)`` steps on top
+            of its mean steps (success: its evaluation, or the best one from a predecessor's
+            handover), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
     """
 
@@ -269,25 +269,33 @@ class Solver:
                 settled = HandoverTest(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
 
+    @staticmethod
+    def _reliability(entry: LibraryEntry) -> float:
+        """An option's measured success: its own evaluation, or the best evaluation from the
+        states a predecessor hands over (the situation a composed policy puts it in)."""
+        handed = [float(h.get("success_rate", 0.0)) for h in entry.handovers.values()]
+        return max([entry.success_rate, *handed])
+
     def _planning_cost(self, entry: LibraryEntry) -> float:
-        """A* cost of a learned option: mean steps, plus the failure cost of its success rate."""
-        success = max(entry.success_rate, MIN_SUCCESS_FOR_COST)
+        """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
+        success = max(self._reliability(entry), MIN_SUCCESS_FOR_COST)
         return entry.cost - self.settings.failure_cost * math.log(success)
 
     def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:
-        """Whether ``option``, just learned below :data:`RELIABLE_SUCCESS`, calls for a new plan
-        with its measured cost (once per option; not for the task's own first and last legs)."""
+        """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,
+        calls for a new plan with its measured cost (once per option; not for the task's own
+        first and last legs)."""
         if (
             self.settings.failure_cost <= 0
             or option.kind in ("initial", "final")
             or option.id in replanned
             or option.id not in result.options_learned
-            or self.library[option.id].success_rate >= RELIABLE_SUCCESS
+            or self._reliability(self.library[option.id]) >= RELIABLE_SUCCESS
         ):
             return False
         replanned.add(option.id)
         self.progress(
-            f"  {option.id}: {self.library[option.id].success_rate:.0%} reliable; "
+            f"  {option.id}: {self._reliability(self.library[option.id]):.0%} reliable; "
             "planning again with its measured cost"
         )
         return True
