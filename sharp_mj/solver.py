@@ -78,8 +78,8 @@ class SolveSettings:
         workers: Processes that learn the options of a plan concurrently (1: one after the
             other, in this process, with progress for every evaluation and recorded training).
         failure_cost: A* charges a learned option ``failure_cost * -ln(success)`` steps on top
-            of its mean steps (success: its evaluation, or the best one from a predecessor's
-            handover), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
+            of its mean steps (success: the lowest of its evaluation and those from its
+            predecessors' handovers), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
     """
 
@@ -271,10 +271,12 @@ class Solver:
 
     @staticmethod
     def _reliability(entry: LibraryEntry) -> float:
-        """An option's measured success: its own evaluation, or the best evaluation from the
-        states a predecessor hands over (the situation a composed policy puts it in)."""
-        handed = [float(h.get("success_rate", 0.0)) for h in entry.handovers.values()]
-        return max([entry.success_rate, *handed])
+        """An option's measured success: the lowest of its own evaluation and its evaluations
+        from the states predecessors hand over. Not the highest: on Husky S2 task 4, `c10-4`
+        evaluated at 85 % on its own and at 100 % from its predecessor's arrivals, and failed
+        3 of 20 executions."""
+        handed = [float(h.get("success_rate", 1.0)) for h in entry.handovers.values()]
+        return min([entry.success_rate, *handed])
 
     def _planning_cost(self, entry: LibraryEntry) -> float:
         """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""

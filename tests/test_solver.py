@@ -128,12 +128,12 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     result.options_learned.append(option.id)
     assert solver._replan_after(option, result, replanned)
     assert not solver._replan_after(option, result, replanned)  # once per option
-    # A handover measured at 95 % makes the option reliable where a plan puts it.
-    handed = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85,
-                          handovers={"start": {"success_rate": 0.95}})  # fmt: skip
-    assert solver._planning_cost(handed) == pytest.approx(50.0 - 1000.0 * math.log(0.95))
+    # A handover measured lower makes the option less reliable, one measured higher does not.
+    handed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.95,
+                          handovers={"a": {"success_rate": 1.0}, "b": {"success_rate": 0.8}})  # fmt: skip
+    assert solver._planning_cost(handed) == pytest.approx(50.0 - 1000.0 * math.log(0.8))
     solver.library._entries[option.id] = handed
-    assert not solver._replan_after(option, result, set())
+    assert solver._replan_after(option, result, set())
     solver.library._entries[option.id] = weak
     paper.library = solver.library
     assert not paper._replan_after(

@@ -1,0 +1,83 @@
+"""How well the guide follower alone drives the options of a map (a diagnostic, not a policy).
+
+For every centroid option of the map (or the first ``--options N``), plans its guide as
+``sharp solve`` does and runs ``--episodes`` noisy episodes of the residual option task with a
+zero correction, i.e. the guide follower that the ``fast`` profile's policies start from.
+Prints the share of episodes that reach the termination set per option, the outcomes, and the
+mean over options.
+
+    python tools/follower_success.py --robot limo --env s1 --episodes 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from sharp_mj import tasks
+from sharp_mj.abstraction import build_abstraction
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import centroid_options
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.seeding import derive_seed
+from sharp_mj.tasks.reach import Status
+
+
+def follower_success(env, abstraction, reward, *, episodes: int, seed: int) -> dict[str, int]:
+    option_env = make_option_environment(env, abstraction, reward, seed=seed, residual=True)
+    outcomes: dict[str, int] = {}
+    zero = np.zeros(env.physics.robot.dim)
+    for _ in range(episodes):
+        ts = option_env.reset()
+        while not ts.last():
+            ts = option_env.step(zero)
+        outcomes[option_env.status.value] = outcomes.get(option_env.status.value, 0) + 1
+    return outcomes
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="husky")
+    parser.add_argument("--env", default="s1")
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--options", type=int, default=None, help="only the first N options")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+
+    env = tasks.load(args.robot, args.env, task_kwargs={"task_id": 0})
+    occupancy = env.physics.world.scene.occupancy
+    abstraction = build_abstraction(robot=env.physics.robot, env=occupancy)
+    planner = PlanarGuidePlanner(abstraction, env.physics.robot, world=env.physics.world)
+    options = centroid_options(abstraction, 0.5)[: args.options]
+    shares = []
+    t0 = time.perf_counter()
+    print("| option | reached | outcomes |\n|---|---|---|")
+    for option in options:
+        guide = planner.plan(option, seed=derive_seed(args.seed, f"guide:{option.id}"))
+        if guide is None:
+            print(f"| {option.id} | no guide | |")
+            continue
+        outcomes = follower_success(
+            env,
+            abstraction,
+            PseudoReward(option, guide),
+            episodes=args.episodes,
+            seed=derive_seed(args.seed, f"follow:{option.id}"),
+        )
+        share = outcomes.get(Status.REACHED_GOAL.value, 0) / args.episodes
+        shares.append(share)
+        text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
+        print(f"| {option.id} | {share:.0%} | {text} |", flush=True)
+    below = sum(s < 0.8 for s in shares)
+    print(
+        f"\n{len(shares)} options with a guide: mean {np.mean(shares):.2f}, {below} below 0.8 "
+        f"({time.perf_counter() - t0:.0f} s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
