@@ -72,7 +72,7 @@ SPEED_GAIN = 15.0  # [1/s], speed per metre of distance to the target
 BRAKING = 4.0  # [m/s^2], planned deceleration (wheel friction 0.8 allows ~7.8)
 SPEED_FEEDBACK_GAIN = 0.5  # [-], proportional speed feedback
 HOLD_DISTANCE = 0.03  # [m], below this the car only closes the distance along its heading
-MANEUVER_DEPTH = 0.03  # [m], how far inside the tightest circle a target may be to keep going
+MANEUVER_DEPTH = 0.15  # [m], how far inside the tightest circle a target may be to keep going
 ROLLING_SPEED = 0.05  # [m/s], speed above which the car counts as rolling toward the target
 MANEUVER_SPEED = 0.6  # [m/s], top speed on full lock (precision over speed)
 
