@@ -371,7 +371,7 @@ def _settle(model: SAC, prof: LearningProfile) -> None:
         model.set_logger(configure_logger(None, []))
     actor_optimizer, ent_optimizer = model.actor.optimizer, model.ent_coef_optimizer
     model.actor.optimizer = _Held(model.actor.parameters())
-    if ent_optimizer is not None:
+    if ent_optimizer is not None and model.log_ent_coef is not None:
         model.ent_coef_optimizer = _Held([model.log_ent_coef])
     try:
         model.train(SETTLE_CRITIC_STEPS, prof.batch_size)

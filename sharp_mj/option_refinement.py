@@ -140,14 +140,14 @@ class OptionRefiner:
                 residual=self._residual,
             )
         self.clock.check()
-        guide = self._guide(option, result)
-        if guide is None:
+        planned = self._guide(option, result)
+        if planned is None:
             return None
-        reward = PseudoReward(option, guide, variant=self.settings.reward)
+        reward = PseudoReward(option, planned, variant=self.settings.reward)
         learned = self._learn(option, reward, start_q)
         path = save_model(learned.model, self.library.policy_path(option.id))
         self._record_learned(
-            option, guide, path, learned.evaluation, learned.steps, learned.wall_time_s,
+            option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
             learned.stopped, result,
         )  # fmt: skip
         if learned.stopped == "deadline":

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from sharp_mj.abstraction import Abstraction, build_abstraction
-from sharp_mj.composed_policy import ComposedPolicy, execute
+from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.events import (
     NULL_RECORDER,
     AbstractionDescribed,
@@ -245,7 +245,7 @@ class Solver:
             )
             if self.settings.workers > 1:
                 self.refiner.learn_ahead(chain, start_q, result)
-            stages = []
+            stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
                 stage = self.refiner.stage(
