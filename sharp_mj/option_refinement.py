@@ -371,7 +371,16 @@ class OptionRefiner:
         by_id = {job.option.id: job for job in jobs}
         t = time.monotonic()
         try:
-            done = learn_concurrently(setup, jobs, workers=workers)
+            done = learn_concurrently(
+                setup,
+                jobs,
+                workers=workers,
+                on_result=lambda r: self.progress(
+                    f"  {r.option_id}: finished in a worker, {r.steps} SAC steps, "
+                    f"evaluation success {r.evaluation.success_rate:.0%}, "
+                    f"{time.monotonic() - self.clock.start:.0f} s elapsed"
+                ),
+            )
         finally:
             self.clock.timed("learning", t)
         for learned in done:
