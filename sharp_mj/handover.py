@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,17 +34,6 @@ from sharp_mj.tasks.reach import Status
 ARRIVALS = 20  # arrival states collected per predecessor
 ARRIVAL_EPISODES = 40  # most predecessor episodes run to collect them
 TRAINING_SHARE = 0.5  # share of fine-tuning episodes that start from an arrival state
-# Success from the arrivals that a handover needs (for profiles that stop on success), at least.
-# 0.95 was measured too: on Husky S1 task 4 it sent a pair at 90 % to 10k SAC steps of
-# fine-tuning that ended at 20 %, and the task's success stayed at 85 %.
-HANDOVER_CRITERION = 0.9
-
-
-def handover_profile(prof: LearningProfile) -> LearningProfile:
-    """``prof`` with the handover's success criterion."""
-    if prof.stop_on != "success":
-        return prof
-    return replace(prof, threshold=max(prof.threshold, HANDOVER_CRITERION))
 
 
 @dataclass(frozen=True)
@@ -143,8 +132,7 @@ def check_handover(
         model: An independent copy of the successor's model (it is fine-tuned in place).
         environment: ``callable(seed, arrival_share)`` giving an option environment of the
             successor whose episodes start from ``arrivals`` with that share.
-        prof: The learning profile (evaluation episodes, fine-tuning budget); its success
-            criterion is raised to :data:`HANDOVER_CRITERION`.
+        prof: The learning profile (evaluation episodes, criterion, fine-tuning budget).
         seed: Root seed of the check.
         deadline: ``time.monotonic()`` value at which fine-tuning stops.
         on_evaluation: Progress callback, as in :func:`learn_option`.
@@ -154,7 +142,7 @@ def check_handover(
     learned = learn_option(
         environment(seed + 1, TRAINING_SHARE),
         environment(seed, 1.0),
-        handover_profile(prof),
+        prof,
         seed=seed + 2,
         deadline=deadline,
         initial_model=model,

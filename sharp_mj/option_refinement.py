@@ -21,7 +21,7 @@ import numpy as np
 
 from sharp_mj.composed_policy import Stage
 from sharp_mj.events import GuideComputed, Recorder
-from sharp_mj.handover import arrival_states, check_handover, handover_profile
+from sharp_mj.handover import arrival_states, check_handover
 from sharp_mj.option_guide import Guide, PlanarGuidePlanner
 from sharp_mj.option_learning import (
     LearningJob,
@@ -228,10 +228,7 @@ class OptionRefiner:
         needed), or ``None`` when it cannot take over reliably."""
         before, after = previous.option.id, stage.option.id
         record = self.library[after].handovers.get(before)
-        criterion = handover_profile(self.profile).threshold
-        if record is None or (
-            record["success_rate"] < criterion and record.get("criterion", 0.0) < criterion
-        ):  # never checked, or checked against a lower bar
+        if record is None:
             record = self._check_handover(previous, stage, start_q, result)
         if record["success_rate"] < self.settings.min_success:
             self.progress(
@@ -295,7 +292,6 @@ class OptionRefiner:
         if check.stopped == "deadline":
             raise BudgetExceeded
         record: dict[str, Any] = {
-            "criterion": handover_profile(self.profile).threshold,
             "success_rate": check.success_rate,
             "mean_steps": check.mean_steps,
             **check.summary(),

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import math
+import weakref
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -146,11 +147,13 @@ class HandoverTest:
     def __init__(self, world: World) -> None:
         robot = world.robot
         occupancy = world.scene.occupancy
+        # START_MARGIN-inflated checker (a copy of the world's model); option tasks also sample
+        # their starts with it.
+        self.clear = CollisionChecker(world, margin=START_MARGIN)
         self._active = robot.kind == "planar" and occupancy is not None
         if not self._active:
             return
         assert occupancy is not None
-        self._clear = CollisionChecker(world, margin=START_MARGIN)
         self._occupancy = occupancy
         # Distance from each cell centre to the nearest obstacle cell, less half a cell.
         distance = ndimage.distance_transform_edt(occupancy.free) * occupancy.resolution
@@ -159,10 +162,18 @@ class HandoverTest:
         radius = 0.0 if footprint is None else footprint.circumscribed_radius
         self._turning = radius + START_MARGIN
 
+    @classmethod
+    def of(cls, world: World) -> HandoverTest:
+        """The test of ``world``, built once per world (a model copy and a distance transform)."""
+        test = _HANDOVER_TESTS.get(world)
+        if test is None:
+            test = _HANDOVER_TESTS[world] = cls(world)
+        return test
+
     def __call__(self, q: NDArray[np.float64], region: Region) -> bool:
         if not self._active:
             return True
-        if not self._clear.is_free(q):
+        if not self.clear.is_free(q):
             return False
         p = np.asarray(q[:2], dtype=float)
         row, col = self._occupancy.cell_of(p)
@@ -170,6 +181,9 @@ class HandoverTest:
         if 0 <= row < rows and 0 <= col < cols and self._distance[row, col] >= self._turning:
             return True
         return bool(np.linalg.norm(p - np.asarray(region.center)) <= 0.5 * region.radius)
+
+
+_HANDOVER_TESTS: weakref.WeakKeyDictionary[World, HandoverTest] = weakref.WeakKeyDictionary()
 
 
 class OptionTask(ReachTask):
@@ -225,13 +239,9 @@ class OptionTask(ReachTask):
         self._abstraction = abstraction
         self._reward_fn = reward
         self._option = option
-        # Only sampled starts need the inflated checker (a copy of the world's model).
-        self._clear = (
-            None
-            if start_configuration is not None
-            else CollisionChecker(checker.world, margin=START_MARGIN)
-        )
-        self._handover = None if option.kind == "final" else HandoverTest(checker.world)
+        handover = HandoverTest.of(checker.world)
+        self._clear = None if start_configuration is not None else handover.clear  # sampled starts
+        self._handover = None if option.kind == "final" else handover
         self._residual = bool(residual)
         self._arrivals = tuple(np.array(a, dtype=float) for a in arrivals)
         self._arrival_share = float(arrival_share)

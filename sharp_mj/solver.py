@@ -266,7 +266,7 @@ class Solver:
                 stages.append(stage)
             else:
                 result.options_in_plan = [o.id for o in chain]
-                settled = HandoverTest(self.env.physics.world)
+                settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
 
     @staticmethod

@@ -70,22 +70,19 @@ def test_option_episodes_start_from_arrival_states_in_their_share(tmp_path: Path
         np.testing.assert_allclose(always.physics.configuration(), q)
         np.testing.assert_allclose(always.physics.velocity(), v)
 
-    half = make_option_environment(
-        base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=0.5
-    )
-    starts = []
-    for _ in range(20):
-        half.reset()
-        starts.append(np.allclose(half.physics.configuration(), q))
+    def arrival_starts() -> list[bool]:
+        half = make_option_environment(
+            base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=0.5
+        )
+        starts = []
+        for _ in range(20):
+            half.reset()
+            starts.append(np.allclose(half.physics.configuration(), q))
+        return starts
+
+    starts = arrival_starts()
     assert 3 <= sum(starts) <= 17  # both kinds of start occur
-    again = make_option_environment(
-        base, abstraction, second, seed=4, arrivals=[arrival], arrival_share=0.5
-    )
-    repeat = []
-    for _ in range(20):
-        again.reset()
-        repeat.append(np.allclose(again.physics.configuration(), q))
-    assert repeat == starts  # the same seed draws the same starts
+    assert arrival_starts() == starts  # the same seed draws the same starts
 
     with pytest.raises(ValueError, match="arrival states"):
         make_option_environment(base, abstraction, second, seed=4, arrival_share=0.5)
