@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.option_task import StateAbstraction, guide_follower_action, option_observation
+from sharp_mj.option_task import StateAbstraction, intended_change, policy_observation
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
@@ -41,12 +41,15 @@ class Stage:
 
     ``residual`` policies were learned as corrections of the guide follower (see
     :class:`~sharp_mj.option_task.OptionTask`); their action is added to the follower's.
+    ``observation`` is the policy's observation kind (``"local"``: the robot-frame observation
+    and actions of :mod:`sharp_mj.local_observation`).
     """
 
     option: Option
     reward: PseudoReward
     policy: Policy
     residual: bool = False
+    observation: str = "paper"
 
 
 class ComposedPolicy:
@@ -109,13 +112,14 @@ class ComposedPolicy:
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """The active option's action for configuration ``q`` (an intended change ``u``)."""
         stage = self.active
-        obs = option_observation(self.robot, self.abstraction, stage.reward, q)
+        obs = policy_observation(self.robot, self.abstraction, stage.reward, q, stage.observation)
         normalised, _ = stage.policy.predict(obs, deterministic=True)
         u = np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
-        if stage.residual:
-            u = self.robot.clip_action(
-                u + guide_follower_action(self.robot, self.abstraction, stage.reward, q)
-            )
+        if stage.residual or stage.observation != "paper":
+            u = intended_change(
+                self.robot, self.abstraction, stage.reward, q, u,
+                residual=stage.residual, kind=stage.observation,
+            )  # fmt: skip
         return u
 
 

@@ -32,6 +32,7 @@ from sharp_mj.option_policy import (
     LearningProfile,
     LearningResult,
     learn_option,
+    load_model,
     save_model,
 )
 from sharp_mj.option_task import StateAbstraction, make_option_environment
@@ -47,13 +48,15 @@ def learn_planned_option(
     *,
     prof: LearningProfile,
     seed: int,
-    residual: bool,
     start_configuration: np.ndarray | None = None,
+    initial_model: Any = None,
     deadline: float | None = None,
     recorder: Recorder = NULL_RECORDER,
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
 ) -> LearningResult:
-    """Learn the option of ``reward`` on ``base``'s robot, physics and noise."""
+    """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
+    ``initial_model``, e.g. the option prior, when one is given); the profile sets the policy's
+    action (direct or residual) and observation."""
     environments = [
         make_option_environment(
             base,
@@ -61,7 +64,8 @@ def learn_planned_option(
             reward,
             seed=s,
             start_configuration=start_configuration,
-            residual=residual,
+            residual=prof.action == "residual",
+            observation=prof.observation,
         )
         for s in (seed, seed + 1)
     ]
@@ -70,7 +74,13 @@ def learn_planned_option(
     train.set_recorder(recorder, kind="training", option_id=option_id)
     evaluation.set_recorder(recorder, kind="evaluation", option_id=option_id)
     return learn_option(
-        train, evaluation, prof, seed=seed, deadline=deadline, on_evaluation=on_evaluation
+        train,
+        evaluation,
+        prof,
+        seed=seed,
+        deadline=deadline,
+        initial_model=initial_model,
+        on_evaluation=on_evaluation,
     )
 
 
@@ -103,18 +113,20 @@ class JobResult:
     wall_time_s: float
     stopped: str
     policy_path: Path
+    origin: str = "learned"
 
 
 @dataclass(frozen=True)
 class WorkerSetup:
-    """What every worker needs besides its jobs."""
+    """What every worker needs besides its jobs (``prior``: the option prior's file, which each
+    job starts from, for a profile with ``prior``)."""
 
     description: dict[str, Any]
     abstraction: Any
     prof: LearningProfile
     reward_variant: str
-    residual: bool
     deadline: float | None
+    prior: Path | None = None
 
 
 _WORKER: dict[str, Any] = {}
@@ -139,8 +151,8 @@ def _run_job(job: LearningJob) -> JobResult:
         reward,
         prof=setup.prof,
         seed=job.seed,
-        residual=setup.residual,
         start_configuration=start,
+        initial_model=None if setup.prior is None else load_model(setup.prior),
         deadline=setup.deadline,
     )
     save_model(learned.model, job.policy_path)
@@ -151,7 +163,17 @@ def _run_job(job: LearningJob) -> JobResult:
         learned.wall_time_s,
         learned.stopped,
         job.policy_path,
+        origin(learned.steps, from_prior=setup.prior is not None, prof=setup.prof),
     )
+
+
+def origin(steps: int, *, from_prior: bool, prof: LearningProfile) -> str:
+    """How an option's policy came about, as the library records it: ``"zero_shot"`` (the
+    prior, as it is), ``"fine_tuned"`` (from the prior), ``"follower"`` (a residual policy
+    accepted before any SAC step) or ``"learned"`` (from scratch)."""
+    if from_prior:
+        return "fine_tuned" if steps > 0 else "zero_shot"
+    return "follower" if steps == 0 and prof.action == "residual" else "learned"
 
 
 def learn_concurrently(

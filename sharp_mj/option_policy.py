@@ -60,6 +60,11 @@ class LearningProfile:
         max_steps: Step cap.
         patience: Stop when this many evaluations in a row did not raise the best success rate
             so far (``None``: never); the best policy is kept.
+        observation: ``"paper"`` (the paper's option observation) or ``"local"`` (the
+            robot-frame observation of :mod:`sharp_mj.local_observation`).
+        prior: Start every option from the robot's option prior (:mod:`sharp_mj.option_prior`,
+            ``"local"`` observation): used as it is where its evaluation meets the criterion,
+            else fine-tuned with the same stopping rule.
     """
 
     name: str
@@ -78,6 +83,8 @@ class LearningProfile:
     threshold: float
     max_steps: int
     patience: int | None = None
+    observation: Literal["paper", "local"] = "paper"
+    prior: bool = False
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -119,6 +126,8 @@ PROFILES: dict[str, LearningProfile] = {
 }
 # ``fast`` with the paper's direct actions: the comparison point for the residual policies.
 PROFILES["fast-direct"] = replace(PROFILES["fast"], name="fast-direct", action="direct")
+# ``fast``, every option starting from the robot's option prior.
+PROFILES["prior"] = replace(PROFILES["fast"], name="prior", observation="local", prior=True)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:
@@ -301,7 +310,7 @@ def _learn(
     if prof.warmup == "guided" and not met_already:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     if initial_model is not None and not met_already:
-        _settle(model, prof)
+        settle(model, prof.batch_size)
     history: list[tuple[int, float, float]] = []
     steps = 0
     stopped: Literal["criterion", "step_cap", "deadline", "no_progress"] = "step_cap"
@@ -357,7 +366,8 @@ class _Held(torch.optim.Adam):
         return None
 
 
-def _settle(model: SAC, prof: LearningProfile) -> None:
+def settle(model: SAC, batch_size: int, steps: int = SETTLE_CRITIC_STEPS) -> None:
+    """Narrow ``model``'s exploration and fit its critics to its replay buffer, actor held."""
     with torch.no_grad():
         log_std = model.actor.log_std
         if isinstance(log_std, torch.nn.Linear):
@@ -365,7 +375,7 @@ def _settle(model: SAC, prof: LearningProfile) -> None:
             log_std.bias.fill_(SETTLE_LOG_STD)
         if model.log_ent_coef is not None:
             model.log_ent_coef.fill_(math.log(SETTLE_ENT_COEF))
-    if SETTLE_CRITIC_STEPS <= 0 or model.replay_buffer is None or model.replay_buffer.size() == 0:
+    if steps <= 0 or model.replay_buffer is None or model.replay_buffer.size() == 0:
         return
     if not hasattr(model, "_logger"):  # set by ``learn``; training before it needs one
         model.set_logger(configure_logger(None, []))
@@ -374,7 +384,7 @@ def _settle(model: SAC, prof: LearningProfile) -> None:
     if ent_optimizer is not None and model.log_ent_coef is not None:
         model.ent_coef_optimizer = _Held([model.log_ent_coef])
     try:
-        model.train(SETTLE_CRITIC_STEPS, prof.batch_size)
+        model.train(steps, batch_size)
     finally:
         model.actor.optimizer, model.ent_coef_optimizer = actor_optimizer, ent_optimizer
 

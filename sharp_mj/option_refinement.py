@@ -28,6 +28,7 @@ from sharp_mj.option_learning import (
     WorkerSetup,
     learn_concurrently,
     learn_planned_option,
+    origin,
 )
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import (
@@ -37,6 +38,7 @@ from sharp_mj.option_policy import (
     load_model,
     save_model,
 )
+from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
@@ -84,6 +86,7 @@ class OptionRefiner:
         clock: Budget and stage times.
         recorder: Receives the events of learning and evaluation episodes.
         progress: Called with one-line progress messages.
+        prior: The option prior every new option starts from (``None``: from scratch).
     """
 
     def __init__(
@@ -98,6 +101,7 @@ class OptionRefiner:
         clock: Clock,
         recorder: Recorder,
         progress: Callable[[str], None],
+        prior: Path | None = None,
     ) -> None:
         self.env = env
         self.abstraction = abstraction
@@ -110,6 +114,8 @@ class OptionRefiner:
         self.progress = progress
         self.robot = env.physics.robot
         self._residual = prof.action == "residual"
+        self._observation = prof.observation
+        self.prior = prior
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
@@ -138,6 +144,7 @@ class OptionRefiner:
                 reward,
                 load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
                 residual=self._residual,
+                observation=self._observation,
             )
         self.clock.check()
         planned = self._guide(option, result)
@@ -149,6 +156,7 @@ class OptionRefiner:
         self._record_learned(
             option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
             learned.stopped, result,
+            origin(learned.steps, from_prior=self.prior is not None, prof=self.profile),
         )  # fmt: skip
         if learned.stopped == "deadline":
             raise BudgetExceeded
@@ -157,7 +165,13 @@ class OptionRefiner:
                 f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
             )
             return None
-        return Stage(option, reward, learned.model, residual=self._residual)  # type: ignore[arg-type]
+        return Stage(
+            option,
+            reward,
+            learned.model,  # type: ignore[arg-type]
+            residual=self._residual,
+            observation=self._observation,
+        )
 
     def _guide(self, option: Option, result: SolveResult) -> Guide | None:
         """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
@@ -182,8 +196,10 @@ class OptionRefiner:
         wall_time_s: float,
         stopped: str,
         result: SolveResult,
+        how: str,
     ) -> None:
-        """Add a learned option (its policy already at ``path``) to the library and the result."""
+        """Add a learned option (its policy already at ``path``, ``how`` its origin) to the
+        library and the result."""
         cost = (
             ev.mean_steps
             if np.isfinite(ev.mean_steps)
@@ -204,6 +220,7 @@ class OptionRefiner:
                 training_time_s=wall_time_s,
                 policy_file=str(path.relative_to(self.library.root)),
                 policy_sha256=file_sha256(path),
+                origin=how,
             )
         )
         result.options_learned.append(option.id)
@@ -214,9 +231,10 @@ class OptionRefiner:
             "mean_steps": ev.mean_steps,
             "stopped": stopped,
             "guide_length_m": guide.length,
+            "origin": how,
         }
         self.progress(
-            f"  {option.id}: learned in {steps} SAC steps, {wall_time_s:.0f} s, "
+            f"  {option.id}: {how.replace('_', '-')} in {steps} SAC steps, {wall_time_s:.0f} s, "
             f"evaluation success {ev.success_rate:.0%} ({stopped})"
         )
 
@@ -254,6 +272,7 @@ class OptionRefiner:
             seed=derive_seed(self.settings.seed, f"arrive:{before}"),
             start_configuration=start_q if previous.option.kind == "initial" else None,
             residual=self._residual,
+            observation=self._observation,
         )
         arrivals = arrival_states(delivering, previous.policy)
 
@@ -264,6 +283,7 @@ class OptionRefiner:
                 stage.reward,
                 seed=seed,
                 residual=self._residual,
+                observation=self._observation,
                 arrivals=arrivals,
                 arrival_share=share,
             )
@@ -323,8 +343,8 @@ class OptionRefiner:
                 reward,
                 prof=self.profile,
                 seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
-                residual=self._residual,
                 start_configuration=start_q,
+                initial_model=None if self.prior is None else load_prior(self.prior),
                 deadline=self.clock.deadline,
                 recorder=self.recorder,
                 on_evaluation=report,
@@ -361,8 +381,8 @@ class OptionRefiner:
             self.abstraction,
             self.profile,
             self.settings.reward,
-            self._residual,
             self.clock.deadline,
+            self.prior,
         )
         by_id = {job.option.id: job for job in jobs}
         t = time.monotonic()
@@ -383,7 +403,7 @@ class OptionRefiner:
             job = by_id[learned.option_id]
             self._record_learned(
                 job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
-                learned.wall_time_s, learned.stopped, result,
+                learned.wall_time_s, learned.stopped, result, learned.origin,
             )  # fmt: skip
         if any(learned.stopped == "deadline" for learned in done):
             raise BudgetExceeded

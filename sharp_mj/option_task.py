@@ -14,7 +14,7 @@ import collections
 import math
 import weakref
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from dm_env import specs
@@ -22,6 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from sharp_mj.collision import CollisionChecker
+from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.local_observation import frame_heading, local_observation, to_map_frame
 from sharp_mj.noise import ControlNoise
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
@@ -57,6 +59,57 @@ def observation_size(robot: Robot, position_dim: int) -> int:
     return (
         robot.dim + yaw + position_dim if robot.kind == "planar" else robot.dim + 2 * position_dim
     )
+
+
+ObservationKind = Literal["paper", "local"]
+OBSERVATIONS: tuple[str, ...] = ("paper", "local")
+
+
+def policy_observation(
+    robot: Robot,
+    abstraction: StateAbstraction,
+    reward: PseudoReward,
+    q: NDArray[np.float64],
+    kind: str = "paper",
+) -> NDArray[np.float64]:
+    """The option policy's observation at ``q``: the paper's (:func:`option_observation`) or the
+    robot-frame one of :mod:`sharp_mj.local_observation` (``"local"``, planar robots)."""
+    if kind == "paper":
+        return option_observation(robot, abstraction, reward, q)
+    if kind != "local":
+        raise UnknownNameError("option observation", kind, OBSERVATIONS)
+    occupancy = getattr(abstraction, "occupancy", None)
+    if robot.kind != "planar" or occupancy is None:
+        raise ValueError(
+            f"the local option observation needs a planar robot on a map, not {robot.name!r}"
+        )
+    follower = guide_follower_action(robot, abstraction, reward, q)
+    return local_observation(robot, occupancy, reward, q, follower)
+
+
+def intended_change(
+    robot: Robot,
+    abstraction: StateAbstraction,
+    reward: PseudoReward,
+    q: NDArray[np.float64],
+    u: NDArray[np.float64],
+    *,
+    residual: bool,
+    kind: str = "paper",
+) -> NDArray[np.float64]:
+    """The intended change for a policy action ``u`` (in physical units) at ``q``.
+
+    A ``"local"`` policy gives ``u`` in the robot's frame; a residual one a correction of the
+    guide follower's action.
+    """
+    u = np.asarray(u, dtype=float)
+    if kind == "local":
+        u = to_map_frame(u, frame_heading(robot, reward, q))
+    if residual:
+        prior = guide_follower_action(robot, abstraction, reward, q)
+        if u.shape == prior.shape:  # a bad shape fails later, with the robot's message
+            u = robot.clip_action(prior + u)
+    return u
 
 
 def option_observation(
@@ -203,6 +256,8 @@ class OptionTask(ReachTask):
             hands the robot over, moving; see :mod:`sharp_mj.handover`.
         arrival_share: Share of episodes that start from one of ``arrivals`` (drawn uniformly)
             instead of a sampled configuration at rest.
+        observation: ``"paper"`` (:func:`option_observation`) or ``"local"`` (the robot-frame
+            observation of an option prior; actions are then in the robot's frame too).
     """
 
     def __init__(
@@ -218,7 +273,10 @@ class OptionTask(ReachTask):
         residual: bool = False,
         arrivals: Sequence[NDArray[np.float64]] = (),
         arrival_share: float = 0.0,
+        observation: str = "paper",
     ) -> None:
+        if observation not in OBSERVATIONS:
+            raise UnknownNameError("option observation", observation, OBSERVATIONS)
         if not 0.0 <= arrival_share <= 1.0:
             raise ValueError(f"arrival_share must lie in [0, 1], got {arrival_share}")
         if arrival_share > 0.0 and not arrivals:
@@ -247,7 +305,8 @@ class OptionTask(ReachTask):
         self._arrival_share = float(arrival_share)
         self._pending_state: NDArray[np.float64] | None = None
         self._potential = 0.0
-        self._obs_dim = len(option_observation(robot, abstraction, reward, start))
+        self._observation = observation
+        self._obs_dim = len(policy_observation(robot, abstraction, reward, start, observation))
 
     @staticmethod
     def _configuration_at(robot: Robot, position: ArrayLike, yaw: float) -> NDArray[np.float64]:
@@ -272,13 +331,18 @@ class OptionTask(ReachTask):
     def residual(self) -> bool:
         return self._residual
 
+    @property
+    def observation(self) -> str:
+        return self._observation
+
     def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
-        if self._residual:
-            prior = guide_follower_action(
-                self._robot, self._abstraction, self._reward_fn, physics.configuration()
-            )
+        if self._residual or self._observation != "paper":
             u = np.asarray(action, dtype=float)
-            action = prior + u if u.shape == prior.shape else u  # a bad shape fails in super()
+            if u.shape == (self._robot.dim,):  # a bad shape fails in super()
+                action = intended_change(
+                    self._robot, self._abstraction, self._reward_fn, physics.configuration(), u,
+                    residual=self._residual, kind=self._observation,
+                )  # fmt: skip
         super().before_step(action, physics)
 
     def step_limit(self) -> int:
@@ -314,7 +378,9 @@ class OptionTask(ReachTask):
 
     def get_observation(self, physics: RobotPhysics) -> collections.OrderedDict:
         q = physics.configuration()
-        obs = option_observation(self._robot, self._abstraction, self._reward_fn, q)
+        obs = policy_observation(
+            self._robot, self._abstraction, self._reward_fn, q, self._observation
+        )
         return collections.OrderedDict(observation=obs)
 
     def _evaluate(self, physics: RobotPhysics) -> tuple[float, RewardEvent]:
@@ -373,10 +439,11 @@ def make_option_environment(
     residual: bool = False,
     arrivals: Sequence[NDArray[np.float64]] = (),
     arrival_share: float = 0.0,
+    observation: str = "paper",
 ) -> SharpEnvironment:
     """An environment for one option, sharing ``base``'s world, robot and noise (and, for an
-    initial option, its start perturbation); ``residual``, ``arrivals`` and ``arrival_share`` as
-    in :class:`OptionTask`."""
+    initial option, its start perturbation); ``residual``, ``arrivals``, ``arrival_share`` and
+    ``observation`` as in :class:`OptionTask`."""
     world = base.physics.world
     task = OptionTask(
         checker=CollisionChecker(world),
@@ -389,6 +456,7 @@ def make_option_environment(
         residual=residual,
         arrivals=arrivals,
         arrival_share=arrival_share,
+        observation=observation,
     )
     robot = world.robot
     return SharpEnvironment(

@@ -45,7 +45,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--options", choices=("centroid", "interface"), default="centroid")
     p.add_argument(
         "--profile",
-        choices=("fast", "fast-direct", "paper"),
+        choices=("fast", "fast-direct", "paper", "prior"),
         default="fast",
         help="option learning profile (docs/option_learning.md)",
     )
@@ -79,6 +79,12 @@ def register(subparsers: Any) -> None:
         type=int,
         default=1,
         help="processes that learn the options of a plan concurrently",
+    )
+    p.add_argument(
+        "--prior",
+        type=Path,
+        default=None,
+        help="option prior for --profile prior (default: shipped)",
     )
     p.add_argument("--library", type=Path, default=Path("runs/library"))
     p.add_argument("--weights", type=Path, default=None, help="critical-region predictor weights")
@@ -133,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         library_dir=args.library,
         weights=args.weights,
+        prior=args.prior,
     )
     name = args.env or Path(args.map).stem
     run_id = new_run_id(f"{args.method}-{args.robot}-{name}")

@@ -33,8 +33,9 @@ from sharp_mj.events import (
 from sharp_mj.exceptions import TaskError
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
-from sharp_mj.option_library import LibraryEntry, OptionLibrary
+from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import profile
+from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
 from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (
@@ -81,6 +82,8 @@ class SolveSettings:
             of its mean steps (success: the lowest of its evaluation and those from its
             predecessors' handovers), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
+        prior: The option prior for a profile that starts options from one (``None``: the
+            robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
     """
 
     options: str = "centroid"
@@ -98,6 +101,7 @@ class SolveSettings:
     handover: bool = True
     workers: int = 1
     failure_cost: float = 1000.0
+    prior: Path | None = None
 
 
 class Solver:
@@ -127,6 +131,9 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.profile = profile(settings.profile)
+        self.prior = (settings.prior or prior_path(self.robot.name)) if self.profile.prior else None
+        if self.prior is not None:
+            load_prior(self.prior)  # fail now, with the file's name, not after the abstraction
         self.clock = Clock(settings.budget_s)
 
     # -- the algorithm -----------------------------------------------------------------------
@@ -170,6 +177,7 @@ class Solver:
             clock=clock,
             recorder=self.recorder,
             progress=self.progress,
+            prior=self.prior,
         )
         result = SolveResult(status="running", method="sharp")
         try:
@@ -362,6 +370,7 @@ class Solver:
             "profile": self.settings.profile,
             "epsilon": self.settings.epsilon,
             "termination": "handover-test",  # option_task.HandoverTest
+            **({"prior": file_sha256(self.prior)} if self.prior is not None else {}),
         }
 
     def _library_folder(self, abstraction: Abstraction) -> Path:

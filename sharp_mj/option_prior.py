@@ -1,0 +1,448 @@
+"""The option prior: one SAC policy (and its critics) per robot, learned over many options.
+
+SHARP learns every option from scratch; on this CPU that dominates its time to policy. The
+prior is learned once per robot, like the critical-region predictor, on options of generated
+floor plans (:mod:`sharp_mj.floorgen`, seeds apart from every test map): their abstraction
+(shipped predictor, RBVD), centroid options, guides, and option tasks with the real robot and
+control noise. It acts on the robot-frame observation of :mod:`sharp_mj.local_observation`, as
+a residual correction of the guide follower (so it starts as the follower), and each training
+episode draws one option from the pool. A new option then starts from the prior (see
+:class:`~sharp_mj.option_refinement.OptionRefiner`): used as it is where its evaluation already
+meets the success threshold (zero-shot), otherwise fine-tuned.
+
+:func:`train_option_prior` writes the best prior by success on the held-out maps' options and a
+JSON card beside it; a checkpoint after every evaluation lets the same command resume.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+
+from sharp_mj.exceptions import SharpError, UnknownNameError
+from sharp_mj.option_guide import Guide
+from sharp_mj.option_policy import (
+    TORCH_THREADS,
+    Evaluation,
+    evaluate,
+    load_model,
+    save_model,
+    settle,
+)
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.seeding import derive_seed
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.gym import SharpGymEnv
+
+WEIGHTS_DIR = Path(__file__).parent / "weights"
+PRIOR_ROBOTS = ("point", "husky", "limo")
+
+
+def prior_path(robot: str) -> Path:
+    """The shipped option prior of ``robot``."""
+    if robot not in PRIOR_ROBOTS:
+        raise UnknownNameError("robot with an option prior", robot, PRIOR_ROBOTS)
+    return WEIGHTS_DIR / f"option_prior_{robot}.zip"
+
+
+class PriorError(SharpError):
+    """An option prior is missing or does not fit the robot."""
+
+
+def load_prior(path: Path) -> SAC:
+    """Read a prior, with a clear error when the file is missing or damaged."""
+    if not path.is_file():
+        raise PriorError(f"{path}: no option prior there (train one with sharp train-option-prior)")
+    try:
+        return load_model(path)
+    except Exception as exc:  # SB3 raises zipfile, pickle or torch errors
+        raise PriorError(f"{path}: not a readable option prior ({exc})") from exc
+
+
+@dataclass(frozen=True)
+class PriorSettings:
+    """How a prior is trained.
+
+    Attributes:
+        robot: The robot.
+        train_maps: Generated floor plans whose options are trained on.
+        held_out_maps: Further plans whose options only evaluate the prior.
+        steps: SAC steps (one gradient update per step).
+        net_arch: Hidden layers of actor and critics.
+        batch_size: SAC minibatch size.
+        learning_rate: Adam step size of the critics (and of the entropy coefficient).
+        actor_lr_scale: The actor's step size relative to ``learning_rate``: critics fitted to
+            many options at once are noisy, and a full-size actor step on them first undoes
+            the follower.
+        warmup_steps: Steps of noisy follower corrections before the first update.
+        settle_steps: Critic updates on the warm-up data, actor held, before SAC proper (the
+            untrained critics would otherwise first undo the follower).
+        eval_every: Steps between evaluations.
+        eval_options: Held-out options per evaluation (the same ones every time).
+        eval_episodes: Noisy episodes per held-out option.
+        reward: Pseudo-reward variant of the training options. ``"potential"`` pays the
+            progress along the guide, the same for a long option as for a short one; the
+            paper's reward grows with the distance still to go, so its values differ from
+            option to option far more than the observation tells them apart.
+        seed: Root seed (maps, guides, episodes, learning).
+    """
+
+    robot: str
+    train_maps: int = 6
+    held_out_maps: int = 2
+    steps: int = 100_000
+    net_arch: tuple[int, ...] = (128, 128)
+    batch_size: int = 256
+    learning_rate: float = 3e-4
+    actor_lr_scale: float = 0.1
+    warmup_steps: int = 5_000
+    settle_steps: int = 5_000
+    eval_every: int = 10_000
+    eval_options: int = 24
+    eval_episodes: int = 5
+    reward: str = "potential"
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class OptionSpec:
+    """One option of the pool: its map, its option id and a builder of its environment."""
+
+    map_name: str
+    option_id: str
+    guide_length_m: float
+    make: Callable[[int], SharpEnvironment] = field(repr=False, compare=False)
+
+
+class OptionMixture(gymnasium.Env):
+    """A gymnasium environment whose every episode is one option drawn from ``specs``."""
+
+    def __init__(self, specs: Sequence[OptionSpec], *, seed: int) -> None:
+        if not specs:
+            raise ValueError("an option mixture needs at least one option")
+        self._specs = tuple(specs)
+        self._envs: dict[int, gymnasium.Env] = {}
+        self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        first = self._env(0)
+        self.dim = self._specs[0].make(0).physics.robot.dim
+        self.observation_space = first.observation_space
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (self.dim,), np.float32)
+        self._active = first
+
+    def _env(self, k: int) -> gymnasium.Env:
+        if k not in self._envs:
+            sharp = self._specs[k].make(derive_seed(self._seed, f"option:{k}"))
+            self._envs[k] = gymnasium.wrappers.RescaleAction(
+                SharpGymEnv(sharp), np.float64(-1.0), np.float64(1.0)
+            )
+        return self._envs[k]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._active = self._env(int(self._rng.integers(len(self._specs))))
+        return self._active.reset()
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        return self._active.step(action)
+
+
+def option_pool(
+    robot: str,
+    seeds: Sequence[int],
+    *,
+    data_dir: Path,
+    reward: str = "potential",
+    progress: Callable[[str], None] = print,
+) -> list[OptionSpec]:
+    """Centroid options, with guides, of the generated floor plans of ``seeds``."""
+    from sharp_mj.abstraction import build_abstraction
+    from sharp_mj.floorgen import generate_floorplan
+    from sharp_mj.floorplan import rasterize
+    from sharp_mj.maps import save_map
+    from sharp_mj.option_guide import PlanarGuidePlanner
+    from sharp_mj.options import synthesize_options
+    from sharp_mj.pseudo_reward import PseudoReward
+
+    specs: list[OptionSpec] = []
+    for seed in seeds:
+        name = f"prior_{seed}"
+        yaml_path = data_dir / "maps" / f"{name}.yaml"
+        if not yaml_path.is_file():
+            save_map(rasterize(generate_floorplan(int(seed), name=name)), yaml_path)
+        abstraction = build_abstraction(robot=robot, env=yaml_path)
+        base = _base_environment(robot, yaml_path, abstraction.centroids)
+        planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
+        options = synthesize_options(abstraction, "centroid")
+        t = time.monotonic()
+        guides = _GuideCache(data_dir / "guides" / f"{name}_{robot}.npz")
+        for option in options:
+            guide = guides.get(option.id)
+            if guide is None and option.id not in guides.infeasible:
+                guide = planner.plan(option, seed=derive_seed(int(seed), f"guide:{option.id}"))
+                guides.put(option.id, guide)
+            if guide is None:
+                continue
+            pseudo_reward = PseudoReward(option, guide, variant=reward)
+
+            def make(
+                s: int,
+                base: SharpEnvironment = base,
+                abstraction: Any = abstraction,
+                pseudo_reward: PseudoReward = pseudo_reward,
+            ) -> Any:
+                return make_option_environment(
+                    base, abstraction, pseudo_reward, seed=s, residual=True, observation="local"
+                )
+
+            specs.append(OptionSpec(name, option.id, guide.length, make))
+        guides.save()
+        progress(
+            f"{name}: {abstraction.n_states} states, {len(options)} options, "
+            f"{sum(s.map_name == name for s in specs)} with guides ({time.monotonic() - t:.0f} s)"
+        )
+    return specs
+
+
+class _GuideCache:
+    """Guides of one map's options on disk (planning them is most of a pool's build time)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.arrays: dict[str, np.ndarray] = {}
+        if path.is_file():
+            with np.load(path) as data:
+                self.arrays = {k: data[k] for k in data.files}
+        self.infeasible = {k[len("none:") :] for k in self.arrays if k.startswith("none:")}
+        self._dirty = False
+
+    def get(self, option_id: str) -> Guide | None:
+        points = self.arrays.get(f"points:{option_id}")
+        if points is None:
+            return None
+        configurations = self.arrays.get(f"configurations:{option_id}")
+        return Guide(option_id, points, math.nan, 0.0, configurations=configurations)
+
+    def put(self, option_id: str, guide: Guide | None) -> None:
+        self._dirty = True
+        if guide is None:
+            self.arrays[f"none:{option_id}"] = np.zeros(0)
+            return
+        self.arrays[f"points:{option_id}"] = guide.points
+        if guide.configurations is not None:
+            self.arrays[f"configurations:{option_id}"] = guide.configurations
+
+    def save(self) -> None:
+        if not self._dirty:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f".{self.path.stem}.tmp.npz")
+        np.savez_compressed(tmp, **self.arrays)  # type: ignore[arg-type]
+        tmp.replace(self.path)
+
+
+def _base_environment(robot: str, yaml_path: Path, centroids: np.ndarray) -> SharpEnvironment:
+    """The map's task environment (its start and goal only make it loadable: two region
+    centroids at which the robot is free)."""
+    from sharp_mj import tasks
+    from sharp_mj.exceptions import TaskError
+
+    dim = tasks.get_robot(robot).dim
+    free = []
+    for c in centroids:
+        for yaw in (0.0, math.pi / 2, math.pi / 4, -math.pi / 4):
+            q = [float(c[0]), float(c[1]), yaw][:dim]
+            try:
+                return_env = tasks.load(robot, yaml_path, task_kwargs={"start": q, "goal": q})
+            except TaskError:
+                continue
+            free.append(q)
+            break
+        if len(free) == 2:
+            break
+    if len(free) < 2:
+        raise PriorError(f"{yaml_path}: fewer than two region centroids where {robot} is free")
+    del return_env
+    return tasks.load(robot, yaml_path, task_kwargs={"start": free[0], "goal": free[1]})
+
+
+def evaluate_on(model: Any, specs: Sequence[OptionSpec], episodes: int, seed: int) -> dict:
+    """Success per option of ``specs`` (``episodes`` noisy episodes each) and the mean."""
+    per_option: dict[str, float] = {}
+    for k, spec in enumerate(specs):
+        env = spec.make(derive_seed(seed, f"evaluate:{k}"))
+        ev: Evaluation = evaluate(model, env, episodes)
+        per_option[f"{spec.map_name}/{spec.option_id}"] = ev.success_rate
+    rates = list(per_option.values())
+    return {
+        "success_rate": float(np.mean(rates)),
+        "options_at_90": float(np.mean([r >= 0.9 for r in rates])),
+        "per_option": per_option,
+    }
+
+
+class _PriorSAC(SAC):
+    """SAC whose actor steps ``actor_lr_scale`` times the critics' step size."""
+
+    actor_lr_scale = 1.0
+
+    def _update_learning_rate(self, optimizers: Any) -> None:
+        super()._update_learning_rate(optimizers)
+        for group in self.actor.optimizer.param_groups:
+            group["lr"] *= self.actor_lr_scale
+
+
+class _Follower:
+    """The guide follower as a policy (a residual policy's zero correction)."""
+
+    def __init__(self, dim: int) -> None:
+        self.dim = dim
+
+    def predict(self, observation: Any, deterministic: bool = True) -> tuple[Any, None]:
+        return np.zeros(self.dim), None
+
+
+def train_option_prior(
+    settings: PriorSettings,
+    *,
+    out: Path,
+    data_dir: Path,
+    progress: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Train a prior, write it to ``out`` (and ``out`` with ``.json``), return the card data."""
+    torch.set_num_threads(TORCH_THREADS)
+    torch.manual_seed(settings.seed)
+    start = time.monotonic()
+    maps = np.random.SeedSequence([settings.seed, 7]).generate_state(
+        settings.train_maps + settings.held_out_maps
+    )
+    map_seeds = [int(s) for s in maps]
+    train, held_out_all = (
+        option_pool(
+            settings.robot, seeds, data_dir=data_dir, reward=settings.reward, progress=progress
+        )
+        for seeds in (map_seeds[: settings.train_maps], map_seeds[settings.train_maps :])
+    )
+    rng = np.random.default_rng(derive_seed(settings.seed, "held-out"))
+    pick = rng.permutation(len(held_out_all))[: settings.eval_options]
+    held_out = [held_out_all[k] for k in sorted(pick)]
+    data_time = time.monotonic() - start
+    progress(f"{len(train)} training options, {len(held_out)} held-out options ({data_time:.0f} s)")
+    env = OptionMixture(train, seed=derive_seed(settings.seed, "episodes"))
+    dim = env.dim
+    checkpoint = data_dir / f"checkpoint_{settings.robot}.zip"
+    state_file = checkpoint.with_suffix(".json")
+    history: list[dict[str, Any]] = []
+    done = 0
+    if checkpoint.is_file() and state_file.is_file():
+        state = json.loads(state_file.read_text())
+        if state.get("settings") == _jsonable(settings):
+            model = _PriorSAC.load(checkpoint, env=env, device="cpu")
+            model.actor_lr_scale = settings.actor_lr_scale
+            history, done = state["history"], int(state["steps"])
+            progress(f"resuming from {checkpoint} at {done} steps")
+    if done == 0:
+        model = _PriorSAC(
+            "MlpPolicy",
+            env,
+            learning_rate=settings.learning_rate,
+            buffer_size=max(settings.steps, 50_000),
+            batch_size=settings.batch_size,
+            learning_starts=0,
+            policy_kwargs={"net_arch": list(settings.net_arch)},
+            seed=settings.seed,
+            device="cpu",
+            verbose=0,
+        )
+        model.actor_lr_scale = settings.actor_lr_scale
+        with torch.no_grad():  # the prior starts as the guide follower
+            for parameter in model.actor.mu.parameters():
+                parameter.zero_()
+        follower = evaluate_on(_Follower(dim), held_out, settings.eval_episodes, settings.seed)
+        history.append({"steps": 0, "time_s": time.monotonic() - start, **follower})
+        progress(f"guide follower alone: held-out success {follower['success_rate']:.0%}")
+    _warm_up(model, env, settings.warmup_steps, np.random.default_rng(settings.seed + done))
+    settle(model, settings.batch_size, settings.settle_steps)
+    best = max(history, key=lambda h: h["success_rate"])
+    while done < settings.steps:
+        chunk = min(settings.eval_every, settings.steps - done)
+        model.learn(chunk, reset_num_timesteps=False)
+        done += chunk
+        ev = evaluate_on(model, held_out, settings.eval_episodes, settings.seed)
+        history.append({"steps": done, "time_s": time.monotonic() - start, **ev})
+        progress(
+            f"{done} steps: held-out success {ev['success_rate']:.0%}, options at >= 90 % "
+            f"{ev['options_at_90']:.0%} ({time.monotonic() - start:.0f} s)"
+        )
+        if ev["success_rate"] > best["success_rate"]:
+            best = history[-1]
+            save_model(model, out)
+        save_model(model, checkpoint)
+        _write_json(
+            state_file, {"settings": _jsonable(settings), "steps": done, "history": history}
+        )
+    if not out.is_file():  # no evaluation beat the follower: ship the last policy anyway
+        save_model(model, out)
+    card = {
+        "robot": settings.robot,
+        "settings": _jsonable(settings),
+        "observation": "local",
+        "action": "residual",
+        "train_maps": [f"prior_{s}" for s in map_seeds[: settings.train_maps]],
+        "held_out_maps": [f"prior_{s}" for s in map_seeds[settings.train_maps :]],
+        "train_options": len(train),
+        "held_out_options": len(held_out),
+        "data_time_s": data_time,
+        "time_s": time.monotonic() - start,
+        "best_steps": best["steps"],
+        "follower": {k: history[0][k] for k in ("success_rate", "options_at_90")},
+        "best": {k: best[k] for k in ("success_rate", "options_at_90")},
+        "history": [
+            {k: h[k] for k in ("steps", "time_s", "success_rate", "options_at_90")} for h in history
+        ],
+    }
+    _write_json(out.with_suffix(".json"), card)
+    return card
+
+
+def _warm_up(model: SAC, env: OptionMixture, steps: int, rng: np.random.Generator) -> None:
+    """Fill the replay buffer with noisy corrections of the follower (30 % uniform actions)."""
+    buffer = model.replay_buffer
+    assert buffer is not None
+    dim = env.dim
+    obs, _ = env.reset()
+    for _ in range(steps):
+        if rng.random() < 0.3:
+            action = rng.uniform(-1.0, 1.0, dim)
+        else:
+            action = np.clip(rng.normal(0.0, 0.2, dim), -1.0, 1.0)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        buffer.add(obs[None], next_obs[None], action[None], np.array([reward]),
+                   np.array([terminated]), [info])  # fmt: skip
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
+def _jsonable(settings: PriorSettings) -> dict[str, Any]:
+    d = asdict(settings)
+    d["net_arch"] = list(settings.net_arch)
+    return d
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=lambda v: None if v is None else float(v)))
+    tmp.replace(path)

@@ -1,0 +1,183 @@
+"""The option prior: its robot-frame observation, and options starting from it."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from gymnasium.wrappers import RescaleAction
+from stable_baselines3 import SAC
+
+from sharp_mj import tasks
+from sharp_mj.exceptions import SharpError
+from sharp_mj.local_observation import local_observation, local_observation_size
+from sharp_mj.maps import OccupancyMap, save_map
+from sharp_mj.option_guide import Guide
+from sharp_mj.option_library import OptionLibrary
+from sharp_mj.option_policy import save_model
+from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
+from sharp_mj.options import Option, Region
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.robots_xml import get_robot
+from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.tasks.gym import SharpGymEnv
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+
+class _Positions:
+    """The part of an abstraction the follower needs: a configuration's position."""
+
+    def position(self, q):
+        return np.asarray(q, dtype=float)[:2]
+
+    def alpha(self, q):
+        return 0
+
+
+def _scene(turn: bool, *, yaw_guide: bool = True):
+    """A map with a wall stub, a bending guide, an option and a robot pose; ``turn`` rotates
+    everything by 90 degrees about the origin and then shifts it by (3, -2) m."""
+    grid = np.zeros((60, 80), dtype=bool)  # 8 x 6 m at 0.1 m
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
+    grid[20:45, 38:41] = True
+    origin = np.array([0.0, 0.0])
+    shift = np.array([3.0, -2.0])
+    angle = math.pi / 2 if turn else 0.0
+    rot = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    if turn:
+        # (x, y) -> (-y, x): row r, col c of the old grid lands at row c, col rows-1-r.
+        grid = grid.T[:, ::-1]
+        origin = np.array([-6.0, 0.0])
+    occupancy = OccupancyMap(grid, 0.1, tuple(origin + (shift if turn else 0.0)), "stub")
+
+    def move(p):
+        p = np.asarray(p, dtype=float)
+        return p @ rot.T + (shift if turn else 0.0)
+
+    xs = np.linspace(0.0, 1.0, 41)
+    base = np.stack([1.37 + 2.2 * xs, 1.13 + 2.9 * xs**2], axis=1)
+    yaw = np.arctan2(np.gradient(base[:, 1]), np.gradient(base[:, 0]))
+    points = move(base)
+    configurations = np.column_stack([points, yaw + angle])
+    guide = Guide("c0-1", points, 0.1, 0.0, configurations=configurations if yaw_guide else None)
+    end = tuple(move([3.57, 4.03]).tolist())
+    option = Option(
+        "c0-1",
+        "centroid",
+        (0, 1),
+        Region(tuple(move([1.37, 1.13]).tolist()), 0.5, (0,)),
+        Region(end, 0.5, (1,)),
+        (0, 1),
+    )
+    q = np.array([*move([2.013, 1.689]), 0.41 + angle])
+    return occupancy, PseudoReward(option, guide), q
+
+
+@pytest.mark.parametrize("robot_name", ["husky", "point"])
+def test_local_observation_is_invariant_to_moving_map_guide_and_robot_together(
+    robot_name: str,
+) -> None:
+    robot = get_robot(robot_name)
+    observations = []
+    for turn in (False, True):
+        occupancy, reward, q = _scene(turn, yaw_guide=robot.dim == 3)
+        q = q[: robot.dim]
+        follower = guide_follower_action(robot, _Positions(), reward, q)
+        observations.append(local_observation(robot, occupancy, reward, q, follower))
+    assert observations[0].shape == (local_observation_size(robot),)
+    np.testing.assert_allclose(observations[0], observations[1], atol=1e-9)
+    # It is not blind: the range readings see the wall stub, and moving the robot changes it.
+    occupancy, reward, q = _scene(False, yaw_guide=robot.dim == 3)
+    q = q[: robot.dim]
+    assert observations[0][18:26].min() < 1.0
+    moved = q.copy()
+    moved[0] += 0.3
+    follower = guide_follower_action(robot, _Positions(), reward, moved)
+    assert not np.allclose(
+        local_observation(robot, occupancy, reward, moved, follower), observations[0]
+    )
+
+
+def test_a_local_action_is_given_in_the_robot_frame() -> None:
+    robot = get_robot("husky")
+    _, reward, q = _scene(False)
+    u = intended_change(
+        robot, _Positions(), reward, q, np.array([0.05, 0.0, 0.02]), residual=False, kind="local"
+    )
+    np.testing.assert_allclose(u, [0.05 * math.cos(q[2]), 0.05 * math.sin(q[2]), 0.02])
+    paper = intended_change(
+        robot, _Positions(), reward, q, np.array([0.05, 0.0, 0.02]), residual=False, kind="paper"
+    )
+    np.testing.assert_allclose(paper, [0.05, 0.0, 0.02])
+
+
+def _prior(tmp_path: Path, base, reward, abstraction, *, bias: float) -> Path:
+    """A prior with the local observation whose mean correction is ``bias`` everywhere (0: the
+    guide follower itself)."""
+    env = make_option_environment(
+        base, abstraction, reward, seed=0, residual=True, observation="local"
+    )
+    model = SAC(
+        "MlpPolicy",
+        RescaleAction(SharpGymEnv(env), np.float64(-1.0), np.float64(1.0)),
+        policy_kwargs={"net_arch": [16, 16]},
+        buffer_size=5000,
+        seed=0,
+        device="cpu",
+    )
+    with torch.no_grad():
+        model.actor.mu.weight.zero_()
+        model.actor.mu.bias.fill_(bias)
+    return save_model(model, tmp_path / f"prior_{bias}.zip")
+
+
+@pytest.mark.timeout(600)
+def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    abstraction = three_room_abstraction()
+    kwargs = {"start": (1.5, 1.5), "goal": (6.5, 2.5), "seed": 1, "noise": 0.0}
+    env = tasks.load("point", path, task_kwargs=kwargs)
+    option = Option(
+        "probe", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)), Region((6.0, 2.0), 0.5, (1,)),
+        (0, 1),
+    )  # fmt: skip
+    guide = Guide("probe", np.array([[1.5, 1.5], [4.0, 2.0], [6.0, 2.0]]), 0.1, 0.0)
+    reward = PseudoReward(option, guide)
+
+    follower = _prior(tmp_path, env, reward, abstraction, bias=0.0)
+    settings = SolveSettings(
+        library_dir=tmp_path / "zero", executions=5, profile="prior", prior=follower
+    )
+    result = Solver(env, settings, abstraction=abstraction).solve()
+    assert result.status == "solved", result.reason
+    assert result.success_rate == 1.0
+    learning = result.learning.values()
+    assert learning and all(r["origin"] == "zero_shot" and r["steps"] == 0 for r in learning)
+    setting = Solver(env, settings)._setting(abstraction)
+    library = OptionLibrary(next((tmp_path / "zero").iterdir()), setting)
+    assert {library[k].origin for k in result.options_learned} == {"zero_shot"}
+
+    # A prior that always pushes against the guide fails its evaluation: each option is
+    # fine-tuned from it by SAC (the step cap keeps the test short; success is not asked for).
+    wrong = _prior(tmp_path, env, reward, abstraction, bias=-3.0)
+    settings = SolveSettings(
+        library_dir=tmp_path / "tuned", executions=1, profile="prior", prior=wrong, budget_s=30
+    )
+    result = Solver(env, settings, abstraction=abstraction).solve()
+    assert result.learning, result.reason
+    first = next(iter(result.learning.values()))
+    assert first["origin"] == "fine_tuned" and first["steps"] > 0
+
+
+def test_a_missing_or_damaged_prior_is_a_clear_error(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    with pytest.raises(SharpError, match="no option prior"):
+        Solver(env, SolveSettings(profile="prior", prior=tmp_path / "none.zip"))
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(SharpError, match="not a readable option prior"):
+        Solver(env, SolveSettings(profile="prior", prior=bad))
