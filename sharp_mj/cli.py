@@ -21,6 +21,7 @@ Command = Callable[[argparse.Namespace], int]
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sharp_mj.replay.cli",
     "sharp_mj.predictor_cli",
+    "sharp_mj.option_prior_cli",
     "sharp_mj.solve_cli",
     "sharp_mj.bench_cli",
 )

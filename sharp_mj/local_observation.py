@@ -40,6 +40,9 @@ TO_GO_RANGE = 5.0  # [m]
 RAY_COUNT = 8
 RAY_RANGE = 1.0  # [m]
 RAY_STEP = 0.05  # [m]
+# A residual policy on this observation corrects the guide follower by at most this share of the
+# step bound (see :func:`sharp_mj.option_task.intended_change`).
+LOCAL_RESIDUAL_SCALE = 0.3
 _RAY_RADII = np.arange(RAY_STEP, RAY_RANGE + 1e-9, RAY_STEP)
 
 

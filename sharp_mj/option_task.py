@@ -23,7 +23,12 @@ from scipy import ndimage
 
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.local_observation import frame_heading, local_observation, to_map_frame
+from sharp_mj.local_observation import (
+    LOCAL_RESIDUAL_SCALE,
+    frame_heading,
+    local_observation,
+    to_map_frame,
+)
 from sharp_mj.noise import ControlNoise
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
@@ -100,11 +105,15 @@ def intended_change(
     """The intended change for a policy action ``u`` (in physical units) at ``q``.
 
     A ``"local"`` policy gives ``u`` in the robot's frame; a residual one a correction of the
-    guide follower's action.
+    guide follower's action, a local residual one a correction of at most
+    ``LOCAL_RESIDUAL_SCALE`` of the step bound (residual policy learning keeps the correction
+    small, so that neither exploration nor an early policy undoes the follower).
     """
     u = np.asarray(u, dtype=float)
     if kind == "local":
         u = to_map_frame(u, frame_heading(robot, reward, q))
+        if residual:
+            u = u * LOCAL_RESIDUAL_SCALE
     if residual:
         prior = guide_follower_action(robot, abstraction, reward, q)
         if u.shape == prior.shape:  # a bad shape fails later, with the robot's message

@@ -16,8 +16,10 @@ from sharp_mj.exceptions import SharpError
 from sharp_mj.local_observation import local_observation, local_observation_size
 from sharp_mj.maps import OccupancyMap, save_map
 from sharp_mj.option_guide import Guide
+from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import save_model
+from sharp_mj.option_policy import profile, save_model
+from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
@@ -160,16 +162,16 @@ def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) ->
     library = OptionLibrary(next((tmp_path / "zero").iterdir()), setting)
     assert {library[k].origin for k in result.options_learned} == {"zero_shot"}
 
-    # A prior that always pushes against the guide fails its evaluation: each option is
-    # fine-tuned from it by SAC (the step cap keeps the test short; success is not asked for).
-    wrong = _prior(tmp_path, env, reward, abstraction, bias=-3.0)
-    settings = SolveSettings(
-        library_dir=tmp_path / "tuned", executions=1, profile="prior", prior=wrong, budget_s=30
-    )
-    result = Solver(env, settings, abstraction=abstraction).solve()
-    assert result.learning, result.reason
-    first = next(iter(result.learning.values()))
-    assert first["origin"] == "fine_tuned" and first["steps"] > 0
+    # Where the prior falls short of the criterion (here one no policy meets), the option is
+    # fine-tuned from it by SAC with the profile's stopping rule.
+    prof = profile("prior", threshold=1.01, eval_every=200, max_steps=400, warmup_steps=200)
+    prior = load_prior(follower)
+    before = {k: v.clone() for k, v in prior.policy.state_dict().items()}
+    tuned = learn_planned_option(env, abstraction, reward, prof=prof, seed=3, initial_model=prior)
+    assert tuned.steps == 400 and tuned.evaluations[0][0] == 0
+    assert origin(tuned.steps, from_prior=True, prof=prof) == "fine_tuned"
+    after = tuned.model.policy.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)
 
 
 def test_a_missing_or_damaged_prior_is_a_clear_error(tmp_path: Path) -> None:

@@ -32,16 +32,32 @@ def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
     steps_text = "-" if steps is None or not math.isfinite(steps) else f"{steps:.0f}"
     learned = len(result.get("options_learned", []))
     reused = len(result.get("options_reused", []))
+    origins = [
+        r.get("origin") or ("follower" if r.get("steps") == 0 else "learned")
+        for r in result.get("learning", {}).values()
+    ]
+    how = "/".join(
+        str(origins.count(k)) for k in ("zero_shot", "fine_tuned", "follower", "learned")
+    )
+    times = result.get("stage_times_s", {})
+    floor = sum(times.get(k, 0.0) for k in FLOOR_STAGES)
+    ttp = result.get("time_to_policy_s", math.nan)
+    ratio = ttp / floor if floor > 0 and ttp is not None and math.isfinite(ttp) else math.nan
     return (
         f"| {task} | {result['status']} | {result.get('success_rate', 0.0):.0%} | "
-        f"{steps_text} | {result.get('time_to_policy_s', math.nan):.0f} | "
-        f"{len(result.get('options_in_plan', []))} | {learned} | {reused} | {wall_s:.0f} |"
+        f"{steps_text} | {ttp if ttp is not None else math.nan:.0f} | "
+        f"{len(result.get('options_in_plan', []))} | {learned} | {how} | {reused} | "
+        f"{floor:.0f} | {ratio:.1f} | {wall_s:.0f} |"
     )
 
 
+# The stages whose time is the floor of SHARP's time to policy (no option learning at all).
+FLOOR_STAGES = ("abstraction", "options", "guides", "planning")
 HEADER = (
     "| task | status | success (20 noisy runs) | mean steps | time to policy [s] | "
-    "options in plan | learned | reused | wall [s] |\n|---|---|---|---|---|---|---|---|---|"
+    "options in plan | learned | zero-shot/fine-tuned/follower/scratch | reused | "
+    "prediction+abstraction+guides+A* [s] | ratio | wall [s] |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -51,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="s1")
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--options", choices=("centroid", "interface"), default="centroid")
-    parser.add_argument("--profile", choices=("fast", "paper"), default="fast")
+    parser.add_argument("--profile", choices=("fast", "paper", "prior"), default="fast")
     parser.add_argument("--budget", type=float, default=None, help="[s] per task")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--min-success", type=float, default=None, help="passed to sharp solve")
@@ -61,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
 
     folder = args.out / f"{args.robot}-{args.env}-{args.options}"
+    if args.profile != "fast":
+        folder = folder.with_name(f"{folder.name}-{args.profile}")
     if args.min_success is not None:
         folder = folder.with_name(f"{folder.name}-min{args.min_success:g}")
     if args.tag:
