@@ -20,8 +20,13 @@ import numpy as np
 
 from sharp_mj.bench import BenchError
 
-METHOD_ORDER = ("sharp", "sac", "rrt-replan")
-COLOURS = {"sharp": "tab:blue", "sac": "tab:orange", "rrt-replan": "tab:green"}
+METHOD_ORDER = ("sharp", "sharp-prior", "sac", "rrt-replan")
+COLOURS = {
+    "sharp": "tab:blue",
+    "sharp-prior": "tab:purple",
+    "sac": "tab:orange",
+    "rrt-replan": "tab:green",
+}
 
 
 def _group(runs: Iterable[Mapping[str, Any]], *keys: str) -> dict[tuple[Any, ...], list[Any]]:
@@ -102,7 +107,7 @@ def markdown_table(runs: Sequence[Mapping[str, Any]]) -> str:
     for row in summary_rows(runs):
         options = (
             f"{row['options_learned']} / {row['options_reused']}"
-            if row["method"] == "sharp"
+            if row["method"] in ("sharp", "sharp-prior")
             else ""
         )
         lines.append(

@@ -1,6 +1,8 @@
 """The methods ``sharp solve`` and ``sharp bench`` compare, behind one entry point.
 
 * ``sharp``: SHARP, Algorithm 1 (:class:`sharp_mj.solver.Solver`).
+* ``sharp-prior``: SHARP whose new options start from the robot's option prior (learning
+  profile ``prior``, :mod:`sharp_mj.option_prior`), whatever profile the settings name.
 * ``sac``: flat SAC, one policy for the whole task (:mod:`sharp_mj.flat_sac`).
 * ``rrt-replan``: OMPL RRT with replanning (:mod:`sharp_mj.rrt_replan`).
 
@@ -12,6 +14,7 @@ learning profile; SHARP's own knobs are ignored by the baselines) and return the
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Final
 
 from sharp_mj.events import NULL_RECORDER, Recorder
@@ -20,7 +23,7 @@ from sharp_mj.solve_result import SolveResult
 from sharp_mj.solver import Solver, SolveSettings
 from sharp_mj.tasks.environment import SharpEnvironment
 
-METHODS: Final[tuple[str, ...]] = ("sharp", "sac", "rrt-replan")
+METHODS: Final[tuple[str, ...]] = ("sharp", "sharp-prior", "sac", "rrt-replan")
 
 
 def solve(
@@ -36,6 +39,9 @@ def solve(
         raise UnknownNameError("method", method, METHODS)
     if method == "sharp":
         return Solver(env, settings, recorder=recorder, progress=progress).solve()
+    if method == "sharp-prior":
+        with_prior = replace(settings, profile="prior")
+        return Solver(env, with_prior, recorder=recorder, progress=progress).solve()
     if method == "sac":
         from sharp_mj.flat_sac import solve_flat_sac
 

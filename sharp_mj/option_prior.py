@@ -90,6 +90,10 @@ class PriorSettings:
         eval_every: Steps between evaluations.
         eval_options: Held-out options per evaluation (the same ones every time).
         eval_episodes: Noisy episodes per held-out option.
+        hard_share: Share of training episodes drawn from the options the guide follower
+            alone fails (below 90 % in ``follower_episodes`` noisy episodes); a uniform draw
+            spends most episodes on options the follower already handles.
+        follower_episodes: Episodes per training option that measure the follower.
         reward: Pseudo-reward variant of the training options. ``"potential"`` pays the
             progress along the guide, the same for a long option as for a short one; the
             paper's reward grows with the distance still to go, so its values differ from
@@ -104,12 +108,14 @@ class PriorSettings:
     net_arch: tuple[int, ...] = (128, 128)
     batch_size: int = 256
     learning_rate: float = 3e-4
-    actor_lr_scale: float = 0.1
+    actor_lr_scale: float = 0.03
     warmup_steps: int = 5_000
     settle_steps: int = 5_000
     eval_every: int = 10_000
     eval_options: int = 24
     eval_episodes: int = 5
+    hard_share: float = 0.5
+    follower_episodes: int = 3
     reward: str = "potential"
     seed: int = 0
 
@@ -125,12 +131,19 @@ class OptionSpec:
 
 
 class OptionMixture(gymnasium.Env):
-    """A gymnasium environment whose every episode is one option drawn from ``specs``."""
+    """A gymnasium environment whose every episode is one option drawn from ``specs`` (with
+    probabilities proportional to ``weights``; uniformly without)."""
 
-    def __init__(self, specs: Sequence[OptionSpec], *, seed: int) -> None:
+    def __init__(
+        self, specs: Sequence[OptionSpec], *, seed: int, weights: Sequence[float] | None = None
+    ) -> None:
         if not specs:
             raise ValueError("an option mixture needs at least one option")
         self._specs = tuple(specs)
+        p = np.ones(len(specs)) if weights is None else np.asarray(weights, dtype=float)
+        if p.shape != (len(specs),) or not np.all(p >= 0) or p.sum() <= 0:
+            raise ValueError("weights must be one non-negative number per option, not all 0")
+        self._p = p / p.sum()
         self._envs: dict[int, gymnasium.Env] = {}
         self._rng = np.random.default_rng(seed)
         self._seed = seed
@@ -151,7 +164,7 @@ class OptionMixture(gymnasium.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        self._active = self._env(int(self._rng.integers(len(self._specs))))
+        self._active = self._env(int(self._rng.choice(len(self._specs), p=self._p)))
         return self._active.reset()
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
@@ -292,6 +305,25 @@ def evaluate_on(model: Any, specs: Sequence[OptionSpec], episodes: int, seed: in
     }
 
 
+def _hard_weights(specs: Sequence[OptionSpec], settings: PriorSettings, cache: Path) -> list[float]:
+    """Sampling weights that give the options the follower fails ``hard_share`` of the draws
+    (the follower's success per option is kept in ``cache``)."""
+    known: dict[str, float] = json.loads(cache.read_text()) if cache.is_file() else {}
+    follower = _Follower(0)
+    for k, spec in enumerate(specs):
+        key = f"{spec.map_name}/{spec.option_id}"
+        if key not in known:
+            env = spec.make(derive_seed(settings.seed, f"follower:{k}"))
+            follower.dim = env.physics.robot.dim
+            known[key] = evaluate(follower, env, settings.follower_episodes).success_rate
+    _write_json(cache, known)
+    hard = np.array([known[f"{s.map_name}/{s.option_id}"] < 0.9 for s in specs])
+    if not hard.any() or hard.all():
+        return [1.0] * len(specs)
+    share = settings.hard_share
+    return [share / hard.sum() if h else (1 - share) / (~hard).sum() for h in hard]
+
+
 class _PriorSAC(SAC):
     """SAC whose actor steps ``actor_lr_scale`` times the critics' step size."""
 
@@ -337,9 +369,10 @@ def train_option_prior(
     rng = np.random.default_rng(derive_seed(settings.seed, "held-out"))
     pick = rng.permutation(len(held_out_all))[: settings.eval_options]
     held_out = [held_out_all[k] for k in sorted(pick)]
+    weights = _hard_weights(train, settings, data_dir / f"follower_{settings.robot}.json")
     data_time = time.monotonic() - start
     progress(f"{len(train)} training options, {len(held_out)} held-out options ({data_time:.0f} s)")
-    env = OptionMixture(train, seed=derive_seed(settings.seed, "episodes"))
+    env = OptionMixture(train, seed=derive_seed(settings.seed, "episodes"), weights=weights)
     dim = env.dim
     checkpoint = data_dir / f"checkpoint_{settings.robot}.zip"
     state_file = checkpoint.with_suffix(".json")
@@ -402,6 +435,7 @@ def train_option_prior(
         "train_maps": [f"prior_{s}" for s in map_seeds[: settings.train_maps]],
         "held_out_maps": [f"prior_{s}" for s in map_seeds[settings.train_maps :]],
         "train_options": len(train),
+        "train_options_follower_fails": int(sum(w > min(weights) for w in weights)),
         "held_out_options": len(held_out),
         "data_time_s": data_time,
         "time_s": time.monotonic() - start,

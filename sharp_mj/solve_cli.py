@@ -31,7 +31,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("sharp", "sac", "rrt-replan"),
+        choices=("sharp", "sharp-prior", "sac", "rrt-replan"),
         default="sharp",
         help="SHARP, flat SAC or RRT-replan (docs/baselines.md)",
     )

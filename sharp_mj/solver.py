@@ -179,7 +179,8 @@ class Solver:
             progress=self.progress,
             prior=self.prior,
         )
-        result = SolveResult(status="running", method="sharp")
+        method = "sharp-prior" if self.profile.prior else "sharp"
+        result = SolveResult(status="running", method=method)
         try:
             policy = self._refine(options, result)
         except BudgetExceeded:
