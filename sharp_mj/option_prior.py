@@ -46,6 +46,7 @@ from sharp_mj.tasks.gym import SharpGymEnv
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 PRIOR_ROBOTS = ("point", "husky", "limo")
+PRIOR_REWARD = "potential"  # the pseudo-reward variant priors are trained (and fine-tuned) with
 
 
 def prior_path(robot: str) -> Path:
@@ -94,6 +95,10 @@ class PriorSettings:
             alone fails (below 90 % in ``follower_episodes`` noisy episodes); a uniform draw
             spends most episodes on options the follower already handles.
         follower_episodes: Episodes per training option that measure the follower.
+        termination_reward: ``r_t`` of the training options' pseudo-reward.
+        drift_penalty: ``r_p`` (drifts and collisions). The paper's 1000 and -100 put every
+            value near ``1000 gamma^T``, with ``T`` the steps still to go, which differs between
+            options far more than a correction changes it.
         reward: Pseudo-reward variant of the training options. ``"potential"`` pays the
             progress along the guide, the same for a long option as for a short one; the
             paper's reward grows with the distance still to go, so its values differ from
@@ -116,7 +121,9 @@ class PriorSettings:
     eval_episodes: int = 5
     hard_share: float = 0.5
     follower_episodes: int = 3
-    reward: str = "potential"
+    reward: str = PRIOR_REWARD
+    termination_reward: float = 10.0
+    drift_penalty: float = -10.0
     seed: int = 0
 
 
@@ -176,7 +183,9 @@ def option_pool(
     seeds: Sequence[int],
     *,
     data_dir: Path,
-    reward: str = "potential",
+    reward: str = PRIOR_REWARD,
+    r_t: float = 10.0,
+    r_p: float = -10.0,
     progress: Callable[[str], None] = print,
 ) -> list[OptionSpec]:
     """Centroid options, with guides, of the generated floor plans of ``seeds``."""
@@ -207,7 +216,7 @@ def option_pool(
                 guides.put(option.id, guide)
             if guide is None:
                 continue
-            pseudo_reward = PseudoReward(option, guide, variant=reward)
+            pseudo_reward = PseudoReward(option, guide, variant=reward, r_t=r_t, r_p=r_p)
 
             def make(
                 s: int,
@@ -362,7 +371,13 @@ def train_option_prior(
     map_seeds = [int(s) for s in maps]
     train, held_out_all = (
         option_pool(
-            settings.robot, seeds, data_dir=data_dir, reward=settings.reward, progress=progress
+            settings.robot,
+            seeds,
+            data_dir=data_dir,
+            reward=settings.reward,
+            r_t=settings.termination_reward,
+            r_p=settings.drift_penalty,
+            progress=progress,
         )
         for seeds in (map_seeds[: settings.train_maps], map_seeds[settings.train_maps :])
     )

@@ -115,6 +115,7 @@ class OptionRefiner:
         self.robot = env.physics.robot
         self._residual = prof.action == "residual"
         self._observation = prof.observation
+        self.reward_variant: str = settings.reward or "paper"  # the solver resolves None
         self.prior = prior
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
@@ -136,7 +137,7 @@ class OptionRefiner:
                     np.asarray(entry.guide_configurations) if entry.guide_configurations else None
                 ),
             )
-            reward = PseudoReward(option, guide, variant=self.settings.reward)
+            reward = PseudoReward(option, guide, variant=self.reward_variant)
             if option.id not in result.options_reused + result.options_learned:
                 result.options_reused.append(option.id)
             return Stage(
@@ -150,7 +151,7 @@ class OptionRefiner:
         planned = self._guide(option, result)
         if planned is None:
             return None
-        reward = PseudoReward(option, planned, variant=self.settings.reward)
+        reward = PseudoReward(option, planned, variant=self.reward_variant)
         learned = self._learn(option, reward, start_q)
         path = save_model(learned.model, self.library.policy_path(option.id))
         self._record_learned(
@@ -380,7 +381,7 @@ class OptionRefiner:
             dict(self.env.description),
             self.abstraction,
             self.profile,
-            self.settings.reward,
+            self.reward_variant,
             self.clock.deadline,
             self.prior,
         )

@@ -49,7 +49,12 @@ def register(subparsers: Any) -> None:
         default="fast",
         help="option learning profile (docs/option_learning.md)",
     )
-    p.add_argument("--reward", choices=("paper", "arc_length", "potential"), default="paper")
+    p.add_argument(
+        "--reward",
+        choices=("paper", "arc_length", "potential"),
+        default=None,
+        help="pseudo-reward variant (default: paper; potential with --profile prior)",
+    )
     p.add_argument(
         "--radius", type=float, default=0.5, help="threshold distance t of the option sets [m]"
     )

@@ -35,7 +35,7 @@ from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import profile
-from sharp_mj.option_prior import load_prior, prior_path
+from sharp_mj.option_prior import PRIOR_REWARD, load_prior, prior_path
 from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
 from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (
@@ -64,7 +64,9 @@ class SolveSettings:
         options: ``"centroid"`` or ``"interface"``.
         radius: Threshold distance ``t`` of the initiation and termination sets [m].
         profile: Learning profile (``"fast"`` or ``"paper"``).
-        reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``).
+        reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``;
+            ``None``: ``"paper"``, or, for a profile that starts from an option prior, the
+            variant the priors are trained with, ``"potential"``).
         epsilon: Clearance of option guides beyond the robot's inscribed radius [m].
         budget_s: Wall-clock budget for reaching a policy [s] (``None``: unlimited).
         executions: Noisy executions of the composed policy after it is built.
@@ -89,7 +91,7 @@ class SolveSettings:
     options: str = "centroid"
     radius: float = DEFAULT_RADIUS
     profile: str = "fast"
-    reward: str = "paper"
+    reward: str | None = None
     epsilon: float = DEFAULT_EPSILON
     budget_s: float | None = None
     executions: int = 20
@@ -131,6 +133,9 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.profile = profile(settings.profile)
+        if settings.reward is None:
+            reward = PRIOR_REWARD if self.profile.prior else "paper"
+            settings = self.settings = replace(settings, reward=reward)
         self.prior = (settings.prior or prior_path(self.robot.name)) if self.profile.prior else None
         if self.prior is not None:
             load_prior(self.prior)  # fail now, with the file's name, not after the abstraction
