@@ -32,7 +32,6 @@ from sharp_mj.option_policy import (
     LearningProfile,
     LearningResult,
     learn_option,
-    load_model,
     save_model,
 )
 from sharp_mj.option_task import StateAbstraction, make_option_environment
@@ -50,13 +49,15 @@ def learn_planned_option(
     seed: int,
     start_configuration: np.ndarray | None = None,
     initial_model: Any = None,
+    alternatives: Sequence[Any] = (),
     deadline: float | None = None,
     recorder: Recorder = NULL_RECORDER,
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
-    ``initial_model``, e.g. the option prior, when one is given); the profile sets the policy's
-    action (direct or residual) and observation."""
+    ``initial_model``, e.g. the option prior, or the best evaluated of it and ``alternatives``,
+    when one is given); the profile sets the policy's action (direct or residual) and
+    observation."""
     environments = [
         make_option_environment(
             base,
@@ -80,6 +81,7 @@ def learn_planned_option(
         seed=seed,
         deadline=deadline,
         initial_model=initial_model,
+        alternatives=alternatives,
         on_evaluation=on_evaluation,
     )
 
@@ -152,7 +154,7 @@ def _run_job(job: LearningJob) -> JobResult:
         prof=setup.prof,
         seed=job.seed,
         start_configuration=start,
-        initial_model=None if setup.prior is None else load_model(setup.prior),
+        **prior_starts(setup.prior),
         deadline=setup.deadline,
     )
     save_model(learned.model, job.policy_path)
@@ -163,17 +165,35 @@ def _run_job(job: LearningJob) -> JobResult:
         learned.wall_time_s,
         learned.stopped,
         job.policy_path,
-        origin(learned.steps, from_prior=setup.prior is not None, prof=setup.prof),
+        origin(learned, from_prior=setup.prior is not None, prof=setup.prof),
     )
 
 
-def origin(steps: int, *, from_prior: bool, prof: LearningProfile) -> str:
+def prior_starts(path: Path | None) -> dict[str, Any]:
+    """The starting points of an option learned from the prior at ``path``, as keyword
+    arguments of :func:`learn_planned_option`: the prior, and the prior with a zero correction
+    (the guide follower, with the prior's critics); none without a prior."""
+    if path is None:
+        return {}
+    from sharp_mj.option_prior import load_prior
+
+    follower = load_prior(path)
+    with torch.no_grad():
+        for parameter in follower.actor.mu.parameters():
+            parameter.zero_()
+    return {"initial_model": load_prior(path), "alternatives": (follower,)}
+
+
+def origin(learned: LearningResult, *, from_prior: bool, prof: LearningProfile) -> str:
     """How an option's policy came about, as the library records it: ``"zero_shot"`` (the
-    prior, as it is), ``"fine_tuned"`` (from the prior), ``"follower"`` (a residual policy
-    accepted before any SAC step) or ``"learned"`` (from scratch)."""
+    prior, as it is), ``"fine_tuned"`` (SAC from the prior or its follower copy), ``"follower"``
+    (the guide follower, a residual policy's zero correction, before any SAC step) or
+    ``"learned"`` (SAC from scratch)."""
     if from_prior:
-        return "fine_tuned" if steps > 0 else "zero_shot"
-    return "follower" if steps == 0 and prof.action == "residual" else "learned"
+        if learned.steps > 0:
+            return "fine_tuned"
+        return "zero_shot" if learned.start == 0 else "follower"
+    return "follower" if learned.steps == 0 and prof.action == "residual" else "learned"
 
 
 def learn_concurrently(

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -158,6 +159,7 @@ class LearningResult:
     wall_time_s: float
     evaluations: tuple[tuple[int, float, float], ...]  # (steps, success rate, mean return)
     stopped: Literal["criterion", "step_cap", "deadline", "no_progress"]
+    start: int = 0  # which starting model learning went on from (see ``learn_option``)
 
 
 def _gym(env: SharpEnvironment) -> RescaleAction:
@@ -241,6 +243,7 @@ def learn_option(
     seed: int,
     deadline: float | None = None,
     initial_model: SAC | None = None,
+    alternatives: Sequence[SAC] = (),
     on_evaluation: Any = None,
 ) -> LearningResult:
     """Learn a policy for the option of ``train_env``.
@@ -253,13 +256,16 @@ def learn_option(
         deadline: ``time.monotonic()`` value at which learning stops (between two SAC steps;
             the policy is then evaluated once more).
         initial_model: Start from this model (fine-tuning) instead of a fresh one.
+        alternatives: Further models to start from, evaluated like ``initial_model``: learning
+            goes on from the best evaluated one (``LearningResult.start`` says which).
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
     """
     torch.manual_seed(seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)
     try:
-        return _learn(train_env, eval_env, prof, seed, deadline, initial_model, on_evaluation)
+        starts = [] if initial_model is None else [initial_model, *alternatives]
+        return _learn(train_env, eval_env, prof, seed, deadline, starts, on_evaluation)
     finally:
         torch.set_num_threads(threads)
 
@@ -270,11 +276,19 @@ def _learn(
     prof: LearningProfile,
     seed: int,
     deadline: float | None,
-    initial_model: SAC | None,
+    starts: list[SAC],
     on_evaluation: Any,
 ) -> LearningResult:
     gym_env = _gym(train_env)
     start = time.monotonic()
+    initial_model = None
+    chosen = 0
+    evaluation = None
+    if starts:
+        # Each starting point is evaluated; learning goes on from the best one.
+        evaluations = [evaluate(m, eval_env, prof.eval_episodes) for m in starts]
+        chosen = max(range(len(starts)), key=lambda k: _Best.key(evaluations[k]))
+        initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         model = SAC(
             "MlpPolicy",
@@ -301,11 +315,8 @@ def _learn(
         model.set_env(gym_env)
     # A fine-tuned model, and a residual policy (which starts as the guide follower), are
     # evaluated before learning: they may meet the criterion as they are.
-    evaluation = (
-        evaluate(model, eval_env, prof.eval_episodes)
-        if initial_model is not None or prof.action == "residual"
-        else None
-    )
+    if evaluation is None and prof.action == "residual":
+        evaluation = evaluate(model, eval_env, prof.eval_episodes)
     met_already = evaluation is not None and _met(prof, evaluation)
     if prof.warmup == "guided" and not met_already:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
@@ -320,7 +331,7 @@ def _learn(
             on_evaluation(0, evaluation)
         if _met(prof, evaluation):
             return LearningResult(
-                model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion"
+                model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion", chosen
             )
     best = _Best(model, evaluation)
     while steps < prof.max_steps:
@@ -346,7 +357,7 @@ def _learn(
     if stopped != "criterion":
         evaluation = best.restore(model, evaluation)
     return LearningResult(
-        model, evaluation, steps, time.monotonic() - start, tuple(history), stopped
+        model, evaluation, steps, time.monotonic() - start, tuple(history), stopped, chosen
     )
 
 
@@ -417,17 +428,17 @@ class _Best:
             self.offer(model, evaluation)
 
     @staticmethod
-    def _key(ev: Evaluation) -> tuple[float, float]:
+    def key(ev: Evaluation) -> tuple[float, float]:
         return (ev.success_rate, ev.mean_return)
 
     def offer(self, model: SAC, evaluation: Evaluation) -> None:
-        if self.evaluation is None or self._key(evaluation) > self._key(self.evaluation):
+        if self.evaluation is None or self.key(evaluation) > self.key(self.evaluation):
             self.evaluation = evaluation
             self.state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
 
     def restore(self, model: SAC, last: Evaluation) -> Evaluation:
         """Put the best policy back into ``model``; its evaluation (``last`` if it is the best)."""
-        if self.evaluation is None or self._key(self.evaluation) <= self._key(last):
+        if self.evaluation is None or self.key(self.evaluation) <= self.key(last):
             return last
         model.policy.load_state_dict(self.state)
         return self.evaluation

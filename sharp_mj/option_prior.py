@@ -422,7 +422,8 @@ def train_option_prior(
         progress(f"guide follower alone: held-out success {follower['success_rate']:.0%}")
     _warm_up(model, env, settings.warmup_steps, np.random.default_rng(settings.seed + done))
     settle(model, settings.batch_size, settings.settle_steps)
-    best = max(history, key=lambda h: h["success_rate"])
+    trained = [h for h in history if h["steps"] > 0]
+    best = max(trained, key=lambda h: h["success_rate"]) if trained else None
     while done < settings.steps:
         chunk = min(settings.eval_every, settings.steps - done)
         model.learn(chunk, reset_num_timesteps=False)
@@ -433,15 +434,14 @@ def train_option_prior(
             f"{done} steps: held-out success {ev['success_rate']:.0%}, options at >= 90 % "
             f"{ev['options_at_90']:.0%} ({time.monotonic() - start:.0f} s)"
         )
-        if ev["success_rate"] > best["success_rate"]:
+        if best is None or ev["success_rate"] > best["success_rate"]:
             best = history[-1]
             save_model(model, out)
         save_model(model, checkpoint)
         _write_json(
             state_file, {"settings": _jsonable(settings), "steps": done, "history": history}
         )
-    if not out.is_file():  # no evaluation beat the follower: ship the last policy anyway
-        save_model(model, out)
+    assert best is not None  # settings.steps >= 1: at least one evaluation after training
     card = {
         "robot": settings.robot,
         "settings": _jsonable(settings),

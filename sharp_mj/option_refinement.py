@@ -29,6 +29,7 @@ from sharp_mj.option_learning import (
     learn_concurrently,
     learn_planned_option,
     origin,
+    prior_starts,
 )
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import (
@@ -38,7 +39,6 @@ from sharp_mj.option_policy import (
     load_model,
     save_model,
 )
-from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
@@ -157,7 +157,7 @@ class OptionRefiner:
         self._record_learned(
             option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
             learned.stopped, result,
-            origin(learned.steps, from_prior=self.prior is not None, prof=self.profile),
+            origin(learned, from_prior=self.prior is not None, prof=self.profile),
         )  # fmt: skip
         if learned.stopped == "deadline":
             raise BudgetExceeded
@@ -345,7 +345,7 @@ class OptionRefiner:
                 prof=self.profile,
                 seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
                 start_configuration=start_q,
-                initial_model=None if self.prior is None else load_prior(self.prior),
+                **prior_starts(self.prior),
                 deadline=self.clock.deadline,
                 recorder=self.recorder,
                 on_evaluation=report,

@@ -169,7 +169,7 @@ def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) ->
     before = {k: v.clone() for k, v in prior.policy.state_dict().items()}
     tuned = learn_planned_option(env, abstraction, reward, prof=prof, seed=3, initial_model=prior)
     assert tuned.steps == 400 and tuned.evaluations[0][0] == 0
-    assert origin(tuned.steps, from_prior=True, prof=prof) == "fine_tuned"
+    assert origin(tuned, from_prior=True, prof=prof) == "fine_tuned"
     after = tuned.model.policy.state_dict()
     assert any(not torch.equal(before[k], after[k]) for k in before)
 
