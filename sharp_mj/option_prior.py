@@ -157,7 +157,7 @@ class OptionMixture(gymnasium.Env):
         first = self._env(0)
         self.dim = self._specs[0].make(0).physics.robot.dim
         self.observation_space = first.observation_space
-        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (self.dim,), np.float32)
+        self.action_space = first.action_space  # what every option environment has
         self._active = first
 
     def _env(self, k: int) -> gymnasium.Env:

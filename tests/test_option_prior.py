@@ -19,7 +19,7 @@ from sharp_mj.option_guide import Guide
 from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import profile, save_model
-from sharp_mj.option_prior import load_prior
+from sharp_mj.option_prior import OptionMixture, OptionSpec, load_prior
 from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
@@ -183,3 +183,41 @@ def test_a_missing_or_damaged_prior_is_a_clear_error(tmp_path: Path) -> None:
     bad.write_bytes(b"not a zip")
     with pytest.raises(SharpError, match="not a readable option prior"):
         Solver(env, SolveSettings(profile="prior", prior=bad))
+
+
+def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    abstraction = three_room_abstraction()
+    base = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    specs = []
+    for k, end in enumerate(((6.0, 2.0), (10.0, 2.0))):
+        option = Option(
+            f"o{k}", "centroid", (0, 1), Region((2.0, 2.0), 0.5, (0, 1, 2)),
+            Region(end, 0.5, (1, 2)), (0, 1, 2),
+        )  # fmt: skip
+        guide = Guide(option.id, np.array([[2.0, 2.0], [4.0, 2.0], [*end]]), 0.1, 0.0)
+        reward = PseudoReward(option, guide)
+
+        def make(seed: int, reward: PseudoReward = reward) -> object:
+            return make_option_environment(
+                base, abstraction, reward, seed=seed, residual=True, observation="local"
+            )
+
+        specs.append(OptionSpec("three", option.id, guide.length, make))
+    mixture = OptionMixture(specs, seed=0, weights=[0.0, 1.0])
+    option_env = RescaleAction(SharpGymEnv(specs[0].make(0)), np.float64(-1.0), np.float64(1.0))
+    # A prior trained on the mixture must fit every option environment (SB3 compares spaces).
+    assert mixture.action_space == option_env.action_space
+    assert mixture.observation_space == option_env.observation_space
+    for _ in range(4):  # weight 0 for the first option: every episode is the second one
+        obs, _ = mixture.reset()
+        assert obs.shape == mixture.observation_space.shape
+        assert mixture._active.env.sharp_env.task.option.id == "o1"
+    uniform = OptionMixture(specs, seed=0)
+    drawn = set()
+    for _ in range(20):
+        uniform.reset()
+        drawn.add(uniform._active.env.sharp_env.task.option.id)
+    assert drawn == {"o0", "o1"}
+    with pytest.raises(ValueError, match="weights"):
+        OptionMixture(specs, seed=0, weights=[0.0, 0.0])
