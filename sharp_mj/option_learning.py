@@ -126,7 +126,7 @@ class WorkerSetup:
     description: dict[str, Any]
     abstraction: Any
     prof: LearningProfile
-    reward_variant: str
+    reward: dict[str, Any]  # keyword arguments of PseudoReward besides option and guide
     deadline: float | None
     prior: Path | None = None
 
@@ -145,7 +145,7 @@ def _start_worker(setup: WorkerSetup) -> None:
 
 def _run_job(job: LearningJob) -> JobResult:
     setup: WorkerSetup = _WORKER["setup"]
-    reward = PseudoReward(job.option, job.guide, variant=setup.reward_variant)
+    reward = PseudoReward(job.option, job.guide, **setup.reward)
     start = None if job.start_configuration is None else np.asarray(job.start_configuration)
     learned = learn_planned_option(
         _WORKER["base"],

@@ -46,7 +46,11 @@ from sharp_mj.tasks.gym import SharpGymEnv
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 PRIOR_ROBOTS = ("point", "husky", "limo")
-PRIOR_REWARD = "potential"  # the pseudo-reward variant priors are trained (and fine-tuned) with
+# The pseudo-reward priors are trained with, and options starting from a prior are fine-tuned
+# with: the potential variant, with r_t and r_p of the size of a few metres of progress.
+PRIOR_REWARD = "potential"
+PRIOR_TERMINATION_REWARD = 10.0
+PRIOR_DRIFT_PENALTY = -10.0
 
 
 def prior_path(robot: str) -> Path:
@@ -122,8 +126,8 @@ class PriorSettings:
     hard_share: float = 0.5
     follower_episodes: int = 3
     reward: str = PRIOR_REWARD
-    termination_reward: float = 10.0
-    drift_penalty: float = -10.0
+    termination_reward: float = PRIOR_TERMINATION_REWARD
+    drift_penalty: float = PRIOR_DRIFT_PENALTY
     seed: int = 0
 
 
@@ -184,8 +188,8 @@ def option_pool(
     *,
     data_dir: Path,
     reward: str = PRIOR_REWARD,
-    r_t: float = 10.0,
-    r_p: float = -10.0,
+    r_t: float = PRIOR_TERMINATION_REWARD,
+    r_p: float = PRIOR_DRIFT_PENALTY,
     progress: Callable[[str], None] = print,
 ) -> list[OptionSpec]:
     """Centroid options, with guides, of the generated floor plans of ``seeds``."""

@@ -39,6 +39,7 @@ from sharp_mj.option_policy import (
     load_model,
     save_model,
 )
+from sharp_mj.option_prior import PRIOR_DRIFT_PENALTY, PRIOR_TERMINATION_REWARD
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
@@ -115,7 +116,11 @@ class OptionRefiner:
         self.robot = env.physics.robot
         self._residual = prof.action == "residual"
         self._observation = prof.observation
-        self.reward_variant: str = settings.reward or "paper"  # the solver resolves None
+        # The option pseudo-reward's variant (the solver resolves None) and, for options that
+        # start from a prior, the prior's r_t and r_p, so that its critics fit from the start.
+        self.reward_kwargs: dict[str, Any] = {"variant": settings.reward or "paper"}
+        if prior is not None:
+            self.reward_kwargs.update(r_t=PRIOR_TERMINATION_REWARD, r_p=PRIOR_DRIFT_PENALTY)
         self.prior = prior
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
@@ -137,7 +142,7 @@ class OptionRefiner:
                     np.asarray(entry.guide_configurations) if entry.guide_configurations else None
                 ),
             )
-            reward = PseudoReward(option, guide, variant=self.reward_variant)
+            reward = PseudoReward(option, guide, **self.reward_kwargs)
             if option.id not in result.options_reused + result.options_learned:
                 result.options_reused.append(option.id)
             return Stage(
@@ -151,7 +156,7 @@ class OptionRefiner:
         planned = self._guide(option, result)
         if planned is None:
             return None
-        reward = PseudoReward(option, planned, variant=self.reward_variant)
+        reward = PseudoReward(option, planned, **self.reward_kwargs)
         learned = self._learn(option, reward, start_q)
         path = save_model(learned.model, self.library.policy_path(option.id))
         self._record_learned(
@@ -381,7 +386,7 @@ class OptionRefiner:
             dict(self.env.description),
             self.abstraction,
             self.profile,
-            self.reward_variant,
+            self.reward_kwargs,
             self.clock.deadline,
             self.prior,
         )

@@ -42,7 +42,7 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Pa
         LearningJob(o, planner.plan(o, seed=0), seed=10 + k, policy_path=tmp_path / f"{k}.zip")
         for k, o in enumerate(options)
     ]
-    setup = WorkerSetup(dict(base.description), abstraction, SMALL, "paper", None)
+    setup = WorkerSetup(dict(base.description), abstraction, SMALL, {"variant": "paper"}, None)
     finished: list[str] = []
     results = learn_concurrently(
         setup, jobs, workers=2, on_result=lambda r: finished.append(r.option_id)
