@@ -18,7 +18,7 @@ from sharp_mj.maps import OccupancyMap, save_map
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import profile, save_model
+from sharp_mj.option_policy import evaluate, learn_option, profile, save_model
 from sharp_mj.option_prior import OptionMixture, OptionSpec, load_prior
 from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
@@ -221,3 +221,37 @@ def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) ->
     assert drawn == {"o0", "o1"}
     with pytest.raises(ValueError, match="weights"):
         OptionMixture(specs, seed=0, weights=[0.0, 0.0])
+
+
+def test_learning_goes_on_from_the_best_evaluated_start(tmp_path: Path) -> None:
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    abstraction = three_room_abstraction()
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5), "noise": 0.0}
+    )
+    option = Option(
+        "probe", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)), Region((6.0, 2.0), 0.5, (1,)),
+        (0, 1),
+    )  # fmt: skip
+    reward = PseudoReward(option, Guide("probe", np.array([[1.5, 1.5], [6.0, 2.0]]), 0.1, 0.0))
+    train, evaluation = (
+        make_option_environment(env, abstraction, reward, seed=s, residual=True) for s in (1, 2)
+    )
+
+    def model(bias: float) -> SAC:
+        m = SAC("MlpPolicy", RescaleAction(SharpGymEnv(train), np.float64(-1.0), np.float64(1.0)),
+                policy_kwargs={"net_arch": [16, 16]}, buffer_size=5000, seed=0, device="cpu")  # fmt: skip
+        with torch.no_grad():
+            m.actor.mu.weight.zero_()
+            m.actor.mu.bias.fill_(bias)
+        return m
+
+    # A correction of a full step against x stops the follower; a zero correction is the follower.
+    stuck, follower = model(-3.0), model(0.0)
+    learned = learn_option(
+        train, evaluation, profile("fast"), seed=0, initial_model=stuck, alternatives=(follower,)
+    )
+    assert learned.start == 1 and learned.steps == 0 and learned.model is follower
+    assert learned.evaluation.success_rate >= 0.9
+    probe = make_option_environment(env, abstraction, reward, seed=3, residual=True)
+    assert evaluate(stuck, probe, 3).success_rate == 0.0
