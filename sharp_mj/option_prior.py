@@ -17,40 +17,38 @@ JSON card beside it; a checkpoint after every evaluation lets the same command r
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import SAC
 
 from sharp_mj.exceptions import SharpError, UnknownNameError
-from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import (
     TORCH_THREADS,
-    Evaluation,
     evaluate,
     load_model,
     save_model,
     settle,
 )
-from sharp_mj.option_task import make_option_environment
+from sharp_mj.option_pool import (
+    PRIOR_DRIFT_PENALTY,
+    PRIOR_REWARD,
+    PRIOR_TERMINATION_REWARD,
+    Follower,
+    OptionMixture,
+    OptionSpec,
+    evaluate_on,
+    option_pool,
+)
 from sharp_mj.seeding import derive_seed
-from sharp_mj.tasks.environment import SharpEnvironment
-from sharp_mj.tasks.gym import SharpGymEnv
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 PRIOR_ROBOTS = ("point", "husky", "limo")
-# The pseudo-reward priors are trained with, and options starting from a prior are fine-tuned
-# with: the potential variant, with r_t and r_p of the size of a few metres of progress.
-PRIOR_REWARD = "potential"
-PRIOR_TERMINATION_REWARD = 10.0
-PRIOR_DRIFT_PENALTY = -10.0
 
 
 def prior_path(robot: str) -> Path:
@@ -131,198 +129,11 @@ class PriorSettings:
     seed: int = 0
 
 
-@dataclass(frozen=True)
-class OptionSpec:
-    """One option of the pool: its map, its option id and a builder of its environment."""
-
-    map_name: str
-    option_id: str
-    guide_length_m: float
-    make: Callable[[int], SharpEnvironment] = field(repr=False, compare=False)
-
-
-class OptionMixture(gymnasium.Env):
-    """A gymnasium environment whose every episode is one option drawn from ``specs`` (with
-    probabilities proportional to ``weights``; uniformly without)."""
-
-    def __init__(
-        self, specs: Sequence[OptionSpec], *, seed: int, weights: Sequence[float] | None = None
-    ) -> None:
-        if not specs:
-            raise ValueError("an option mixture needs at least one option")
-        self._specs = tuple(specs)
-        p = np.ones(len(specs)) if weights is None else np.asarray(weights, dtype=float)
-        if p.shape != (len(specs),) or not np.all(p >= 0) or p.sum() <= 0:
-            raise ValueError("weights must be one non-negative number per option, not all 0")
-        self._p = p / p.sum()
-        self._envs: dict[int, gymnasium.Env] = {}
-        self._rng = np.random.default_rng(seed)
-        self._seed = seed
-        first = self._env(0)
-        self.dim = self._specs[0].make(0).physics.robot.dim
-        self.observation_space = first.observation_space
-        self.action_space = first.action_space  # what every option environment has
-        self._active = first
-
-    def _env(self, k: int) -> gymnasium.Env:
-        if k not in self._envs:
-            sharp = self._specs[k].make(derive_seed(self._seed, f"option:{k}"))
-            self._envs[k] = gymnasium.wrappers.RescaleAction(
-                SharpGymEnv(sharp), np.float64(-1.0), np.float64(1.0)
-            )
-        return self._envs[k]
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
-        self._active = self._env(int(self._rng.choice(len(self._specs), p=self._p)))
-        return self._active.reset()
-
-    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
-        return self._active.step(action)
-
-
-def option_pool(
-    robot: str,
-    seeds: Sequence[int],
-    *,
-    data_dir: Path,
-    reward: str = PRIOR_REWARD,
-    r_t: float = PRIOR_TERMINATION_REWARD,
-    r_p: float = PRIOR_DRIFT_PENALTY,
-    progress: Callable[[str], None] = print,
-) -> list[OptionSpec]:
-    """Centroid options, with guides, of the generated floor plans of ``seeds``."""
-    from sharp_mj.abstraction import build_abstraction
-    from sharp_mj.floorgen import generate_floorplan
-    from sharp_mj.floorplan import rasterize
-    from sharp_mj.maps import save_map
-    from sharp_mj.option_guide import PlanarGuidePlanner
-    from sharp_mj.options import synthesize_options
-    from sharp_mj.pseudo_reward import PseudoReward
-
-    specs: list[OptionSpec] = []
-    for seed in seeds:
-        name = f"prior_{seed}"
-        yaml_path = data_dir / "maps" / f"{name}.yaml"
-        if not yaml_path.is_file():
-            save_map(rasterize(generate_floorplan(int(seed), name=name)), yaml_path)
-        abstraction = build_abstraction(robot=robot, env=yaml_path)
-        base = _base_environment(robot, yaml_path, abstraction.centroids)
-        planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
-        options = synthesize_options(abstraction, "centroid")
-        t = time.monotonic()
-        guides = _GuideCache(data_dir / "guides" / f"{name}_{robot}.npz")
-        for option in options:
-            guide = guides.get(option.id)
-            if guide is None and option.id not in guides.infeasible:
-                guide = planner.plan(option, seed=derive_seed(int(seed), f"guide:{option.id}"))
-                guides.put(option.id, guide)
-            if guide is None:
-                continue
-            pseudo_reward = PseudoReward(option, guide, variant=reward, r_t=r_t, r_p=r_p)
-
-            def make(
-                s: int,
-                base: SharpEnvironment = base,
-                abstraction: Any = abstraction,
-                pseudo_reward: PseudoReward = pseudo_reward,
-            ) -> Any:
-                return make_option_environment(
-                    base, abstraction, pseudo_reward, seed=s, residual=True, observation="local"
-                )
-
-            specs.append(OptionSpec(name, option.id, guide.length, make))
-        guides.save()
-        progress(
-            f"{name}: {abstraction.n_states} states, {len(options)} options, "
-            f"{sum(s.map_name == name for s in specs)} with guides ({time.monotonic() - t:.0f} s)"
-        )
-    return specs
-
-
-class _GuideCache:
-    """Guides of one map's options on disk (planning them is most of a pool's build time)."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.arrays: dict[str, np.ndarray] = {}
-        if path.is_file():
-            with np.load(path) as data:
-                self.arrays = {k: data[k] for k in data.files}
-        self.infeasible = {k[len("none:") :] for k in self.arrays if k.startswith("none:")}
-        self._dirty = False
-
-    def get(self, option_id: str) -> Guide | None:
-        points = self.arrays.get(f"points:{option_id}")
-        if points is None:
-            return None
-        configurations = self.arrays.get(f"configurations:{option_id}")
-        return Guide(option_id, points, math.nan, 0.0, configurations=configurations)
-
-    def put(self, option_id: str, guide: Guide | None) -> None:
-        self._dirty = True
-        if guide is None:
-            self.arrays[f"none:{option_id}"] = np.zeros(0)
-            return
-        self.arrays[f"points:{option_id}"] = guide.points
-        if guide.configurations is not None:
-            self.arrays[f"configurations:{option_id}"] = guide.configurations
-
-    def save(self) -> None:
-        if not self._dirty:
-            return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.stem}.tmp.npz")
-        np.savez_compressed(tmp, **self.arrays)  # type: ignore[arg-type]
-        tmp.replace(self.path)
-
-
-def _base_environment(robot: str, yaml_path: Path, centroids: np.ndarray) -> SharpEnvironment:
-    """The map's task environment (its start and goal only make it loadable: two region
-    centroids at which the robot is free)."""
-    from sharp_mj import tasks
-    from sharp_mj.exceptions import TaskError
-
-    dim = tasks.get_robot(robot).dim
-    free = []
-    for c in centroids:
-        for yaw in (0.0, math.pi / 2, math.pi / 4, -math.pi / 4):
-            q = [float(c[0]), float(c[1]), yaw][:dim]
-            try:
-                return_env = tasks.load(robot, yaml_path, task_kwargs={"start": q, "goal": q})
-            except TaskError:
-                continue
-            free.append(q)
-            break
-        if len(free) == 2:
-            break
-    if len(free) < 2:
-        raise PriorError(f"{yaml_path}: fewer than two region centroids where {robot} is free")
-    del return_env
-    return tasks.load(robot, yaml_path, task_kwargs={"start": free[0], "goal": free[1]})
-
-
-def evaluate_on(model: Any, specs: Sequence[OptionSpec], episodes: int, seed: int) -> dict:
-    """Success per option of ``specs`` (``episodes`` noisy episodes each) and the mean."""
-    per_option: dict[str, float] = {}
-    for k, spec in enumerate(specs):
-        env = spec.make(derive_seed(seed, f"evaluate:{k}"))
-        ev: Evaluation = evaluate(model, env, episodes)
-        per_option[f"{spec.map_name}/{spec.option_id}"] = ev.success_rate
-    rates = list(per_option.values())
-    return {
-        "success_rate": float(np.mean(rates)),
-        "options_at_90": float(np.mean([r >= 0.9 for r in rates])),
-        "per_option": per_option,
-    }
-
-
 def _hard_weights(specs: Sequence[OptionSpec], settings: PriorSettings, cache: Path) -> list[float]:
     """Sampling weights that give the options the follower fails ``hard_share`` of the draws
     (the follower's success per option is kept in ``cache``)."""
     known: dict[str, float] = json.loads(cache.read_text()) if cache.is_file() else {}
-    follower = _Follower(0)
+    follower = Follower(0)
     for k, spec in enumerate(specs):
         key = f"{spec.map_name}/{spec.option_id}"
         if key not in known:
@@ -346,16 +157,6 @@ class _PriorSAC(SAC):
         super()._update_learning_rate(optimizers)
         for group in self.actor.optimizer.param_groups:
             group["lr"] *= self.actor_lr_scale
-
-
-class _Follower:
-    """The guide follower as a policy (a residual policy's zero correction)."""
-
-    def __init__(self, dim: int) -> None:
-        self.dim = dim
-
-    def predict(self, observation: Any, deterministic: bool = True) -> tuple[Any, None]:
-        return np.zeros(self.dim), None
 
 
 def train_option_prior(
@@ -421,7 +222,7 @@ def train_option_prior(
         with torch.no_grad():  # the prior starts as the guide follower
             for parameter in model.actor.mu.parameters():
                 parameter.zero_()
-        follower = evaluate_on(_Follower(dim), held_out, settings.eval_episodes, settings.seed)
+        follower = evaluate_on(Follower(dim), held_out, settings.eval_episodes, settings.seed)
         history.append({"steps": 0, "time_s": time.monotonic() - start, **follower})
         progress(f"guide follower alone: held-out success {follower['success_rate']:.0%}")
     _warm_up(model, env, settings.warmup_steps, np.random.default_rng(settings.seed + done))

@@ -39,7 +39,7 @@ from sharp_mj.option_policy import (
     load_model,
     save_model,
 )
-from sharp_mj.option_prior import PRIOR_DRIFT_PENALTY, PRIOR_TERMINATION_REWARD
+from sharp_mj.option_pool import PRIOR_DRIFT_PENALTY, PRIOR_TERMINATION_REWARD
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward

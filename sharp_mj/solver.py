@@ -35,7 +35,8 @@ from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import profile
-from sharp_mj.option_prior import PRIOR_REWARD, load_prior, prior_path
+from sharp_mj.option_pool import PRIOR_REWARD
+from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
 from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (

@@ -19,7 +19,8 @@ from sharp_mj.option_guide import Guide
 from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import evaluate, learn_option, profile, save_model
-from sharp_mj.option_prior import OptionMixture, OptionSpec, load_prior
+from sharp_mj.option_pool import OptionMixture, OptionSpec
+from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
