@@ -285,8 +285,13 @@ def _learn(
     chosen = 0
     evaluation = None
     if starts:
-        # Each starting point is evaluated; learning goes on from the best one.
-        evaluations = [evaluate(m, eval_env, prof.eval_episodes) for m in starts]
+        # Each starting point is evaluated on the same episodes; learning goes on from the
+        # best one (the first of equals).
+        first = eval_env.task.next_episode
+        evaluations = []
+        for m in starts:
+            eval_env.task.set_next_episode(first)
+            evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
         chosen = max(range(len(starts)), key=lambda k: _Best.key(evaluations[k]))
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:

@@ -161,6 +161,11 @@ class ReachTask(control.Task):
         self._seed = int(seed)
         self._next_episode = 0
 
+    @property
+    def next_episode(self) -> int:
+        """The index of the episode the next reset starts."""
+        return self._next_episode
+
     def set_next_episode(self, episode: int) -> None:
         """Make the next reset start episode ``episode`` (to re-simulate a recorded episode)."""
         if episode < 0:
