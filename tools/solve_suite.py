@@ -85,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         folder = folder.with_name(f"{folder.name}-{args.tag}")
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
+    results: list[dict[str, Any]] = []
     for task in args.tasks:
         target = folder / f"task{task}.json"
         wall_file = folder / f"task{task}.wall"
@@ -119,9 +120,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"task {task}: no result written", file=sys.stderr)
             continue
         wall = float(wall_file.read_text()) if wall_file.is_file() else math.nan
-        rows.append(_row(task, json.loads(target.read_text()), wall))
+        results.append(json.loads(target.read_text()))
+        rows.append(_row(task, results[-1], wall))
     table = f"{args.robot} on {args.env}, {args.options} options, profile {args.profile}\n\n"
     table += HEADER + "\n" + "\n".join(rows) + "\n"
+    if results:
+        total = sum(r.get("time_to_policy_s") or 0.0 for r in results)
+        floor = sum(r.get("stage_times_s", {}).get(k, 0.0) for r in results for k in FLOOR_STAGES)
+        table += (
+            f"\nAll {len(results)} tasks: time to policy {total:.0f} s, floor {floor:.0f} s, "
+            f"ratio {total / floor if floor > 0 else math.nan:.1f}\n"
+        )
     (folder / "table.md").write_text(table)
     print(table)
     return 0
