@@ -145,4 +145,4 @@ def test_solve_cli_runs_a_baseline_and_writes_the_common_json(tmp_path: Path) ->
 def test_solve_cli_rejects_an_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["solve", "--method", "dqn", "--env", "s1"])
-    assert "sharp, sac, rrt-replan" in capsys.readouterr().err.replace("'", "")
+    assert "sharp, sharp-prior, sac, rrt-replan" in capsys.readouterr().err.replace("'", "")

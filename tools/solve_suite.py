@@ -11,7 +11,8 @@ and written next to the results.
     python tools/solve_suite.py --robot point --env s1 --options interface
     python tools/solve_suite.py --robot husky --env s1 --tag paper-costs --failure-cost 0
 
-Options this script does not know are passed on to ``sharp solve``; ``--tag`` names the result
+``--report`` prints the table of what is there and runs nothing. Options this script does not
+know are passed on to ``sharp solve``; ``--tag`` names the result
 folder for such a variant.
 """
 
@@ -74,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/solve_suite"))
     parser.add_argument("--no-record", action="store_true")
     parser.add_argument("--tag", default="", help="suffix of the result folder")
+    parser.add_argument(
+        "--report", action="store_true", help="print the table of the results there; run nothing"
+    )
     args, extra = parser.parse_known_args(argv)
 
     folder = args.out / f"{args.robot}-{args.env}-{args.options}"
@@ -89,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     for task in args.tasks:
         target = folder / f"task{task}.json"
         wall_file = folder / f"task{task}.wall"
-        if not target.is_file():
+        if not target.is_file() and not args.report:
             command = [
                 sys.executable,
                 "-m",
