@@ -200,10 +200,11 @@ def train_option_prior(
     done = 0
     if checkpoint.is_file() and state_file.is_file():
         state = json.loads(state_file.read_text())
-        if state.get("settings") == _jsonable(settings):
+        if _same_run(state.get("settings"), settings):
             model = _PriorSAC.load(checkpoint, env=env, device="cpu")
             model.actor_lr_scale = settings.actor_lr_scale
             history, done = state["history"], int(state["steps"])
+            start -= history[-1]["time_s"] - (time.monotonic() - start)  # times run on
             progress(f"resuming from {checkpoint} at {done} steps")
     if done == 0:
         model = _PriorSAC(
@@ -287,6 +288,17 @@ def _warm_up(model: SAC, env: OptionMixture, steps: int, rng: np.random.Generato
         obs = next_obs
         if terminated or truncated:
             obs, _ = env.reset()
+
+
+def _same_run(saved: Any, settings: PriorSettings) -> bool:
+    """Whether a checkpoint's settings are ``settings`` but for the step count (a run may be
+    resumed with more steps)."""
+    if not isinstance(saved, dict):
+        return False
+    now = _jsonable(settings)
+    return {k: v for k, v in saved.items() if k != "steps"} == {
+        k: v for k, v in now.items() if k != "steps"
+    }
 
 
 def _jsonable(settings: PriorSettings) -> dict[str, Any]:
