@@ -51,10 +51,6 @@ def local_observation_size(robot: Robot) -> int:
     return 2 * len(LOOKAHEAD) + 2 * len(LOOKAHEAD) + 2 + 2 + RAY_COUNT + robot.dim
 
 
-def _arc(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-
-
 def _at_arc(
     values: NDArray[np.float64], arc: NDArray[np.float64], s: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -72,7 +68,7 @@ def frame_heading(robot: Robot, reward: PseudoReward, q: NDArray[np.float64]) ->
     if k is not None:
         return float(q[k])
     points = reward.guide.points
-    arc = _arc(points)
+    arc = reward.guide.arc_lengths
     nearest = reward.nearest(q[:2])
     ahead = _at_arc(points, arc, np.array([arc[nearest] + LOOKAHEAD[1]]))[0] - points[nearest]
     if np.linalg.norm(ahead) < 1e-9:  # at the end of the guide: face the termination centre
@@ -124,7 +120,7 @@ def local_observation(
     heading = frame_heading(robot, reward, q)
     to_local = _rotation(-heading)
     guide = reward.guide
-    arc = _arc(guide.points)
+    arc = guide.arc_lengths
     nearest = reward.nearest(p)
     s = np.minimum(arc[nearest] + np.asarray(LOOKAHEAD), arc[-1])
     ahead = (_at_arc(guide.points, arc, s) - p) @ to_local.T

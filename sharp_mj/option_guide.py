@@ -31,6 +31,7 @@ is found, the position guide is kept.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -78,6 +79,12 @@ class Guide:
     def length(self) -> float:
         """Arc length of the guide [m]."""
         return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+
+    @functools.cached_property
+    def arc_lengths(self) -> NDArray[np.float64]:
+        """Arc length from the first guide point to each point [m] (computed once)."""
+        segments = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(segments)])
 
 
 class PlanarGuidePlanner:

@@ -33,6 +33,7 @@ from sharp_mj.option_policy import (
     LearningResult,
     learn_option,
     save_model,
+    zero_correction,
 )
 from sharp_mj.option_task import StateAbstraction, make_option_environment
 from sharp_mj.options import Option
@@ -177,10 +178,7 @@ def prior_starts(path: Path | None) -> dict[str, Any]:
         return {}
     from sharp_mj.option_prior import load_prior
 
-    follower = load_prior(path)
-    with torch.no_grad():
-        for parameter in follower.actor.mu.parameters():
-            parameter.zero_()
+    follower = zero_correction(load_prior(path))
     return {"initial_model": load_prior(path), "alternatives": (follower,)}
 
 

@@ -311,10 +311,7 @@ def _learn(
             verbose=0,
         )
         if prof.action == "residual":
-            # The policy starts as the guide follower: a zero correction, whatever the input.
-            with torch.no_grad():
-                for parameter in model.actor.mu.parameters():
-                    parameter.zero_()
+            zero_correction(model)
     else:
         model = initial_model
         model.set_env(gym_env)
@@ -364,6 +361,15 @@ def _learn(
     return LearningResult(
         model, evaluation, steps, time.monotonic() - start, tuple(history), stopped, chosen
     )
+
+
+def zero_correction(model: SAC) -> SAC:
+    """Zero the actor's output layer: a residual policy then is the guide follower, whatever
+    the input (its critics and the rest of the actor stay). Returns ``model``."""
+    with torch.no_grad():
+        for parameter in model.actor.mu.parameters():
+            parameter.zero_()
+    return model
 
 
 # Fine-tuning a policy whose critics never saw its task (a residual policy accepted before any

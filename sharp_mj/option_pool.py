@@ -66,7 +66,7 @@ class OptionMixture(gymnasium.Env):
         self._rng = np.random.default_rng(seed)
         self._seed = seed
         first = self._env(0)
-        self.dim = self._specs[0].make(0).physics.robot.dim
+        self.dim = int(np.prod(first.action_space.shape or (0,)))
         self.observation_space = first.observation_space
         self.action_space = first.action_space  # what every option environment has
         self._active = first
@@ -196,8 +196,8 @@ def _base_environment(robot: str, yaml_path: Path, centroids: np.ndarray) -> Sha
     for c in centroids:
         for yaw in (0.0, math.pi / 2, math.pi / 4, -math.pi / 4):
             q = [float(c[0]), float(c[1]), yaw][:dim]
-            try:
-                return_env = tasks.load(robot, yaml_path, task_kwargs={"start": q, "goal": q})
+            try:  # loading validates the configuration against the robot's collision model
+                tasks.load(robot, yaml_path, task_kwargs={"start": q, "goal": q})
             except TaskError:
                 continue
             free.append(q)
@@ -206,7 +206,6 @@ def _base_environment(robot: str, yaml_path: Path, centroids: np.ndarray) -> Sha
             break
     if len(free) < 2:
         raise PoolError(f"{yaml_path}: fewer than two region centroids where {robot} is free")
-    del return_env
     return tasks.load(robot, yaml_path, task_kwargs={"start": free[0], "goal": free[1]})
 
 

@@ -34,6 +34,7 @@ from sharp_mj.option_policy import (
     load_model,
     save_model,
     settle,
+    zero_correction,
 )
 from sharp_mj.option_pool import (
     PRIOR_DRIFT_PENALTY,
@@ -133,12 +134,11 @@ def _hard_weights(specs: Sequence[OptionSpec], settings: PriorSettings, cache: P
     """Sampling weights that give the options the follower fails ``hard_share`` of the draws
     (the follower's success per option is kept in ``cache``)."""
     known: dict[str, float] = json.loads(cache.read_text()) if cache.is_file() else {}
-    follower = Follower(0)
     for k, spec in enumerate(specs):
         key = f"{spec.map_name}/{spec.option_id}"
         if key not in known:
             env = spec.make(derive_seed(settings.seed, f"follower:{k}"))
-            follower.dim = env.physics.robot.dim
+            follower = Follower(env.physics.robot.dim)
             known[key] = evaluate(follower, env, settings.follower_episodes).success_rate
     _write_json(cache, known)
     hard = np.array([known[f"{s.map_name}/{s.option_id}"] < 0.9 for s in specs])
@@ -220,9 +220,7 @@ def train_option_prior(
             verbose=0,
         )
         model.actor_lr_scale = settings.actor_lr_scale
-        with torch.no_grad():  # the prior starts as the guide follower
-            for parameter in model.actor.mu.parameters():
-                parameter.zero_()
+        zero_correction(model)  # the prior starts as the guide follower
         follower = evaluate_on(Follower(dim), held_out, settings.eval_episodes, settings.seed)
         history.append({"steps": 0, "time_s": time.monotonic() - start, **follower})
         progress(f"guide follower alone: held-out success {follower['success_rate']:.0%}")

@@ -23,6 +23,7 @@ from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_policy import evaluate
+from sharp_mj.option_pool import Follower
 from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import synthesize_options
@@ -30,16 +31,6 @@ from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.seeding import derive_seed
 
 THRESHOLD = 0.9
-
-
-class Follower:
-    """The guide follower: a residual policy's zero correction."""
-
-    def __init__(self, dim: int) -> None:
-        self.dim = dim
-
-    def predict(self, observation: object, deterministic: bool = True) -> tuple[np.ndarray, None]:
-        return np.zeros(self.dim), None
 
 
 def main(argv: list[str] | None = None) -> int:
