@@ -53,6 +53,43 @@ class PlanningError(SharpError):
     """A motion planner could not be set up or failed in a way that is not a plain 'no path'."""
 
 
+class IKError(SharpError):
+    """Inverse kinematics found no collision-free configuration that reaches an end-effector target.
+
+    Attributes:
+        target: The end-effector target position ``(x, y, z)`` in [m].
+        residual: Position error of the best configuration reached, in [m].
+        in_collision: Whether that best configuration was in collision.
+        orientation_residual: Orientation error of that configuration in [rad]; ``None`` for a
+            position-only target.
+        free_residual: Position error of the best collision-free configuration reached, in [m];
+            ``None`` when every attempt ended in collision.
+        attempts: Number of attempts (the initial configuration plus random restarts).
+        iterations: Number of IK iterations over all attempts.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        target: tuple[float, ...] = (),
+        residual: float = float("inf"),
+        in_collision: bool = False,
+        orientation_residual: float | None = None,
+        free_residual: float | None = None,
+        attempts: int = 0,
+        iterations: int = 0,
+    ) -> None:
+        super().__init__(message)
+        self.target = target
+        self.residual = residual
+        self.in_collision = in_collision
+        self.orientation_residual = orientation_residual
+        self.free_residual = free_residual
+        self.attempts = attempts
+        self.iterations = iterations
+
+
 class WeightsError(SharpError):
     """A weights file is missing, truncated or does not match the network it is loaded into."""
 

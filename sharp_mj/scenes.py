@@ -29,7 +29,8 @@ from sharp_mj.world import Box, Scene
 TASK_CLEARANCE = 0.05  # [m], least distance of start and goal configurations to any obstacle
 BOUNDS = (-1.0, 2.0, -1.5, 1.5)  # [m], (xmin, xmax, ymin, ymax) of both scenes' floors
 
-Slab = tuple[str, tuple[float, float, float], tuple[float, float, float]]  # name, min, max corner
+Point = tuple[float, float, float]
+Slab = tuple[str, Point, Point]  # name, min, max corner
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,28 @@ class ArmTask:
                 f"an ArmTask needs an 8-DOF start and goal and a 3-D goal_ee, got lengths "
                 f"{len(self.start)}, {len(self.goal)}, {len(self.goal_ee)}"
             )
+
+
+@dataclass(frozen=True)
+class Opening:
+    """An opening the gripper and forearm can pass: a window, a compartment front or a slot.
+
+    Attributes:
+        name: Unique in the scene.
+        kind: ``"window"``, ``"compartment"`` or ``"slot"``.
+        center: Centre of the opening's free box in [m] (world frame).
+        half_size: Half extents of the free box along world x, y, z in [m]: the hole through the
+            wall, the compartment's inside, the slot between rail and apron.
+        inward: Unit vector along which the arm passes, pointing away from the robot.
+        framed: World axes along which obstacles bound the free box on both sides.
+    """
+
+    name: str
+    kind: str
+    center: tuple[float, float, float]
+    half_size: tuple[float, float, float]
+    inward: tuple[float, float, float]
+    framed: tuple[int, ...]
 
 
 # -- geometry, as axis-aligned slabs given by their corners [m] ------------------------------------
@@ -89,6 +112,46 @@ _M2: tuple[Slab, ...] = (
 )
 
 _LAYOUTS: dict[str, tuple[Slab, ...]] = {"m1": _M1, "m2": _M2}
+
+
+def _opening(
+    name: str, kind: str, lo: Point, hi: Point, inward: Point, framed: tuple[int, ...]
+) -> Opening:
+    center = tuple(round((a + b) / 2, 6) for a, b in zip(lo, hi, strict=True))
+    half = tuple(round((b - a) / 2, 6) for a, b in zip(lo, hi, strict=True))
+    return Opening(name, kind, center, half, inward, framed)  # type: ignore[arg-type]
+
+
+_LEVELS = ((0.50, 0.765), (0.795, 1.045), (1.075, 1.33))  # M1's compartment floors and ceilings
+_BAYS = {"left": (0.015, 0.43), "right": (-0.43, -0.015)}
+_OPENINGS: dict[str, tuple[Opening, ...]] = {
+    "m1": tuple(
+        _opening(
+            f"shelf_{k}_{bay}",
+            "compartment",
+            (0.62, y0, z0),
+            (0.95, y1, z1),
+            (1.0, 0.0, 0.0),
+            (1, 2),
+        )
+        for k, (z0, z1) in enumerate(_LEVELS)
+        for bay, (y0, y1) in _BAYS.items()
+    ),
+    "m2": (
+        _opening(
+            "window", "window", (0.60, -0.45, 0.80), (0.63, -0.05, 1.10), (1.0, 0.0, 0.0), (1, 2)
+        ),
+        _opening("slot", "slot", (-0.10, 0.42, 0.25), (0.70, 0.47, 0.56), (0.0, 1.0, 0.0), (2,)),
+    ),
+}
+
+
+def openings(name: str) -> tuple[Opening, ...]:
+    """The openings of manipulation scene ``name``: M1's six compartments, M2's window and slot."""
+    key = name.lower()
+    if key not in _OPENINGS:
+        raise UnknownNameError("manipulation scene", name, _OPENINGS)
+    return _OPENINGS[key]
 
 
 def _box(slab: Slab) -> Box:
