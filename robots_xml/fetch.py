@@ -128,7 +128,10 @@ class Fetch(Robot):
     timestep: ClassVar[float] = 0.005
     control_period: ClassVar[float] = CONTROL_PERIOD
     controller_substeps: ClassVar[int] = 2
-    default_noise: ClassVar[float] = 0.5
+    # A quarter of a step: at half a step (the bases' default) one shoulder step's noise moves
+    # the gripper about 5 cm, as much as the clearance inside M1's compartments; see
+    # docs/noise.md (tools/arm_noise_calibration.py).
+    default_noise: ClassVar[float] = 0.25
     footprint: ClassVar[Footprint | None] = None
     root_body: ClassVar[str] = "base_link"
     xml_file: ClassVar[str] = "fetch.xml"

@@ -35,6 +35,7 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,6 +86,12 @@ class Guide:
         """Arc length from the first guide point to each point [m] (computed once)."""
         segments = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
         return np.concatenate([[0.0], np.cumsum(segments)])
+
+
+class GuidePlanner(Protocol):
+    """What option refinement needs of a guide planner (planar or arm)."""
+
+    def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None: ...
 
 
 class PlanarGuidePlanner:

@@ -22,7 +22,7 @@ import numpy as np
 from sharp_mj.composed_policy import Stage
 from sharp_mj.events import GuideComputed, Recorder
 from sharp_mj.handover import arrival_states, check_handover
-from sharp_mj.option_guide import Guide, PlanarGuidePlanner
+from sharp_mj.option_guide import Guide, GuidePlanner
 from sharp_mj.option_learning import (
     LearningJob,
     WorkerSetup,
@@ -48,7 +48,7 @@ from sharp_mj.solve_result import SolveResult
 from sharp_mj.tasks.environment import SharpEnvironment
 
 if TYPE_CHECKING:
-    from sharp_mj.abstraction import Abstraction
+    from sharp_mj.options import AnyAbstraction
     from sharp_mj.solver import SolveSettings
 
 
@@ -94,9 +94,9 @@ class OptionRefiner:
         self,
         *,
         env: SharpEnvironment,
-        abstraction: Abstraction,
+        abstraction: AnyAbstraction,
         library: OptionLibrary,
-        guides: PlanarGuidePlanner,
+        guides: GuidePlanner,
         settings: SolveSettings,
         prof: LearningProfile,
         clock: Clock,

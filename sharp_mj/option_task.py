@@ -13,7 +13,7 @@ from __future__ import annotations
 import collections
 import math
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, Protocol
 
 import numpy as np
@@ -21,6 +21,11 @@ from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from sharp_mj.arm_options import (
+    ARM_TARGET_TOLERANCE,
+    follow_configuration_path,
+    sample_arm_start,
+)
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.local_observation import (
@@ -151,6 +156,8 @@ def guide_follower_action(
     guide = reward.guide
     if guide.configurations is not None and robot.kind == "planar":
         return follow_path(robot, guide.configurations, q)
+    if guide.configurations is not None and robot.kind == "arm":
+        return follow_configuration_path(robot, guide.configurations, q)
     p = abstraction.position(q)
     points = guide.points
     aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
@@ -212,6 +219,8 @@ class HandoverTest:
         # START_MARGIN-inflated checker (a copy of the world's model); option tasks also sample
         # their starts with it.
         self.clear = CollisionChecker(world, margin=START_MARGIN)
+        self._robot = robot
+        self._arm_target: Callable[[Region], NDArray[np.float64] | None] | None = None
         self._active = robot.kind == "planar" and occupancy is not None
         if not self._active:
             return
@@ -232,7 +241,21 @@ class HandoverTest:
             test = _HANDOVER_TESTS[world] = cls(world)
         return test
 
+    def set_arm_targets(self, target: Callable[[Region], NDArray[np.float64] | None]) -> None:
+        """For an arm: hand over only within :data:`~sharp_mj.arm_options.ARM_TARGET_TOLERANCE`
+        step bounds of the region's configuration target (``target(region)``, the inverse
+        kinematics of its centre that the option guides start and end at), so that the next
+        option starts where its guide and its training starts do, not at any configuration
+        whose end effector happens to lie in the set (the arm is redundant)."""
+        self._arm_target = target
+
     def __call__(self, q: NDArray[np.float64], region: Region) -> bool:
+        if self._arm_target is not None:
+            goal = self._arm_target(region)
+            if goal is None:
+                return True
+            steps = np.max(np.abs(np.asarray(q) - goal) / self._robot.step_bound)
+            return bool(steps <= ARM_TARGET_TOLERANCE)
         if not self._active:
             return True
         if not self.clear.is_free(q):
@@ -293,12 +316,19 @@ class OptionTask(ReachTask):
         option = reward.option
         robot = checker.world.robot
         centre = np.asarray(option.termination.center, dtype=float)
+        configurations = reward.guide.configurations
+        arm = robot.kind == "arm"
+        if arm and configurations is None:
+            raise ValueError(f"an arm option needs a configuration-space guide ({option.id!r})")
+        configurations = configurations if configurations is not None else np.empty((0, 0))
         start = (
             np.asarray(start_configuration, dtype=float)
             if start_configuration is not None
+            else np.array(configurations[0])
+            if arm
             else self._configuration_at(robot, option.initiation.center, 0.0)
         )
-        goal_q = self._configuration_at(robot, centre, 0.0)
+        goal_q = np.array(configurations[-1]) if arm else self._configuration_at(robot, centre, 0.0)
         goal = Goal(tuple(goal_q.tolist()), tuple(centre.tolist()), option.termination.radius)
         super().__init__(
             checker=checker, start=start, goal=goal, noise=noise, seed=seed, jitter=jitter
@@ -367,6 +397,15 @@ class OptionTask(ReachTask):
             return super()._sample_start(rng)
         region = self._option.initiation
         robot = self._robot
+        if robot.kind == "arm":
+            return sample_arm_start(
+                rng,
+                robot,
+                self._reward_fn.guide,
+                region,
+                self._abstraction,
+                self._checker,
+            )
         centre = np.asarray(region.center)
         for _ in range(_START_TRIES):
             r = region.radius * math.sqrt(rng.random())

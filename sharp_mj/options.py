@@ -26,10 +26,12 @@ from numpy.typing import ArrayLike
 
 from sharp_mj.abstraction import Abstraction
 from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.workspace_abstraction import WorkspaceAbstraction
 
 OptionKind = Literal["centroid", "interface", "initial", "final"]
 ENDPOINT_KINDS = ("centroid", "interface")
 DEFAULT_RADIUS = 0.5  # [m], the threshold distance t
+AnyAbstraction = Abstraction | WorkspaceAbstraction  # a base's map or an arm's workspace
 
 
 @dataclass(frozen=True)
@@ -87,17 +89,17 @@ class Option:
         return float(np.linalg.norm(a - b))
 
 
-def centroid_region(abstraction: Abstraction, i: int, t: float) -> Region:
+def centroid_region(abstraction: AnyAbstraction, i: int, t: float) -> Region:
     """Def. 4: points of ``s_i`` within ``t`` of its region centroid."""
     return Region(tuple(float(v) for v in abstraction.centroids[i]), t, (i,))
 
 
-def interface_region(abstraction: Abstraction, i: int, j: int, t: float) -> Region:
+def interface_region(abstraction: AnyAbstraction, i: int, j: int, t: float) -> Region:
     """Def. 6: points of ``s_i`` or ``s_j`` within ``t`` of their interface point."""
     return Region(tuple(abstraction.interface(i, j)), t, (min(i, j), max(i, j)))
 
 
-def centroid_options(abstraction: Abstraction, t: float = DEFAULT_RADIUS) -> list[Option]:
+def centroid_options(abstraction: AnyAbstraction, t: float = DEFAULT_RADIUS) -> list[Option]:
     """Def. 5: one option per ordered pair of neighbouring states."""
     options = []
     for a, b in abstraction.neighbours:
@@ -115,7 +117,7 @@ def centroid_options(abstraction: Abstraction, t: float = DEFAULT_RADIUS) -> lis
     return options
 
 
-def interface_options(abstraction: Abstraction, t: float = DEFAULT_RADIUS) -> list[Option]:
+def interface_options(abstraction: AnyAbstraction, t: float = DEFAULT_RADIUS) -> list[Option]:
     """Def. 7: one option per chain ``(s_i, s_j, s_k)`` of neighbours with ``i != k``."""
     options = []
     for j in abstraction.states:
@@ -138,7 +140,7 @@ def interface_options(abstraction: Abstraction, t: float = DEFAULT_RADIUS) -> li
 
 
 def synthesize_options(
-    abstraction: Abstraction, kind: str, t: float = DEFAULT_RADIUS
+    abstraction: AnyAbstraction, kind: str, t: float = DEFAULT_RADIUS
 ) -> list[Option]:
     """The task-independent options of ``kind`` (``"centroid"`` or ``"interface"``)."""
     if kind == "centroid":

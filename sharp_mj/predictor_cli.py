@@ -42,6 +42,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--threads", type=int, default=defaults.threads, help="torch threads")
     p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
     p.set_defaults(func=_train)
+    register_workspace(subparsers)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -95,5 +96,81 @@ def _train(args: argparse.Namespace) -> int:
     console.print(
         f"stopped ({result.stopped}) after {len(result.history)} epochs, "
         f"{result.elapsed_s / 60:.1f} min; best epoch {result.best_epoch} -> {result.weights}"
+    )
+    return 0
+
+
+DEFAULT_WORKSPACE_DATA = Path("data/workspace_regions")
+DEFAULT_WORKSPACE_OUT = Path("runs/workspace_predictor")
+
+
+def register_workspace(subparsers: Any) -> None:
+    """Add ``train-workspace-predictor`` (the Fetch arm's 3D UNet) to the ``sharp`` command."""
+    from sharp_mj.workspace_predictor import WorkspaceTrainConfig
+
+    defaults = WorkspaceTrainConfig()
+    p = subparsers.add_parser(
+        "train-workspace-predictor",
+        help="train the arm's workspace critical-region predictor (3D UNet) on generated scenes",
+    )
+    p.add_argument("--data", type=Path, default=DEFAULT_WORKSPACE_DATA, help="dataset folder")
+    p.add_argument("--out", type=Path, default=DEFAULT_WORKSPACE_OUT, help="weights folder")
+    p.add_argument("--epochs", type=int, default=defaults.max_epochs, help="most epochs")
+    p.add_argument(
+        "--time-budget", type=float, default=defaults.time_budget_s / 60, help="[min] of training"
+    )
+    p.add_argument("--patience", type=int, default=defaults.patience)
+    p.add_argument("--base", type=int, default=defaults.base, help="UNet width of level 0")
+    p.add_argument("--depth", type=int, default=defaults.depth, help="UNet levels")
+    p.add_argument("--seed", type=int, default=defaults.seed)
+    p.add_argument("--threads", type=int, default=defaults.threads, help="torch threads")
+    p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
+    p.set_defaults(func=_train_workspace)
+
+
+def _train_workspace(args: argparse.Namespace) -> int:
+    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    from rich.console import Console
+
+    from sharp_mj.exceptions import WeightsError
+    from sharp_mj.workspace_dataset import load_split
+    from sharp_mj.workspace_predictor import (
+        EpochRecord,
+        WorkspaceTrainConfig,
+        train_workspace_predictor,
+    )
+
+    if args.epochs < 1 or args.patience < 1 or args.time_budget <= 0:
+        raise WeightsError("--epochs and --patience must be >= 1 and --time-budget positive")
+    config = dataclasses.replace(
+        WorkspaceTrainConfig(),
+        base=args.base,
+        depth=args.depth,
+        max_epochs=args.epochs,
+        patience=args.patience,
+        time_budget_s=args.time_budget * 60,
+        seed=args.seed,
+        threads=args.threads,
+    )
+    console = Console()
+    train_scenes, val_scenes = load_split(args.data, "train"), load_split(args.data, "val")
+    console.print(
+        f"training on {len(train_scenes)} scenes, validating on {len(val_scenes)}; "
+        f"3D UNet base {config.base} depth {config.depth}"
+    )
+
+    def show(r: EpochRecord) -> None:
+        console.print(
+            f"epoch {r.epoch:3d}  train {r.train_loss:.4f}  val {r.val_loss:.4f}  "
+            f"IoU {r.val_iou:.3f}  {r.elapsed_s / 60:5.1f} min"
+        )
+
+    weights, history = train_workspace_predictor(
+        train_scenes, val_scenes, args.out, config=config, resume=not args.fresh, progress=show
+    )
+    best = min(history, key=lambda r: r.val_loss) if history else None
+    console.print(
+        f"{len(history)} epochs; best epoch {best.epoch if best else '-'} "
+        f"(IoU {best.val_iou if best else 0:.3f}) -> {weights}"
     )
     return 0

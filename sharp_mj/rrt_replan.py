@@ -2,7 +2,7 @@
 
 OMPL's RRT plans from the robot's configuration to the goal configuration in the robot's own
 space (the plane for the point robot, SE(2) for the Husky, Reeds-Shepp curves for the car-like
-Limo), checking the real footprint against obstacles inflated by ``epsilon`` (halved, then zero,
+Limo, the joint box for the Fetch arm), checking the real footprint against obstacles inflated by ``epsilon`` (halved, then zero,
 when nothing is found: the same fallbacks as SHARP's option guides). The plan is executed waypoint
 by waypoint through the default controller under the task's control noise, with the same path
 follower that SHARP's guide follower uses. When the execution ends away from the goal (the robot
@@ -20,11 +20,17 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from sharp_mj.arm_options import (
+    ARM_EPSILON,
+    ARM_GUIDE_STEP,
+    VALIDITY_RESOLUTION,
+    follow_configuration_path,
+)
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
@@ -37,6 +43,7 @@ from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 from sharp_mj.world import World
 
+ARM_DEVIATION = 3.0  # [step bounds], an arm's largest joint distance from its plan
 ATTEMPT_EPISODES = 1_000_000  # attempts use episodes from here on; executions use 0, 1, ...
 
 
@@ -48,7 +55,9 @@ class ReplanSettings:
         planner: OMPL planner name (see :data:`sharp_mj.ompl_adapter.PLANNERS`).
         plan_time_s: Time limit of one planning query [s].
         epsilon: Obstacle inflation of the plans [m].
-        deviation: Distance from the plan [m] beyond which the robot replans.
+        deviation: Distance from the plan [m] beyond which the robot replans. For an arm the
+            epsilon, deviation (in step bounds, see :func:`distance_to_path`) and waypoint
+            spacing of :mod:`sharp_mj.arm_options` are used.
         stall_steps: Control steps without progress along the plan after which it replans.
         lookahead: Look-ahead distance of the path follower [m].
         max_step: Spacing of the plan's waypoints [m].
@@ -63,8 +72,28 @@ class ReplanSettings:
     max_step: float = 0.1
 
 
+def follow(
+    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64], lookahead: float
+) -> NDArray[np.float64]:
+    """The path follower of ``robot``: :func:`~sharp_mj.option_task.follow_path` for a base,
+    :func:`~sharp_mj.arm_options.follow_configuration_path` for an arm (its own look-ahead)."""
+    if robot.kind == "arm":
+        return follow_configuration_path(robot, path, q)
+    return follow_path(robot, path, q, lookahead=lookahead)
+
+
+def distance_to_path(
+    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance from ``q`` to every path state: of the base's ``(x, y)`` [m], or for an arm the
+    largest joint difference in step bounds."""
+    if robot.kind == "arm":
+        return np.max(np.abs(path - q) / robot.step_bound, axis=1)
+    return np.linalg.norm(path[:, :2] - q[:2], axis=1)
+
+
 class PathFollower:
-    """Follows a fixed path with :func:`~sharp_mj.option_task.follow_path` (a controller)."""
+    """Follows a fixed path with the robot's path follower (:func:`follow`; a controller)."""
 
     def __init__(self, robot: Robot, path: NDArray[np.float64], *, lookahead: float) -> None:
         self.robot = robot
@@ -75,11 +104,13 @@ class PathFollower:
         pass
 
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        return follow_path(self.robot, self.path, q, lookahead=self.lookahead)
+        return follow(self.robot, self.path, q, self.lookahead)
 
 
 def planning_space(robot: Robot, world: World) -> PlanningSpace:
-    """The space RRT plans in for a planar robot."""
+    """The space RRT plans in: the joint box of an arm, the plane or SE(2) of a base."""
+    if robot.kind == "arm":
+        return PlanningSpace.real_vector(robot.lower, robot.upper)
     xmin, xmax, ymin, ymax = world.scene.bounds
     if "yaw" not in robot.dof_names:
         return PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
@@ -117,10 +148,15 @@ class RRTReplan:
         progress: Callable[[str], None] | None = None,
         disturb: Callable[[SharpEnvironment, int], None] | None = None,
     ) -> None:
-        if env.physics.world.scene.occupancy is None:
-            raise ValueError("RRT-replan here handles map-based (navigation) environments")
         self.env = env
         self.robot = env.physics.robot
+        arm = self.robot.kind == "arm"
+        if env.physics.world.scene.occupancy is None and not arm:
+            raise ValueError("RRT-replan handles arms and map-based (navigation) environments")
+        if arm:
+            settings = replace(
+                settings, epsilon=ARM_EPSILON, deviation=ARM_DEVIATION, max_step=ARM_GUIDE_STEP
+            )
         self.budget_s = budget_s
         self.executions = executions
         self.seed = seed
@@ -156,6 +192,7 @@ class RRTReplan:
                 time_limit_s=limit,
                 seed=derive_seed(self.seed, f"rrt:{self.plans}"),
                 max_step=self.settings.max_step,
+                validity_resolution=VALIDITY_RESOLUTION if self.robot.kind == "arm" else None,
             )
             self.plans += 1
             self.planning_time_s += result.planning_time_s
@@ -178,12 +215,12 @@ class RRTReplan:
                 continue  # no plan from here in this query: try again with another seed
             best, since = 0, 0
             while not ts.last():
-                ts = env.step(follow_path(self.robot, path, q, lookahead=self.settings.lookahead))
+                ts = env.step(follow(self.robot, path, q, self.settings.lookahead))
                 q = env.physics.configuration()
                 if self.disturb is not None and not ts.last():
                     self.disturb(env, env.steps)
                     q = env.physics.configuration()
-                distance = np.linalg.norm(path[:, :2] - q[:2], axis=1)
+                distance = distance_to_path(self.robot, path, q)
                 nearest = int(np.argmin(distance))
                 best, since = (nearest, 0) if nearest > best else (best, since + 1)
                 off = distance[nearest] > self.settings.deviation

@@ -56,7 +56,10 @@ def register(subparsers: Any) -> None:
         help="pseudo-reward variant (default: paper; potential with --profile prior)",
     )
     p.add_argument(
-        "--radius", type=float, default=0.5, help="threshold distance t of the option sets [m]"
+        "--radius",
+        type=float,
+        default=None,
+        help="threshold distance t of the option sets [m] (default: 0.5, an arm's 0.1)",
     )
     p.add_argument("--noise", type=float, default=None, help="noise delta (default: the robot's)")
     p.add_argument("--budget", type=float, default=None, help="wall-clock budget [s]")

@@ -23,6 +23,13 @@ from typing import Any
 import numpy as np
 
 from sharp_mj.abstraction import Abstraction, build_abstraction
+from sharp_mj.arm_options import (
+    ARM_EE_STEP,
+    ARM_EPSILON,
+    ARM_RADIUS,
+    ARM_TARGET_TOLERANCE,
+    ArmGuidePlanner,
+)
 from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.events import (
     NULL_RECORDER,
@@ -41,6 +48,7 @@ from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
 from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (
     DEFAULT_RADIUS,
+    AnyAbstraction,
     Option,
     Region,
     centroid_region,
@@ -51,6 +59,7 @@ from sharp_mj.options import (
 )
 from sharp_mj.solve_result import SolveResult, record_executions
 from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.workspace_abstraction import WorkspaceAbstraction, build_workspace_abstraction
 
 Progress = Callable[[str], None]
 RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
@@ -63,12 +72,14 @@ class SolveSettings:
 
     Attributes:
         options: ``"centroid"`` or ``"interface"``.
-        radius: Threshold distance ``t`` of the initiation and termination sets [m].
+        radius: Threshold distance ``t`` of the initiation and termination sets [m] (``None``:
+            0.5 m for a base, :data:`~sharp_mj.arm_options.ARM_RADIUS` for an arm's end effector).
         profile: Learning profile (``"fast"`` or ``"paper"``).
         reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``;
             ``None``: ``"paper"``, or, for a profile that starts from an option prior, the
             variant the priors are trained with, ``"potential"``).
-        epsilon: Clearance of option guides beyond the robot's inscribed radius [m].
+        epsilon: Clearance of option guides beyond the robot's inscribed radius [m] (``None``:
+            0.15 m for a base, :data:`~sharp_mj.arm_options.ARM_EPSILON` for an arm).
         budget_s: Wall-clock budget for reaching a policy [s] (``None``: unlimited).
         executions: Noisy executions of the composed policy after it is built.
         seed: Root seed for guide planning and learning.
@@ -90,10 +101,10 @@ class SolveSettings:
     """
 
     options: str = "centroid"
-    radius: float = DEFAULT_RADIUS
+    radius: float | None = None
     profile: str = "fast"
     reward: str | None = None
-    epsilon: float = DEFAULT_EPSILON
+    epsilon: float | None = None
     budget_s: float | None = None
     executions: int = 20
     seed: int = 0
@@ -137,6 +148,15 @@ class Solver:
         if settings.reward is None:
             reward = PRIOR_REWARD if self.profile.prior else "paper"
             settings = self.settings = replace(settings, reward=reward)
+        arm = self.robot.kind == "arm"
+        if settings.radius is None:
+            settings = self.settings = replace(
+                settings, radius=ARM_RADIUS if arm else DEFAULT_RADIUS
+            )
+        if settings.epsilon is None:
+            settings = self.settings = replace(
+                settings, epsilon=ARM_EPSILON if arm else DEFAULT_EPSILON
+            )
         self.prior = (settings.prior or prior_path(self.robot.name)) if self.profile.prior else None
         if self.prior is not None:
             load_prior(self.prior)  # fail now, with the file's name, not after the abstraction
@@ -145,39 +165,52 @@ class Solver:
     # -- the algorithm -----------------------------------------------------------------------
     def solve(self) -> SolveResult:
         self.clock = clock = Clock(self.settings.budget_s)
-        occupancy = self.env.physics.world.scene.occupancy
-        if occupancy is None:
-            raise TaskError("this solver handles map-based (navigation) environments")
+        world = self.env.physics.world
+        occupancy = world.scene.occupancy
+        arm = self.robot.kind == "arm"
+        if occupancy is None and not arm:
+            raise TaskError("this solver handles arms and map-based (navigation) environments")
         t = time.monotonic()
         self.progress("abstraction: predicting critical regions, building the RBVD")
-        abstraction = self._given_abstraction or build_abstraction(
-            robot=self.robot,
-            env=occupancy,
-            use_cache=self.settings.use_cache,
-            weights=self.settings.weights,
-        )
+        abstraction: AnyAbstraction
+        if self._given_abstraction is not None:
+            abstraction = self._given_abstraction
+        elif arm:
+            abstraction = build_workspace_abstraction(
+                robot=self.robot,
+                scene=world.scene,
+                use_cache=self.settings.use_cache,
+                weights=self.settings.weights,
+            )
+        else:
+            assert occupancy is not None
+            abstraction = build_abstraction(
+                robot=self.robot,
+                env=occupancy,
+                use_cache=self.settings.use_cache,
+                weights=self.settings.weights,
+            )
         self.clock.timed("abstraction", t)
         self.abstraction = abstraction
-        self.recorder.emit(
-            AbstractionDescribed(
-                abstraction.labels,
-                occupancy.resolution,
-                occupancy.origin,
-                abstraction.centroids,
-                np.array(list(abstraction.interfaces.values())).reshape(-1, 2),
+        if isinstance(abstraction, Abstraction):
+            self.recorder.emit(
+                AbstractionDescribed(
+                    abstraction.labels,
+                    abstraction.occupancy.resolution,
+                    abstraction.occupancy.origin,
+                    abstraction.centroids,
+                    np.array(list(abstraction.interfaces.values())).reshape(-1, 2),
+                )
             )
-        )
         t = time.monotonic()
-        options = synthesize_options(abstraction, self.settings.options, self.settings.radius)
+        options = synthesize_options(abstraction, self.settings.options, self.radius)
         self.clock.timed("options", t)
         self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
         self.refiner = OptionRefiner(
             env=self.env,
             abstraction=abstraction,
             library=self.library,
-            guides=PlanarGuidePlanner(
-                abstraction, self.robot, world=self.env.physics.world, epsilon=self.settings.epsilon
-            ),
+            guides=self._guide_planner(abstraction),
             settings=self.settings,
             prof=self.profile,
             clock=clock,
@@ -209,6 +242,22 @@ class Solver:
         )
         return result
 
+    @property
+    def radius(self) -> float:
+        """The threshold distance ``t`` in use [m]."""
+        return float(self.settings.radius if self.settings.radius is not None else DEFAULT_RADIUS)
+
+    def _guide_planner(self, abstraction: AnyAbstraction) -> PlanarGuidePlanner | ArmGuidePlanner:
+        world = self.env.physics.world
+        epsilon = float(self.settings.epsilon or 0.0)
+        if isinstance(abstraction, WorkspaceAbstraction):
+            planner = ArmGuidePlanner(abstraction, world, epsilon=epsilon)
+            planner.pin(self.env.task.start)  # pi_0 starts and pi_{n+1} ends at the task's own
+            planner.pin(self.env.task.goal.configuration)
+            HandoverTest.of(world).set_arm_targets(planner.target)
+            return planner
+        return PlanarGuidePlanner(abstraction, self.robot, world=world, epsilon=epsilon)
+
     def _refine(self, options: list[Option], result: SolveResult) -> ComposedPolicy | None:
         abstraction = self.abstraction
         start_q = np.asarray(self.env.task.start, dtype=float)
@@ -226,7 +275,7 @@ class Solver:
             for k, e in self.library.items()
             if e.status == "infeasible" or e.success_rate < self.settings.min_success
         }
-        step = float(self.robot.step_bound[0])
+        step = ARM_EE_STEP if self.robot.kind == "arm" else float(self.robot.step_bound[0])
         replanned: set[str] = set()
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
@@ -338,7 +387,7 @@ class Solver:
         s_g: int,
     ) -> list[Option]:
         """``pi_0, o_1..o_n, pi_{n+1}`` for a plan."""
-        t = self.settings.radius
+        t = self.radius
         abstraction = self.abstraction
         if plan.options:
             first, last = plan.options[0].initiation, plan.options[-1].termination
@@ -365,7 +414,7 @@ class Solver:
         return chain
 
     # -- library ---------------------------------------------------------------------------------
-    def _setting(self, abstraction: Abstraction) -> dict[str, Any]:
+    def _setting(self, abstraction: AnyAbstraction) -> dict[str, Any]:
         noise = self.env.task.noise
         return {
             "robot": self.robot.name,
@@ -376,15 +425,17 @@ class Solver:
             "reward": self.settings.reward,
             "profile": self.settings.profile,
             "epsilon": self.settings.epsilon,
-            "termination": "handover-test",  # option_task.HandoverTest
+            "termination": "handover-test"  # option_task.HandoverTest
+            if self.robot.kind != "arm"
+            else f"arm-target-{ARM_TARGET_TOLERANCE}",
             **({"prior": file_sha256(self.prior)} if self.prior is not None else {}),
         }
 
-    def _library_folder(self, abstraction: Abstraction) -> Path:
+    def _library_folder(self, abstraction: AnyAbstraction) -> Path:
         digest = hashlib.sha256(
             json.dumps(self._setting(abstraction), sort_keys=True).encode()
         ).hexdigest()[:12]
-        name = abstraction.occupancy.name or "map"
+        name = self.env.physics.world.scene.name or "map"
         return self.settings.library_dir / f"{self.robot.name}-{name}-{digest}"
 
 

@@ -386,3 +386,14 @@ def load_sample(path: str | Path) -> WorkspaceSample:
     if meta.get("format") != FORMAT or meta.get("version") != VERSION:
         raise MapError(f"{path}: not a workspace sample of format version {VERSION}")
     return WorkspaceSample(meta=meta, **arrays)
+
+
+def load_split(data_dir: str | Path, split: str) -> list[WorkspaceSample]:
+    """Every sample of ``data_dir/split``, by file name (``MapError`` if there are none)."""
+    folder = Path(data_dir) / split
+    paths = sorted(folder.glob("*.npz"))
+    if not paths:
+        raise MapError(
+            f"{folder}: no workspace samples (make them with tools/make_workspace_dataset.py)"
+        )
+    return [load_sample(p) for p in paths]
