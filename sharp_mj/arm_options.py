@@ -44,6 +44,7 @@ ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first 
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states
 ARM_LOOKAHEAD = 1.0  # [step bounds], how far ahead of the nearest guide state the follower aims
 VALIDITY_RESOLUTION = 0.01  # [rad] / [m], motion checks along a guide (boards are 2-4 cm thin)
+ARM_RESIDUAL_SCALE = 0.3  # largest correction of the follower by a residual policy [step bounds]
 ARM_TARGET_TOLERANCE = 1.5  # [step bounds], an arm's largest joint distance from a set's target
 ARM_START_SPREAD = ARM_TARGET_TOLERANCE  # [step bounds], option starts around the guide's start
 _IK_TRIES = 8

@@ -54,8 +54,23 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _abstraction(args: argparse.Namespace) -> int:
     from sharp_mj.abstraction import build_abstraction
-    from sharp_mj.plots import save_abstraction_figure
+    from sharp_mj.plots import save_abstraction_figure, save_workspace_figure
+    from sharp_mj.robots_xml import get_robot
 
+    if get_robot(args.robot).kind == "arm":
+        from sharp_mj.workspace_abstraction import build_workspace_abstraction
+
+        workspace = build_workspace_abstraction(
+            robot=args.robot, scene=args.env, use_cache=not args.no_cache, weights=args.weights
+        )
+        title = (
+            f"{args.robot} in {args.env}: {workspace.n_states} abstract states (end-effector "
+            f"cells), {len(workspace.neighbours)} neighbour pairs"
+        )
+        out = save_workspace_figure(workspace, args.out, title=title)
+        print(title)
+        print(f"wrote {out}")
+        return 0
     abstraction = build_abstraction(
         robot=args.robot, env=args.env, use_cache=not args.no_cache, weights=args.weights
     )
@@ -90,7 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     abstraction = sub.add_parser(
-        "abstraction", help="draw the abstract states, region centroids and interfaces of a map"
+        "abstraction",
+        help="draw the abstract states, region centroids and interfaces of a map (for an arm: "
+        "slices of its workspace cells)",
     )
     abstraction.add_argument("--robot", default="husky")
     abstraction.add_argument("--env", required=True, help="environment name or map YAML file")

@@ -200,7 +200,9 @@ def test_predictor_trains_resumes_and_round_trips(m1: World, tmp_path: Path) -> 
     )
     sample = load_sample(save_sample(tmp_path / "data" / "m1.npz", arrays, meta))
     config = WorkspaceTrainConfig(base=2, depth=2, max_epochs=1, batch_size=1, threads=1)
-    weights, history = train_workspace_predictor([sample], [sample], tmp_path / "out", config=config)
+    weights, history = train_workspace_predictor(
+        [sample], [sample], tmp_path / "out", config=config
+    )
     assert len(history) == 1 and weights.is_file()
     longer = WorkspaceTrainConfig(base=2, depth=2, max_epochs=2, batch_size=1, threads=1)
     _, history = train_workspace_predictor([sample], [sample], tmp_path / "out", config=longer)

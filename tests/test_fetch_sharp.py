@@ -1,0 +1,46 @@
+"""SHARP end to end on the Fetch arm: a manipulation task of M1 solved through the workspace
+abstraction, with options in the 8-D configuration space, and its composed policy executed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sharp_mj import scenes, tasks
+from sharp_mj.robots_xml.fetch import Fetch
+from sharp_mj.rrt_replan import RRTReplan
+from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.workspace import DEFAULT_GRID, reachable_voxels, voxelize
+from sharp_mj.workspace_abstraction import abstract_workspace
+from sharp_mj.workspace_dataset import opening_label
+
+
+def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
+    """Shelf 0 left to shelf 1 right (task 1) under light noise, small budgets: every option
+    comes from its guide and a little learning; the composed policy reaches the goal."""
+    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0, "noise": 0.1})
+    world = env.physics.world
+    occupied = voxelize(world.scene)
+    reachable = reachable_voxels(world, samples=40_000, seed=0, occupied=occupied)
+    used = np.ones(DEFAULT_GRID.shape, dtype=np.int32)
+    label = opening_label(scenes.openings("m1"), used, 1, reachable, occupied)
+    abstraction = abstract_workspace(Fetch(), "m1", occupied, reachable, label.astype(np.float32))
+    settings = SolveSettings(budget_s=240.0, executions=10, library_dir=tmp_path / "library")
+    result = Solver(env, settings, abstraction=abstraction).solve()
+    assert result.status == "solved", result.reason
+    assert result.success_rate >= 0.8, result.executions
+    assert len(result.options_in_plan) >= 3  # pi_0, at least one shelf-to-shelf option, pi_n+1
+    start, goal = scenes.TASKS["m1"][1].start, scenes.TASKS["m1"][1].goal
+    assert abstraction.alpha(start) != abstraction.alpha(goal)
+    reached = [e for e in result.executions if e["status"] == "reached_goal"]
+    assert reached and all(e["steps"] < 300 for e in reached)
+
+
+def test_rrt_replan_plans_in_the_joint_space() -> None:
+    """Task 0 of M1 (beside the cabinet to shelf 0 left), measured: solved in 10 s."""
+    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 0, "seed": 0})
+    result = RRTReplan(env, budget_s=60.0, executions=5, seed=0).solve()
+    assert result.status == "solved", result.reason
+    assert result.learning["rrt-replan"]["plans"] >= 1
+    assert 0.0 <= result.success_rate <= 1.0 and len(result.executions) == 5
