@@ -10,6 +10,11 @@ episode and compares the initial state. Then, for each step:
 (b) it sets the recorded state, hands that target to the controller, steps the physics for one
     control step, and compares ``qpos``, ``qvel`` and the reward with the recorded ones.
 
+An option's training and evaluation episodes start where the option task sampled them and earn
+its pseudo-reward, neither of which the rebuilt task reproduces: for them the recorded start state
+is taken as given and the reward is not compared; targets (hence the noise stream), states and
+velocities are, step by step.
+
 The first difference is reported with its step, field and values. On the same build and machine
 the comparison is bit-exact (``tolerance=0``).
 """
@@ -185,11 +190,15 @@ def _verify_episode(env: Any, ep: EpisodeRecord, tolerance: float) -> EpisodeChe
         task.reseed(start.seeds.root_seed)
     task.set_next_episode(start.seeds.episode)
     env.reset()
+    # An option's training and evaluation episodes start in its initiation set, which the rebuilt
+    # task does not sample, and earn the option's pseudo-reward, which it does not compute: their
+    # recorded start state is taken as given, and their targets, states and velocities compared.
+    option_episode = "option" in start.environment
     for name, rec, sim in (
         ("initial qpos", start.qpos, data.qpos),
         ("initial qvel", start.qvel, data.qvel),
     ):
-        if _differs(rec, sim, tolerance):
+        if not option_episode and _differs(rec, sim, tolerance):
             return EpisodeCheck(k, 0, len(steps), _div(k, None, name, rec, sim))
     recorded_noise = (start.noise.get("model"), start.noise.get("delta"))
     if recorded_noise != (None, None) and recorded_noise != (
@@ -216,7 +225,7 @@ def _verify_episode(env: Any, ep: EpisodeRecord, tolerance: float) -> EpisodeChe
         for name, rec, sim in (("qpos", s.qpos, data.qpos), ("qvel", s.qvel, data.qvel)):
             if _differs(rec, sim, tolerance):
                 return EpisodeCheck(k, i, len(steps), _div(k, s.step, name, rec, sim))
-        reward = task.get_reward(physics)
+        reward = s.reward if option_episode else task.get_reward(physics)
         if _differs(np.array([s.reward]), np.array([reward]), tolerance):
             return EpisodeCheck(k, i, len(steps), _div(k, s.step, "reward", [s.reward], [reward]))
         configuration, qpos, qvel = s.configuration, s.qpos, s.qvel

@@ -41,6 +41,7 @@ if TYPE_CHECKING:
 ARM_EPSILON = 0.05  # [m], wanted clearance of an arm guide
 ARM_RADIUS = 0.1  # [m], threshold distance t of an arm's initiation and termination sets
 ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first cost estimates
+ARM_GUIDE_TIME_LIMIT = 5.0  # [s] per RRT-Connect attempt (narrow windows need several seconds)
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states
 ARM_LOOKAHEAD = 1.0  # [step bounds], how far ahead of the nearest guide state the follower aims
 VALIDITY_RESOLUTION = 0.01  # [rad] / [m], motion checks along a guide (boards are 2-4 cm thin)
@@ -93,7 +94,7 @@ class ArmGuidePlanner:
         world: World,
         *,
         epsilon: float = ARM_EPSILON,
-        time_limit_s: float = 2.0,
+        time_limit_s: float = ARM_GUIDE_TIME_LIMIT,
         step: float = ARM_GUIDE_STEP,
     ) -> None:
         if world.robot.kind != "arm":

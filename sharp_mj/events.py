@@ -98,7 +98,9 @@ class StepTaken:
         episode: The episode.
         step: Index of the step within the episode (0 for the first action).
         sim_time: Simulation time after the step in [s].
-        action: The control action ``u`` as given.
+        action: The intended change ``u`` the controller was handed before noise (the action as
+            given, or what an option task made of it: a residual policy's correction plus the
+            guide follower's step, a robot-frame action turned into the map frame).
         target: The target handed to the controller (``x + u`` plus noise, normalised).
         qpos: ``qpos`` after the step.
         qvel: ``qvel`` after the step.

@@ -189,7 +189,9 @@ class OptionRefiner:
             result.options_infeasible.append(option.id)
             self.progress(f"  {option.id}: no guide, option infeasible; replanning")
             return None
-        self.recorder.emit(GuideComputed(option.id, guide.points))
+        arm = self.robot.kind == "arm" and guide.configurations is not None
+        # the sinks take configurations; an arm's guide points are end-effector positions
+        self.recorder.emit(GuideComputed(option.id, guide.configurations if arm else guide.points))  # type: ignore[arg-type]
         return guide
 
     def _record_learned(

@@ -167,7 +167,7 @@ class SharpEnvironment(control.Environment):
                 episode=self._episode,
                 step=self.steps - 1,
                 sim_time=float(data.time),
-                action=np.array(action, dtype=float),
+                action=np.array(getattr(self._task, "intended_change", action), dtype=float),
                 target=self._physics.target(),
                 qpos=np.array(data.qpos),
                 qvel=np.array(data.qvel),

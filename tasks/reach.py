@@ -119,6 +119,7 @@ class ReachTask(control.Task):
         self._next_episode = 0
         self._seeds = EpisodeSeeds(self._seed, 0)
         self._noise_rng = self._seeds.generator("control_noise")
+        self.intended_change = np.zeros(self._robot.dim)  # the last step's clipped action
         bound = self._robot.step_bound
         self._action_spec = specs.BoundedArray(
             shape=(self._robot.dim,),
@@ -209,7 +210,8 @@ class ReachTask(control.Task):
             )
         if not np.all(np.isfinite(u)):
             raise InvalidActionError(f"{self._robot.name}: the action holds NaN or inf: {u}")
-        target = physics.configuration() + self._robot.clip_action(u)
+        self.intended_change = self._robot.clip_action(u)
+        target = physics.configuration() + self.intended_change
         physics.set_target(self._robot.normalize(self._noise.perturb(target, self._noise_rng)))
 
     def get_observation(self, physics: RobotPhysics) -> collections.OrderedDict:

@@ -246,3 +246,32 @@ def test_guide_keeps_the_end_effector_in_its_two_cells(
     u = follow_configuration_path(robot, q, q[0])
     assert np.all(np.abs(u) <= robot.step_bound + 1e-12) and np.linalg.norm(u) > 0
     assert planner.pin(NOMINAL_Q) == tuple(round(v, 4) for v in a.position(NOMINAL_Q))
+
+
+def test_a_residual_option_episode_verifies_bit_exact(
+    m1: World, m1_abstraction: WorkspaceAbstraction, tmp_path: Path
+) -> None:
+    """The recording holds the intended change the controller got (follower + correction),
+    so ``sharp replay verify`` re-simulates an option's residual episodes exactly."""
+    from sharp_mj import tasks
+    from sharp_mj.option_task import make_option_environment
+    from sharp_mj.pseudo_reward import PseudoReward
+    from sharp_mj.replay import record_environment, verify_recording
+
+    a = m1_abstraction
+    planner = ArmGuidePlanner(a, m1)
+    option = next(o for o in centroid_options(a, 0.1) if planner.plan(o, seed=0) is not None)
+    guide = planner.plan(option, seed=0)
+    assert guide is not None
+    base = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0})
+    env = make_option_environment(base, a, PseudoReward(option, guide), seed=5, residual=True)
+    rng = np.random.default_rng(0)
+    with record_environment(env, tmp_path, "arm", kind="evaluation", option_id=option.id):
+        for _ in range(2):
+            ts = env.reset()
+            for _ in range(15):
+                if ts.last():
+                    break
+                ts = env.step(rng.uniform(-1.0, 1.0, 8) * env.physics.robot.step_bound)
+    report = verify_recording(tmp_path / "arm.mcap")
+    assert report.passed and report.steps_checked >= 2, str(report.first_divergence)
