@@ -137,7 +137,8 @@ def save_workspace_figure(
     image[regions] = 0.5 * image[regions] + 0.5
     image[abstraction.occupied] = 0.25
     cuts = [(2, z) for z in heights] + [(0, x) for x in depths]
-    fig, axes = plt.subplots(1, len(cuts), figsize=(4.2 * len(cuts), 4.6))
+    fig, axes = plt.subplots(1, len(cuts), figsize=(4.4 * len(cuts), 4.6))
+    fig.subplots_adjust(wspace=0.35)
     low, high = np.asarray(grid.origin), np.asarray(grid.high)
     for ax, (axis, value) in zip(np.atleast_1d(axes), cuts, strict=True):
         k = int(np.clip((value - low[axis]) // grid.resolution, 0, grid.shape[axis] - 1))
