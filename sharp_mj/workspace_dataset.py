@@ -10,11 +10,17 @@ only) :func:`make_workspace_sample` computes
   least :data:`MIN_PAIR_DISTANCE` apart, and the number of plans whose end effector passes through
   each voxel. Start and goal configurations are drawn so that every reachable voxel is about
   equally likely to hold an end effector (each sample is weighted by the inverse of its voxel's
-  sample count), so enclosed compartments are asked for as often as open space.
+  sample count, times a bias toward enclosed voxels), so compartments and openings are asked
+  for about as often as open space.
 
-:func:`workspace_label` turns counts into the critical-region label (paper Def. 2: many solution
-paths pass through, a uniform sampler rarely lands there): voxels with a high pass-through
-frequency (against HARP's robust maximum) that lie close to obstacles on several sides.
+Two labelling rules turn a sample into the critical-region label (paper Def. 2: many solution
+paths pass through, a uniform sampler rarely lands there). :func:`opening_label`, the one the
+shipped predictor is trained on, marks the scene's openings (compartments, windows, slots) that
+the plans use, plus hubs where windows and slots lead (the planar predictor's bottleneck-and-hub
+rule). :func:`workspace_label` is the pure pass-through rule: voxels with a high blurred plan
+frequency (against HARP's robust maximum) close to obstacles on several sides; with 60-150 plans
+per scene the plans' end-effector paths are too spread for it to find compartments
+(docs/model_card_workspace_regions.md).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from sharp_mj.cr_labels import robust_normaliser
 from sharp_mj.exceptions import MapError, UnknownNameError
 from sharp_mj.workspace import (
     DEFAULT_GRID,
+    REACH_SAMPLES,
     VoxelGrid,
     drop_islands,
     end_effector_samples,
@@ -53,7 +60,6 @@ VERSION = 1
 MIN_PAIR_DISTANCE = 0.5  # [m] between the end effectors of a start and its goal
 PLAN_TIME_LIMIT = 2.0  # [s] per query
 PATH_STEP = 0.02  # [rad] / [m], densification of a plan before its end effector is binned
-REACH_SAMPLES = 200_000
 LABEL_THRESHOLD = 0.2  # of the robust maximum of the blurred pass-through frequency
 LABEL_ENCLOSURE = 0.3
 MIN_OPENING_FRACTION = 0.005  # of the paths, through an opening for it to be critical

@@ -275,3 +275,19 @@ def test_a_residual_option_episode_verifies_bit_exact(
                 ts = env.step(rng.uniform(-1.0, 1.0, 8) * env.physics.robot.step_bound)
     report = verify_recording(tmp_path / "arm.mcap")
     assert report.passed and report.steps_checked >= 2, str(report.first_divergence)
+
+
+def test_traffic_label_marks_busy_enclosed_voxels_only() -> None:
+    from sharp_mj.workspace_dataset import workspace_label
+
+    occupied = np.zeros((30, 30, 30), dtype=bool)
+    occupied[10:20, 10:20, 10] = occupied[10:20, 10:20, 16] = True  # two boards, a slot between
+    reachable = ~occupied
+    counts = np.zeros(occupied.shape, dtype=np.int32)
+    counts[15, 15, 11:16] = 8  # plans through the slot
+    counts[2, 2, 2:8] = 8  # and as many in the open
+    label = workspace_label(counts, 10, occupied, reachable)
+    assert label[15, 15, 13] and not label[2, 2, 5]
+    assert not (label & occupied).any()
+    with pytest.raises(ValueError, match="n_paths"):
+        workspace_label(counts, 0, occupied, reachable)
