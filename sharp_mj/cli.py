@@ -7,6 +7,7 @@ traceback reaches the user for bad input.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
 from collections.abc import Callable, Sequence
@@ -56,29 +57,25 @@ def _abstraction(args: argparse.Namespace) -> int:
     from sharp_mj.abstraction import build_abstraction
     from sharp_mj.plots import save_abstraction_figure, save_workspace_figure
     from sharp_mj.robots_xml import get_robot
+    from sharp_mj.workspace_abstraction import build_workspace_abstraction
 
+    cached = not args.no_cache
     if get_robot(args.robot).kind == "arm":
-        from sharp_mj.workspace_abstraction import build_workspace_abstraction
-
         workspace = build_workspace_abstraction(
-            robot=args.robot, scene=args.env, use_cache=not args.no_cache, weights=args.weights
+            robot=args.robot, scene=args.env, use_cache=cached, weights=args.weights
         )
-        title = (
-            f"{args.robot} in {args.env}: {workspace.n_states} abstract states (end-effector "
-            f"cells), {len(workspace.neighbours)} neighbour pairs"
+        states, pairs = workspace.n_states, len(workspace.neighbours)
+        title = f"{args.robot} in {args.env}: {states} abstract states (end-effector cells)"
+        draw = functools.partial(save_workspace_figure, workspace)
+    else:
+        abstraction = build_abstraction(
+            robot=args.robot, env=args.env, use_cache=cached, weights=args.weights
         )
-        out = save_workspace_figure(workspace, args.out, title=title)
-        print(title)
-        print(f"wrote {out}")
-        return 0
-    abstraction = build_abstraction(
-        robot=args.robot, env=args.env, use_cache=not args.no_cache, weights=args.weights
-    )
-    title = (
-        f"{args.robot} on {args.env}: {abstraction.n_states} abstract states, "
-        f"{len(abstraction.neighbours)} neighbour pairs"
-    )
-    out = save_abstraction_figure(abstraction, args.out, title=title)
+        states, pairs = abstraction.n_states, len(abstraction.neighbours)
+        title = f"{args.robot} on {args.env}: {states} abstract states"
+        draw = functools.partial(save_abstraction_figure, abstraction)
+    title += f", {pairs} neighbour pairs"
+    out = draw(args.out, title=title)
     print(title)
     print(f"wrote {out}")
     return 0

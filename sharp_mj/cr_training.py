@@ -123,7 +123,8 @@ def evaluate(
     return total / max(cells, 1.0), inter / max(union, 1)
 
 
-def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
+def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
+    """Write a training checkpoint atomically (temporary file, then rename)."""
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(state, tmp)
     tmp.replace(path)
@@ -236,7 +237,7 @@ def train(
             }
             CriticalRegionPredictor(network, metadata=meta).save(weights_path)
             network.train()
-        _save_checkpoint(
+        save_checkpoint(
             ckpt_path,
             {
                 "format": CHECKPOINT_FORMAT,

@@ -189,9 +189,10 @@ class OptionRefiner:
             result.options_infeasible.append(option.id)
             self.progress(f"  {option.id}: no guide, option infeasible; replanning")
             return None
-        arm = self.robot.kind == "arm" and guide.configurations is not None
-        # the sinks take configurations; an arm's guide points are end-effector positions
-        self.recorder.emit(GuideComputed(option.id, guide.configurations if arm else guide.points))  # type: ignore[arg-type]
+        # The event carries configurations (the sinks place them); a guide planned in the plane
+        # only has positions, which are the point robot's configurations.
+        configurations = guide.configurations if guide.configurations is not None else guide.points
+        self.recorder.emit(GuideComputed(option.id, configurations))
         return guide
 
     def _record_learned(

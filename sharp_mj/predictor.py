@@ -66,6 +66,24 @@ def scale_factor(resolution: float) -> int:
     return round(factor)
 
 
+def read_weights(path: Path, fmt: str, version: int, what: str) -> dict[str, Any]:
+    """The payload of a weights file written with ``torch.save``, checked for its format tag and
+    version (``WeightsError`` naming the file: missing, unreadable, another kind or version)."""
+    if not path.is_file():
+        raise WeightsError(f"{path}: weights file not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for truncated or foreign files
+        raise WeightsError(
+            f"{path}: cannot read the weights ({type(exc).__name__}: {exc})"
+        ) from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        raise WeightsError(f"{path}: not a {what} file")
+    if payload.get("version") != version:
+        raise WeightsError(f"{path}: format version {payload.get('version')!r}, expected {version}")
+    return payload
+
+
 class CriticalRegionPredictor:
     """A trained UNet plus the preprocessing that feeds it.
 
@@ -120,20 +138,7 @@ class CriticalRegionPredictor:
                 match the network it describes.
         """
         path = Path(path)
-        if not path.is_file():
-            raise WeightsError(f"{path}: weights file not found")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # torch raises several types for truncated or foreign files
-            raise WeightsError(
-                f"{path}: cannot read the weights ({type(exc).__name__}: {exc})"
-            ) from None
-        if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-            raise WeightsError(f"{path}: not a critical-region predictor file")
-        if payload.get("version") != VERSION:
-            raise WeightsError(
-                f"{path}: format version {payload.get('version')!r}, expected {VERSION}"
-            )
+        payload = read_weights(path, FORMAT, VERSION, "critical-region predictor")
         if payload.get("resolution") != PREDICTOR_RESOLUTION:
             raise WeightsError(
                 f"{path}: trained at {payload.get('resolution')} m per cell, this code uses "

@@ -125,6 +125,22 @@ def voxelize(scene: Scene, grid: VoxelGrid = DEFAULT_GRID) -> NDArray[np.bool_]:
     return occupied
 
 
+def end_effector_positions(world: World, qs: ArrayLike) -> NDArray[np.float64]:
+    """World positions ``(n, 3)`` of the ``ee`` site at configurations ``qs`` (forward kinematics
+    on a private :class:`mujoco.MjData`, about 7 us each)."""
+    model = world.model
+    data = mujoco.MjData(model)
+    binding = world.robot.bind(model)
+    site = model.site("ee").id
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    positions = np.empty((len(qs), 3))
+    for k, q in enumerate(qs):
+        binding.set_configuration(data, q)
+        mujoco.mj_kinematics(model, data)
+        positions[k] = data.site_xpos[site]
+    return positions
+
+
 def end_effector_samples(
     world: World, n: int, rng: np.random.Generator
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -142,19 +158,29 @@ def end_effector_samples(
     robot = world.robot
     if robot.kind != "arm":
         raise ModelError(f"robot {robot.name!r} is not an arm; the workspace is an arm's")
-    checker = CollisionChecker(world)
     qs = rng.uniform(robot.lower, robot.upper, size=(n, robot.dim))
-    free = checker.free_mask(qs)
-    qs = qs[free]
-    binding = checker.binding
-    site = world.model.site("ee").id
-    data, model = checker.data, checker.model
-    positions = np.empty((len(qs), 3))
-    for k, q in enumerate(qs):
-        binding.set_configuration(data, q)
-        mujoco.mj_kinematics(model, data)
-        positions[k] = data.site_xpos[site]
-    return qs, positions
+    qs = qs[CollisionChecker(world).free_mask(qs)]
+    return qs, end_effector_positions(world, qs)
+
+
+def sample_counts(positions: ArrayLike, grid: VoxelGrid = DEFAULT_GRID) -> NDArray[np.int32]:
+    """How many of ``positions`` ``(n, 3)`` fall in each voxel (those outside the grid are not
+    counted)."""
+    counts = np.zeros(grid.shape, dtype=np.int32)
+    cells = grid.cell_of(np.reshape(positions, (-1, 3)))
+    cells = cells[grid.inside(cells)]
+    np.add.at(counts, tuple(cells.T), 1)
+    return counts
+
+
+def reachable_from(counts: NDArray[np.integer], occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The reachable voxels given the end-effector sample counts: the sampled voxels (even where
+    a box overlaps part of one) plus the free voxels a binary closing fills between them, without
+    the islands (:func:`drop_islands`)."""
+    sampled = np.asarray(counts) > 0
+    structure = ndimage.generate_binary_structure(3, 1)
+    closed = ndimage.binary_closing(sampled, structure=structure, iterations=1)
+    return drop_islands(sampled | (closed & ~occupied))
 
 
 def reachable_voxels(
@@ -177,16 +203,9 @@ def reachable_voxels(
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
     _, positions = end_effector_samples(world, samples, np.random.default_rng(seed))
-    counts = np.zeros(grid.shape, dtype=np.int32)
-    cells = grid.cell_of(positions)
-    cells = cells[grid.inside(cells)]
-    np.add.at(counts, (cells[:, 0], cells[:, 1], cells[:, 2]), 1)
     if occupied is None:
         occupied = voxelize(world.scene, grid)
-    structure = ndimage.generate_binary_structure(3, 1)
-    closed = ndimage.binary_closing(counts > 0, structure=structure, iterations=1)
-    # A sampled voxel stays even where a box overlaps part of it; filled holes must be free.
-    return drop_islands((counts > 0) | (closed & ~occupied))
+    return reachable_from(sample_counts(positions, grid), occupied)
 
 
 def drop_islands(

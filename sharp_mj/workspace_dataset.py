@@ -33,20 +33,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
 from sharp_mj.collision import CollisionChecker
+from sharp_mj.cr_dataset import save_sample as save_sample  # the same .npz layout
 from sharp_mj.cr_labels import robust_normaliser
 from sharp_mj.exceptions import MapError, UnknownNameError
 from sharp_mj.workspace import (
     DEFAULT_GRID,
     REACH_SAMPLES,
     VoxelGrid,
-    drop_islands,
+    end_effector_positions,
     end_effector_samples,
+    reachable_from,
+    sample_counts,
     voxelize,
 )
 from sharp_mj.world import World
@@ -81,15 +83,7 @@ def path_voxels(
     for a, b in zip(path[:-1], path[1:], strict=True):
         n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
         dense.extend(a + (b - a) * k / n for k in range(1, n + 1))
-    model = world.model
-    data = mujoco.MjData(model)
-    binding = world.robot.bind(model)
-    site = model.site("ee").id
-    points = np.empty((len(dense), 3))
-    for k, q in enumerate(dense):
-        binding.set_configuration(data, q)
-        mujoco.mj_kinematics(model, data)
-        points[k] = data.site_xpos[site]
+    points = end_effector_positions(world, np.array(dense))
     cells = grid.cell_of(points)
     cells = cells[grid.inside(cells)]
     return np.unique(np.ravel_multi_index(tuple(cells.T), grid.shape))
@@ -170,13 +164,8 @@ def make_workspace_sample(
     reach_seed, pair_seed, plan_seed = (int(s) for s in rng.integers(2**31, size=3))
     occupied = voxelize(world.scene, grid)
     qs, positions = end_effector_samples(world, REACH_SAMPLES, np.random.default_rng(reach_seed))
-    density = np.zeros(grid.shape, dtype=np.int32)
-    cells = grid.cell_of(positions)
-    ok = grid.inside(cells)
-    np.add.at(density, tuple(cells[ok].T), 1)
-    structure = ndimage.generate_binary_structure(3, 1)
-    closed = ndimage.binary_closing(density > 0, structure=structure)
-    reachable = drop_islands((density > 0) | (closed & ~occupied))
+    density = sample_counts(positions, grid)
+    reachable = reachable_from(density, occupied)
 
     enclosed = enclosure(occupied)
     pairs = sample_pairs(
@@ -324,16 +313,6 @@ def openings_array(openings: Sequence[Opening]) -> NDArray[np.float64]:
     return np.array([[*o.center, *o.half_size, *o.inward] for o in openings], dtype=float).reshape(
         -1, 9
     )
-
-
-def save_sample(path: Path, arrays: dict[str, NDArray[Any]], meta: dict[str, Any]) -> Path:
-    """Write one sample atomically as a compressed ``.npz``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.npz")
-    payload: dict[str, Any] = {"meta": np.array(json.dumps(meta, sort_keys=True)), **arrays}
-    np.savez_compressed(tmp, **payload)
-    tmp.replace(path)
-    return path
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,7 +28,9 @@ import torch
 from numpy.typing import NDArray
 from torch.nn import functional as F
 
+from sharp_mj.cr_training import save_checkpoint
 from sharp_mj.exceptions import WeightsError
+from sharp_mj.predictor import read_weights
 from sharp_mj.unet import UNet
 from sharp_mj.workspace import DEFAULT_GRID, VoxelGrid
 from sharp_mj.workspace_dataset import WorkspaceSample, input_channels
@@ -98,20 +100,7 @@ class WorkspacePredictor:
     def load(cls, path: str | Path) -> WorkspacePredictor:
         """Read weights written by :meth:`save` (``WeightsError`` naming the file otherwise)."""
         path = Path(path)
-        if not path.is_file():
-            raise WeightsError(f"{path}: weights file not found")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # torch raises several types for truncated or foreign files
-            raise WeightsError(
-                f"{path}: cannot read the weights ({type(exc).__name__}: {exc})"
-            ) from None
-        if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-            raise WeightsError(f"{path}: not a workspace critical-region predictor file")
-        if payload.get("version") != VERSION:
-            raise WeightsError(
-                f"{path}: format version {payload.get('version')!r}, expected {VERSION}"
-            )
+        payload = read_weights(path, FORMAT, VERSION, "workspace critical-region predictor")
         try:
             g = payload["grid"]
             grid = VoxelGrid(tuple(g["origin"]), float(g["resolution"]), tuple(g["shape"]))
@@ -285,8 +274,8 @@ def train_workspace_predictor(
             }
             WorkspacePredictor(network, metadata=meta).save(weights_path)
             network.train()
-        tmp = ckpt_path.with_name(f".{ckpt_path.name}.tmp")
-        torch.save(
+        save_checkpoint(
+            ckpt_path,
             {
                 "format": CHECKPOINT_FORMAT,
                 "config": asdict(config),
@@ -299,9 +288,7 @@ def train_workspace_predictor(
                 "best_epoch": best_epoch,
                 "elapsed_s": record.elapsed_s,
             },
-            tmp,
         )
-        tmp.replace(ckpt_path)
         if progress is not None:
             progress(record)
     return weights_path, history
