@@ -56,8 +56,8 @@ def learn_planned_option(
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
-    ``initial_model``, e.g. the option prior, or the best evaluated of it and ``alternatives``,
-    when one is given); the profile sets the policy's action (direct or residual) and
+    ``initial_model``, e.g. the option prior, or the first of it and ``alternatives`` that meets
+    the criterion, else the best evaluated, when one is given); the profile sets the policy's action (direct or residual) and
     observation."""
     environments = [
         make_option_environment(

@@ -256,8 +256,9 @@ def learn_option(
         deadline: ``time.monotonic()`` value at which learning stops (between two SAC steps;
             the policy is then evaluated once more).
         initial_model: Start from this model (fine-tuning) instead of a fresh one.
-        alternatives: Further models to start from, evaluated like ``initial_model``: learning
-            goes on from the best evaluated one (``LearningResult.start`` says which).
+        alternatives: Further models to start from, evaluated in turn after ``initial_model``
+            until one meets the criterion (that one is used as it is); when none does,
+            learning goes on from the best evaluated one (``LearningResult.start`` says which).
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
     """
     torch.manual_seed(seed)
@@ -285,14 +286,19 @@ def _learn(
     chosen = 0
     evaluation = None
     if starts:
-        # Each starting point is evaluated on the same episodes; learning goes on from the
-        # best one (the first of equals).
+        # The starting points are evaluated in turn on the same episodes: the first that meets
+        # the criterion is used as it is, and when none does, learning goes on from the best
+        # one (the first of equals).
         first = eval_env.task.next_episode
-        evaluations = []
+        evaluations: list[Evaluation] = []
         for m in starts:
             eval_env.task.set_next_episode(first)
             evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
-        chosen = max(range(len(starts)), key=lambda k: _Best.key(evaluations[k]))
+            if _met(prof, evaluations[-1]):
+                break
+        chosen = max(range(len(evaluations)), key=lambda k: _Best.key(evaluations[k]))
+        if _met(prof, evaluations[-1]):
+            chosen = len(evaluations) - 1
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         model = SAC(

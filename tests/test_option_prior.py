@@ -224,7 +224,7 @@ def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) ->
         OptionMixture(specs, seed=0, weights=[0.0, 0.0])
 
 
-def test_learning_goes_on_from_the_best_evaluated_start(tmp_path: Path) -> None:
+def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path: Path) -> None:
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     env = tasks.load(
@@ -256,3 +256,14 @@ def test_learning_goes_on_from_the_best_evaluated_start(tmp_path: Path) -> None:
     assert learned.evaluation.success_rate >= 0.9
     probe = make_option_environment(env, abstraction, reward, seed=3, residual=True)
     assert evaluate(stuck, probe, 3).success_rate == 0.0
+
+    # A start that meets the criterion is used as it is: the ones after it are not evaluated.
+    class NeverEvaluated:
+        def predict(self, *args: object, **kwargs: object) -> None:
+            raise AssertionError("evaluated a start after one that met the criterion")
+
+    first = learn_option(
+        train, evaluation, profile("fast"), seed=0, initial_model=follower,
+        alternatives=(NeverEvaluated(),),  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert first.start == 0 and first.steps == 0 and first.model is follower

@@ -70,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         share = outcomes.get(Status.REACHED_GOAL.value, 0) / args.episodes
         shares.append(share)
         text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
-        print(f"| {option.id} | {share:.0%} | {text} |", flush=True)
+        lifted = "lifted" if guide.configurations is not None else "position"
+        print(f"| {option.id} | {lifted} | {share:.0%} | {text} |", flush=True)
     below = sum(s < 0.8 for s in shares)
     print(
         f"\n{len(shares)} options with a guide: mean {np.mean(shares):.2f}, {below} below 0.8 "
