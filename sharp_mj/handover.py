@@ -8,7 +8,9 @@ guide leaves in another direction, those states are few in its own start distrib
 handovers.
 
 :func:`arrival_states` collects the states a predecessor delivers, by running its policy in its
-own option task until it reaches its termination set; :func:`check_handover` evaluates the
+own option task until it reaches its termination set (an option's evaluation keeps the same
+states of its successful episodes, ``Evaluation.arrivals``, which a solve takes for the options
+it has just learned); :func:`check_handover` evaluates the
 successor from them and, where it falls short of the learning profile's criterion, fine-tunes a
 copy of it on a mix of those arrivals and its own starts (SAC from the successor's policy, the
 profile's stopping rule, evaluated from arrivals). The option's own policy is left as it is: the

@@ -14,12 +14,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
+from numpy.typing import NDArray
 from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
@@ -147,6 +148,8 @@ class Evaluation:
     mean_return: float
     mean_steps: float  # over successful episodes; nan if none succeeded
     statuses: dict[str, int]
+    # The physics state at the end of each successful episode: where the policy hands over.
+    arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,7 @@ def evaluate(model: SAC | Any, env: SharpEnvironment, episodes: int) -> Evaluati
     returns: list[float] = []
     steps: list[int] = []
     statuses: dict[str, int] = {}
+    arrivals: list[NDArray[np.float64]] = []
     for _ in range(episodes):
         ts = env.reset()
         total = 0.0
@@ -184,6 +188,7 @@ def evaluate(model: SAC | Any, env: SharpEnvironment, episodes: int) -> Evaluati
         returns.append(total)
         if env.status is Status.REACHED_GOAL:
             steps.append(env.steps)
+            arrivals.append(env.physics.state())
     success = statuses.get(Status.REACHED_GOAL.value, 0) / episodes
     return Evaluation(
         episodes,
@@ -191,6 +196,7 @@ def evaluate(model: SAC | Any, env: SharpEnvironment, episodes: int) -> Evaluati
         float(np.mean(returns)),
         float(np.mean(steps)) if steps else math.nan,
         statuses,
+        tuple(arrivals),
     )
 
 

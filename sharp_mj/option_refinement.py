@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sharp_mj.composed_policy import Stage
 from sharp_mj.events import GuideComputed, Recorder
-from sharp_mj.handover import arrival_states, check_handover
+from sharp_mj.handover import ARRIVALS, arrival_states, check_handover
 from sharp_mj.option_guide import Guide, GuidePlanner
 from sharp_mj.option_learning import (
     LearningJob,
@@ -122,6 +123,10 @@ class OptionRefiner:
         if prior is not None:
             self.reward_kwargs.update(r_t=PRIOR_TERMINATION_REWARD, r_p=PRIOR_DRIFT_PENALTY)
         self.prior = prior
+        # Where each option learned in this solve hands over: the end states of its final
+        # evaluation's successful episodes (its own policy's), which a handover check from it
+        # takes instead of running the policy again.
+        self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
@@ -232,6 +237,7 @@ class OptionRefiner:
                 origin=how,
             )
         )
+        self._arrivals[option.id] = list(ev.arrivals)
         result.options_learned.append(option.id)
         result.learning[option.id] = {
             "steps": steps,
@@ -265,6 +271,7 @@ class OptionRefiner:
             return None
         if record.get("policy_file"):
             model = load_model(self.library.root / record["policy_file"])
+            self._arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
             return replace(stage, policy=model)  # type: ignore[arg-type]
         return stage
 
@@ -274,16 +281,18 @@ class OptionRefiner:
         self.clock.check()
         t = time.monotonic()
         before, after = previous.option.id, stage.option.id
-        delivering = make_option_environment(
-            self.env,
-            self.abstraction,
-            previous.reward,
-            seed=derive_seed(self.settings.seed, f"arrive:{before}"),
-            start_configuration=start_q if previous.option.kind == "initial" else None,
-            residual=self._residual,
-            observation=self._observation,
-        )
-        arrivals = arrival_states(delivering, previous.policy)
+        arrivals = self._arrivals.get(before, [])
+        if len(arrivals) < ARRIVALS // 2:
+            delivering = make_option_environment(
+                self.env,
+                self.abstraction,
+                previous.reward,
+                seed=derive_seed(self.settings.seed, f"arrive:{before}"),
+                start_configuration=start_q if previous.option.kind == "initial" else None,
+                residual=self._residual,
+                observation=self._observation,
+            )
+            arrivals = arrival_states(delivering, previous.policy)
 
         def environment(seed: int, share: float) -> Any:
             return make_option_environment(

@@ -12,7 +12,7 @@ from sharp_mj.handover import arrival_states, check_handover
 from sharp_mj.maps import save_map
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import learn_option, profile
+from sharp_mj.option_policy import evaluate, learn_option, profile
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
@@ -247,3 +247,17 @@ def test_an_option_hands_over_only_once_the_base_is_clear_and_free_to_turn(tmp_p
     assert policy.update(inside) and policy.index == 1
     eager = ComposedPolicy(stages, abstraction, world.robot)
     assert eager.update(stuck)
+
+
+def test_an_evaluation_keeps_the_states_its_successful_episodes_end_in(tmp_path) -> None:
+    base, abstraction, (first, _) = _rooms(tmp_path, "point", noise=0.5)
+    model = _follower_model(base, abstraction, first)
+    env = make_option_environment(base, abstraction, first, seed=6, residual=True)
+    ev = evaluate(model, env, 6)
+    assert len(ev.arrivals) == ev.statuses.get("reached_goal", 0) > 0
+    physics = env.physics
+    for state in ev.arrivals:
+        physics.set_state(state)
+        assert first.option.termination.contains(
+            physics.position(), abstraction.alpha(physics.configuration())
+        )

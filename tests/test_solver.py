@@ -14,7 +14,20 @@ from tests.planner_maps import three_room_abstraction, three_room_map
 
 
 @pytest.mark.timeout(900)
-def test_point_robot_solves_a_two_room_task_and_reuses_options(tmp_path: Path) -> None:
+def test_point_robot_solves_a_two_room_task_and_reuses_options(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sharp_mj import option_refinement
+
+    collected: list[int] = []
+    collect = option_refinement.arrival_states
+
+    def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        states = collect(*args, **kwargs)
+        collected.append(len(states))
+        return states
+
+    monkeypatch.setattr(option_refinement, "arrival_states", counted)
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     settings = SolveSettings(library_dir=tmp_path / "library", executions=20, seed=0)
@@ -37,6 +50,9 @@ def test_point_robot_solves_a_two_room_task_and_reuses_options(tmp_path: Path) -
     plan = result.options_in_plan
     assert set(result.handovers) == {f"{a} > {b}" for a, b in zip(plan, plan[1:], strict=False)}
     assert all(h["arrivals"] > 0 for h in result.handovers.values())
+    # Options learned in this solve hand over where their final evaluation ended: no
+    # predecessor episodes were run again for the checks.
+    assert collected == []
 
     # A second task in the same rooms reuses the abstract option and learns only its own legs.
     env2 = tasks.load(
@@ -46,6 +62,8 @@ def test_point_robot_solves_a_two_room_task_and_reuses_options(tmp_path: Path) -
     assert again.status == "solved"
     middle = [o for o in result.options_in_plan if o.startswith("c")]
     assert again.options_reused == middle
+    # The reused option's arrivals were not kept from an earlier solve: collected once.
+    assert len(collected) == 1 and collected[0] > 0
     library = next((tmp_path / "library").iterdir())
     assert set(middle) <= set(OptionLibrary(library, Solver(env2, settings)._setting(abstraction)))
 
