@@ -25,8 +25,11 @@ turning radius, along Reeds-Shepp curves, checking the robot's real footprint ag
 inflated by ``epsilon`` (halved and then zero when nothing is found), with the same state
 constraints on the position. The guide's ``points`` are then the positions of that plan and its
 ``configurations`` the plan itself, which the guide follower tracks. The start and end headings
-are the position guide's directions there, forwards or backwards. When no configuration-space plan
-is found, the position guide is kept.
+are the position guide's directions there, forwards or backwards. Each smaller margin is tried
+from the best-ranked pair of headings, the last (zero) from every pair. When no configuration-space
+plan is found the option is infeasible for the base, as when no position guide exists: the guide
+follower on such a position guide reached the termination set in 7 % of noisy episodes, mean of
+the six such Husky options of S1 and S2 (four of them at 0 %, see docs/option_learning.md).
 """
 
 from __future__ import annotations
@@ -238,8 +241,9 @@ class PlanarGuidePlanner:
 
     def _lift(
         self, option: Option, guide: Guide, in_states: _StateTest, *, seed: int, step: float
-    ) -> Guide:
-        """Plan ``guide`` again in configuration space with the real footprint (module docs)."""
+    ) -> Guide | None:
+        """Plan ``guide`` again in configuration space with the real footprint (module docs);
+        ``None`` when there is no such plan."""
         pts = guide.points
         first = _direction(pts[0], pts[min(3, len(pts) - 1)])
         last = _direction(pts[max(0, len(pts) - 4)], pts[-1])
@@ -255,7 +259,8 @@ class PlanarGuidePlanner:
 
             starts = _headings(pts[0], first, valid)
             goals = _headings(pts[-1], last, valid)
-            for start, goal in [(a, b) for a in starts for b in goals]:
+            pairs = [(a, b) for a in starts for b in goals]
+            for start, goal in pairs if fraction == FALLBACKS[-1] else pairs[:1]:
                 q, seconds = self._solve(
                     self._lifted_space, valid, start, goal, seed=seed, step=step
                 )
@@ -264,7 +269,7 @@ class PlanarGuidePlanner:
                     return Guide(
                         option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
                     )
-        return Guide(option.id, pts, guide.epsilon, spent)
+        return None
 
     def _plan_positions(
         self, option: Option, in_states: _StateTest, *, seed: int, step: float

@@ -101,6 +101,28 @@ def test_an_option_without_a_guide_is_infeasible(abstraction) -> None:
     assert planner.plan(far, seed=0) is None
 
 
+def test_a_base_option_without_a_configuration_space_plan_is_infeasible() -> None:
+    """On S1 the Husky cannot leave the door at (2.05, 8.55) for the corridor's east end
+    without its centre crossing a third state (the state below the corridor reaches up to
+    0.5 m under the wall): a disc's position guide exists, the base's lift does not."""
+    from sharp_mj import tasks
+    from sharp_mj.abstraction import build_abstraction
+
+    env = tasks.load("husky", "s1", task_kwargs={"task_id": 0})
+    abstraction = build_abstraction(robot=env.physics.robot, env=env.physics.world.scene.occupancy)
+    planner = PlanarGuidePlanner(abstraction, env.physics.robot, world=env.physics.world)
+    door, east = abstraction.alpha([2.05, 8.55]), abstraction.alpha([7.25, 7.55])
+    by_states = {o.states: o for o in centroid_options(abstraction, 0.5)}
+    option = by_states[(door, east)]
+    disc = PlanarGuidePlanner(abstraction, env.physics.robot)  # no world: positions only
+    assert disc.plan(option, seed=0) is not None
+    assert planner.plan(option, seed=0) is None
+    # Into the room below from the same door, the base's guide is a configuration-space plan.
+    below = abstraction.alpha([2.6, 6.6])
+    lifted = planner.plan(by_states[(door, below)], seed=0)
+    assert lifted is not None and lifted.configurations is not None
+
+
 def test_every_reward_case(abstraction) -> None:
     option = centroid_options(abstraction, 0.5)[0]
     guide = PlanarGuidePlanner(abstraction, get_robot("point")).plan(option, seed=0)
