@@ -28,6 +28,7 @@ from typing import Any, Final
 
 from sharp_mj.exceptions import SharpError, UnknownNameError
 from sharp_mj.methods import METHODS
+from sharp_mj.ray_backend import RayUnavailableError, start_ray
 
 
 class BenchError(SharpError, ValueError):
@@ -312,21 +313,9 @@ class _Backend:
             )
         elif kind == "ray":
             try:
-                import ray
-            except ImportError:
-                raise BenchError("--backend ray needs Ray: pip install 'sharp-mj[ray]'") from None
-            if not ray.is_initialized():
-                if address is None:
-                    # Benchmark runs are the job, not background work: Ray's default worker
-                    # niceness (15) would let any other process on the machine starve them.
-                    ray.init(
-                        num_cpus=workers,
-                        include_dashboard=False,
-                        log_to_driver=False,
-                        _system_config={"worker_niceness": 0},
-                    )
-                else:
-                    ray.init(address=address, log_to_driver=False)
+                ray = start_ray(num_cpus=workers, address=address)
+            except RayUnavailableError as exc:
+                raise BenchError(str(exc)) from None
             self.remote = ray.remote(num_cpus=1)(run_cell)
         else:
             raise UnknownNameError("backend", kind, ("local", "ray"))

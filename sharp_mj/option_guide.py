@@ -25,7 +25,9 @@ turning radius, along Reeds-Shepp curves, checking the robot's real footprint ag
 inflated by ``epsilon`` (halved and then zero when nothing is found), with the same state
 constraints on the position. The guide's ``points`` are then the positions of that plan and its
 ``configurations`` the plan itself, which the guide follower tracks. The start and end headings
-are the position guide's directions there, forwards or backwards. Each smaller margin is tried
+are the position guide's directions there, forwards or backwards. For a base that turns in place
+the plan's headings are then replaced by those it drives with, along the direction of travel
+(forwards or backwards, whichever turns it least), wherever those are valid. Each smaller margin is tried
 from the best-ranked pair of headings, the last (zero) from every pair. When no configuration-space
 plan is found the option is infeasible for the base, as when no position guide exists: the guide
 follower on such a position guide reached the termination set in 7 % of noisy episodes, mean of
@@ -266,6 +268,10 @@ class PlanarGuidePlanner:
                 )
                 spent += seconds
                 if q is not None:
+                    if self._robot.turning_radius == 0.0:
+                        t0 = time.perf_counter()
+                        q = _headings_along_travel(q, valid)
+                        spent += time.perf_counter() - t0
                     return Guide(
                         option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
                     )
@@ -335,6 +341,65 @@ def _headings(
             if len(found) == keep:
                 break
     return found
+
+
+def _headings_along_travel(
+    path: NDArray[np.float64], valid: Callable[[NDArray[np.float64]], bool]
+) -> NDArray[np.float64]:
+    """``path`` with the headings a base that turns in place drives it with.
+
+    An SE(2) plan may slide the base sideways and swing its heading round as it goes (one S1
+    guide turned it 300 degrees on the way through a door). Such a base only drives along its
+    heading, forwards or backwards, so its heading follows the direction of travel, and the
+    guide follower, which matches the base's heading against the guide's, then stalls where
+    the two part. Each configuration's heading is therefore chosen among the direction of
+    travel there, its reverse and the plan's own, by dynamic programming for the least turning
+    in all, with every chosen configuration valid and the midpoint of every step between them
+    too (the plan's own steps are valid as planned).
+    """
+    n = len(path)
+    if n < 3:
+        return np.asarray(path)
+    xy = np.asarray(path[:, :2], dtype=float)
+    ahead = np.vstack([xy[1:], xy[-1:]]) - np.vstack([xy[:1], xy[:-1]])
+    travel = np.arctan2(ahead[:, 1], ahead[:, 0])
+    # Candidates per point: the plan's own heading first (always valid), then along and against
+    # the direction of travel where valid.
+    options: list[list[float]] = []
+    for k in range(n):
+        own = float(path[k, 2])
+        found = [own]
+        for yaw in (_wrap(float(travel[k])), _wrap(float(travel[k]) + np.pi)):
+            if valid(np.array([xy[k, 0], xy[k, 1], yaw])):
+                found.append(yaw)
+        options.append(found)
+    cost = np.zeros(len(options[0]))
+    back: list[list[int]] = []
+    for k in range(1, n):
+        here = np.full(len(options[k]), np.inf)
+        choice = [0] * len(options[k])
+        mid = (xy[k - 1] + xy[k]) / 2
+        for j, yaw in enumerate(options[k]):
+            for i, before in enumerate(options[k - 1]):
+                if not np.isfinite(cost[i]):
+                    continue
+                turn = _wrap(yaw - before)
+                total = cost[i] + abs(turn)
+                if total >= here[j]:
+                    continue
+                if (i, j) != (0, 0) and not valid(np.array([mid[0], mid[1], before + turn / 2])):
+                    continue
+                here[j], choice[j] = total, i
+        cost = here
+        back.append(choice)
+    j = int(np.argmin(cost))
+    headings = [options[-1][j]]
+    for k in range(n - 1, 0, -1):
+        j = back[k - 1][j]
+        headings.append(options[k - 1][j])
+    out = np.array(path, dtype=float)
+    out[:, 2] = headings[::-1]
+    return out
 
 
 def _direction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

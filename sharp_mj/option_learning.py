@@ -16,9 +16,12 @@ and return what the library records. Only the main process writes the library's 
 from __future__ import annotations
 
 import multiprocessing
+import tempfile
+import time
+import uuid
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +29,7 @@ import numpy as np
 import torch
 
 from sharp_mj.events import NULL_RECORDER, Recorder
+from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import (
     Evaluation,
@@ -38,6 +42,7 @@ from sharp_mj.option_policy import (
 from sharp_mj.option_task import StateAbstraction, make_option_environment
 from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.ray_backend import start_ray
 from sharp_mj.tasks.environment import SharpEnvironment
 
 
@@ -200,15 +205,32 @@ def learn_concurrently(
     *,
     workers: int,
     on_result: Callable[[JobResult], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[JobResult]:
-    """Learn ``jobs`` on ``workers`` spawned processes; results in the order of ``jobs``.
+    """Learn ``jobs`` on ``workers`` processes; results in the order of ``jobs``.
 
-    ``on_result`` is called in the main process as each job finishes.
+    ``backend``: ``"local"`` (spawned processes on this machine) or ``"ray"`` (Ray tasks of one
+    CPU each, on the cluster at ``address`` or a local Ray with ``workers`` CPUs; a worker
+    there sends its policy back, and this process writes it). ``on_result`` is called in this
+    process as each job finishes.
     """
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise UnknownNameError("backend", backend, ("local", "ray"))
     if not jobs:
         return []
+    results: list[JobResult | None] = [None] * len(jobs)
+
+    def done(k: int, result: JobResult) -> None:
+        results[k] = result
+        if on_result is not None:
+            on_result(result)
+
+    if backend == "ray":
+        _learn_on_ray(setup, jobs, workers=workers, address=address, done=done)
+        return [r for r in results if r is not None]
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
         max_workers=min(workers, len(jobs)),
@@ -217,10 +239,59 @@ def learn_concurrently(
         initargs=(setup,),
     ) as pool:
         futures = {pool.submit(_run_job, job): k for k, job in enumerate(jobs)}
-        results: list[JobResult | None] = [None] * len(jobs)
         for future in as_completed(futures):
-            result = future.result()
-            results[futures[future]] = result
-            if on_result is not None:
-                on_result(result)
+            done(futures[future], future.result())
     return [r for r in results if r is not None]
+
+
+def _learn_on_ray(
+    setup: WorkerSetup,
+    jobs: Sequence[LearningJob],
+    *,
+    workers: int,
+    address: str | None,
+    done: Callable[[int, JobResult], None],
+) -> None:
+    ray = start_ray(num_cpus=workers, address=address)
+    remote = ray.remote(num_cpus=1)(_run_ray_job)
+    key = uuid.uuid4().hex
+    # The prior travels as bytes: another machine need not have this file at this path.
+    prior = None if setup.prior is None else setup.prior.read_bytes()
+    shared = ray.put((setup, prior))
+    # Clocks of other machines are not this one's: each job gets the seconds left instead.
+    left = None if setup.deadline is None else setup.deadline - time.monotonic()
+    refs = {remote.remote(key, shared, left, job): k for k, job in enumerate(jobs)}
+    pending = list(refs)
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        for ref in ready:
+            result, policy = ray.get(ref)
+            path = result.policy_path
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.stem}.tmp.zip")
+            tmp.write_bytes(policy)
+            tmp.replace(path)
+            done(refs[ref], result)
+
+
+def _run_ray_job(
+    key: str, shared: tuple[WorkerSetup, bytes | None], left: float | None, job: LearningJob
+) -> tuple[JobResult, bytes]:
+    """One job in a Ray worker: its result and the policy file's bytes."""
+    setup, prior = shared
+    if _WORKER.get("key") != key:
+        if prior is not None:
+            folder = Path(tempfile.mkdtemp(prefix="sharp-prior-"))
+            (folder / "prior.zip").write_bytes(prior)
+            _WORKER["prior"] = folder / "prior.zip"
+        _start_worker(setup)
+        _WORKER["key"] = key
+    deadline = None if left is None else time.monotonic() + left
+    _WORKER["setup"] = replace(
+        setup, deadline=deadline, prior=_WORKER.get("prior") if prior is not None else None
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        local = Path(folder) / job.policy_path.name
+        result = _run_job(replace(job, policy_path=local))
+        policy = local.read_bytes()
+    return replace(result, policy_path=job.policy_path), policy

@@ -409,6 +409,8 @@ class OptionRefiner:
                 setup,
                 jobs,
                 workers=workers,
+                backend=self.settings.backend,
+                address=self.settings.ray_address,
                 on_result=lambda r: self.progress(
                     f"  {r.option_id}: finished in a worker, {r.steps} SAC steps, "
                     f"evaluation success {r.evaluation.success_rate:.0%}, "

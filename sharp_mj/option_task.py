@@ -160,7 +160,9 @@ def guide_follower_action(
     """
     guide = reward.guide
     if guide.configurations is not None and robot.kind == "planar":
-        return follow_path(robot, guide.configurations, q)
+        # The final option ends at the task's goal, whose heading may count.
+        reversible = robot.turning_radius == 0.0 and reward.option.kind != "final"
+        return follow_path(robot, guide.configurations, q, reversible=reversible)
     if guide.configurations is not None and robot.kind == "arm":
         return follow_configuration_path(robot, guide.configurations, q)
     p = abstraction.position(q)
@@ -182,10 +184,15 @@ def follow_path(
     q: NDArray[np.float64],
     *,
     lookahead: float = FOLLOW_LOOKAHEAD,
+    reversible: bool = False,
 ) -> NDArray[np.float64]:
     """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
 
-    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF).
+    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF;
+    with ``reversible``, ``dyaw`` to the nearer of a heading and its reverse, which is then also
+    the turn the step asks for: a base that turns in place drives both ways, and its footprint
+    is centred on its configuration point, so a heading and its reverse are the same pose to
+    follow from).
     The position step keeps the direction to the look-ahead point (scaled down to the step
     bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
     base's heading. ``path`` holds configurations of a planar robot.
@@ -195,7 +202,8 @@ def follow_path(
     score = dxy
     if "yaw" in robot.dof_names:
         k = robot.dof_names.index("yaw")
-        d[:, k] = np.remainder(d[:, k] + math.pi, 2 * math.pi) - math.pi
+        period = math.pi if reversible else 2 * math.pi
+        d[:, k] = np.remainder(d[:, k] + period / 2, period) - period / 2
         score = dxy + 0.5 * np.abs(d[:, k])
     nearest = int(np.argmin(score))
     ahead = np.flatnonzero(dxy[nearest:] >= lookahead)

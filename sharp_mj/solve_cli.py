@@ -89,6 +89,13 @@ def register(subparsers: Any) -> None:
         help="processes that learn the options of a plan concurrently",
     )
     p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where --workers learn: local processes or Ray (the ray extra)",
+    )
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument(
         "--prior",
         type=Path,
         default=None,
@@ -143,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
         min_success=args.min_success,
         handover=not args.no_handover,
         workers=args.workers,
+        backend=args.backend,
+        ray_address=args.address,
         failure_cost=args.failure_cost,
         seed=args.seed,
         library_dir=args.library,

@@ -98,6 +98,9 @@ class SolveSettings:
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
         prior: The option prior for a profile that starts options from one (``None``: the
             robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
+        backend: Where ``workers`` learn: ``"local"`` processes or ``"ray"`` (the ``ray``
+            extra; a local Ray with ``workers`` CPUs, or the cluster at ``ray_address``).
+        ray_address: Address of a running Ray cluster, with ``backend="ray"``.
     """
 
     options: str = "centroid"
@@ -116,6 +119,8 @@ class SolveSettings:
     workers: int = 1
     failure_cost: float = 1000.0
     prior: Path | None = None
+    backend: str = "local"
+    ray_address: str | None = None
 
 
 class Solver:

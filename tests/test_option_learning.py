@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from sharp_mj import tasks
+from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.maps import save_map
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_learning import (
@@ -16,9 +17,11 @@ from sharp_mj.option_learning import (
     WorkerSetup,
     learn_concurrently,
     learn_planned_option,
+    prior_starts,
 )
 from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import load_model, profile
+from sharp_mj.option_prior import prior_path
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.solver import Solver, SolveSettings
@@ -30,7 +33,14 @@ SMALL = profile(
 )
 
 
-def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Path) -> None:
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize(
+    ("backend", "from_prior"), [("local", False), ("ray", False), ("ray", True)]
+)
+def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
+    tmp_path: Path, backend: str, from_prior: bool
+) -> None:
+    ray = pytest.importorskip("ray") if backend == "ray" else None
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     base = tasks.load(
         "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": 0.5}
@@ -42,11 +52,22 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Pa
         LearningJob(o, planner.plan(o, seed=0), seed=10 + k, policy_path=tmp_path / f"{k}.zip")
         for k, o in enumerate(options)
     ]
-    setup = WorkerSetup(dict(base.description), abstraction, SMALL, {"variant": "paper"}, None)
-    finished: list[str] = []
-    results = learn_concurrently(
-        setup, jobs, workers=2, on_result=lambda r: finished.append(r.option_id)
+    prof, prior = SMALL, None
+    if from_prior:  # the prior travels to the worker as bytes; a threshold above 1 fine-tunes
+        prof = profile("prior", eval_episodes=2, eval_every=150, max_steps=150, threshold=1.01)
+        prior = prior_path("point")
+    setup = WorkerSetup(
+        dict(base.description), abstraction, prof, {"variant": "paper"}, None, prior
     )
+    finished: list[str] = []
+    try:
+        results = learn_concurrently(
+            setup, jobs, workers=2, backend=backend,
+            on_result=lambda r: finished.append(r.option_id),
+        )  # fmt: skip
+    finally:
+        if ray is not None:
+            ray.shutdown()
     assert [r.option_id for r in results] == [o.id for o in options]
     assert sorted(finished) == sorted(o.id for o in options)
     for job, result in zip(jobs, results, strict=True):
@@ -54,10 +75,11 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Pa
             base,
             abstraction,
             PseudoReward(job.option, job.guide),
-            prof=SMALL,
+            prof=prof,
             seed=job.seed,
+            **prior_starts(prior),
         )
-        assert result.steps == here.steps == 300
+        assert result.steps == here.steps == prof.max_steps
         a, b = result.evaluation, here.evaluation
         assert (a.success_rate, a.mean_return, a.statuses) == (
             b.success_rate,
@@ -69,6 +91,8 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(tmp_path: Pa
             assert torch.equal(value, there[name]), name
     with pytest.raises(ValueError, match="workers"):
         learn_concurrently(setup, jobs, workers=0)
+    with pytest.raises(UnknownNameError, match="local"):
+        learn_concurrently(setup, jobs, workers=2, backend="dask")
 
 
 def test_the_solver_learns_a_plan_on_two_processes_as_on_one(tmp_path: Path) -> None:

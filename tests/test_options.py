@@ -251,3 +251,35 @@ def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None
     # Room centres leave every heading open: the starts cover the circle.
     hist, _ = np.histogram(yaws, bins=4, range=(-np.pi, np.pi))
     assert hist.min() >= 4, hist
+
+
+def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel() -> None:
+    from sharp_mj.option_guide import _headings_along_travel
+
+    # An SE(2) plan along a straight line that swings the heading round by 300 degrees.
+    n = 20
+    path = np.column_stack(
+        [np.linspace(0.0, 3.8, n), np.zeros(n), np.remainder(np.linspace(2.2, 2.2 - 5.3, n), 2 * np.pi)]
+    )
+    free = _headings_along_travel(path, lambda q: True)
+    np.testing.assert_allclose(free[:, :2], path[:, :2])
+    assert np.allclose(np.abs(np.sin(free[:, 2])), 0.0, atol=1e-9)  # along x, either way
+    assert len(set(np.round(np.cos(free[:, 2]), 6))) == 1  # one way all along: no half turn
+    # Where no heading along the travel is valid, the plan's own is kept.
+    blocked = _headings_along_travel(
+        path, lambda q: not (1.0 < q[0] < 2.0 and abs(np.sin(q[2])) < 0.1)
+    )
+    inside = (path[:, 0] > 1.0) & (path[:, 0] < 2.0)
+    np.testing.assert_allclose(blocked[inside, 2], path[inside, 2])
+
+
+def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_that_turns_in_place():
+    from sharp_mj.option_task import follow_path
+
+    husky = get_robot("husky")
+    path = np.column_stack([np.linspace(0.0, 2.0, 21), np.zeros(21), np.zeros(21)])
+    backwards = np.array([0.5, 0.0, np.pi])
+    reversible = follow_path(husky, path, backwards, reversible=True)
+    assert reversible[0] > 0.05 and abs(reversible[2]) < 1e-9  # drives on, no turn
+    strict = follow_path(husky, path, backwards)
+    assert abs(strict[2]) == pytest.approx(husky.step_bound[2])  # turns round
