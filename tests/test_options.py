@@ -259,7 +259,11 @@ def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel(
     # An SE(2) plan along a straight line that swings the heading round by 300 degrees.
     n = 20
     path = np.column_stack(
-        [np.linspace(0.0, 3.8, n), np.zeros(n), np.remainder(np.linspace(2.2, 2.2 - 5.3, n), 2 * np.pi)]
+        [
+            np.linspace(0.0, 3.8, n),
+            np.zeros(n),
+            np.remainder(np.linspace(2.2, 2.2 - 5.3, n), 2 * np.pi),
+        ]
     )
     free = _headings_along_travel(path, lambda q: True)
     np.testing.assert_allclose(free[:, :2], path[:, :2])
