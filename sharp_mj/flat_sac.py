@@ -131,6 +131,7 @@ def solve_flat_sac(
         action="direct",
         warmup="random",
         patience=None,
+        give_up_after=None,
         max_steps=max_steps,
     )
     learn_seed = derive_seed(seed, "learn:flat")

@@ -67,6 +67,11 @@ class LearningProfile:
         prior: Start every option from the robot's option prior (:mod:`sharp_mj.option_prior`,
             ``"local"`` observation): used as it is where its evaluation meets the criterion,
             else fine-tuned with the same stopping rule.
+        give_up_after: Stop once this many SAC steps have not brought any evaluation to
+            ``give_up_below`` success (``None``: never). A solve plans around an option below
+            its ``min_success`` (0.5) anyway; SAC seldom lifts one from there to the criterion
+            within the step cap, and on a large map those runs are most of the budget.
+        give_up_below: See ``give_up_after``.
     """
 
     name: str
@@ -87,6 +92,8 @@ class LearningProfile:
     patience: int | None = None
     observation: Literal["paper", "local"] = "paper"
     prior: bool = False
+    give_up_after: int | None = None
+    give_up_below: float = 0.5
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -124,10 +131,14 @@ PROFILES: dict[str, LearningProfile] = {
         threshold=0.9,
         max_steps=30_000,
         patience=5,
+        give_up_after=4000,
     ),
 }
-# ``fast`` with the paper's direct actions: the comparison point for the residual policies.
-PROFILES["fast-direct"] = replace(PROFILES["fast"], name="fast-direct", action="direct")
+# ``fast`` with the paper's direct actions: the comparison point for the residual policies
+# (learned from nothing, so not given up early).
+PROFILES["fast-direct"] = replace(
+    PROFILES["fast"], name="fast-direct", action="direct", give_up_after=None
+)
 # ``fast``, every option starting from the robot's option prior.
 PROFILES["prior"] = replace(PROFILES["fast"], name="prior", observation="local", prior=True)
 
@@ -365,6 +376,13 @@ def _learn(
             stopped = "deadline"
             break
         if prof.patience is not None and _since_best_success(history) >= prof.patience:
+            stopped = "no_progress"
+            break
+        if (
+            prof.give_up_after is not None
+            and steps >= prof.give_up_after
+            and max(success for _, success, _ in history) < prof.give_up_below
+        ):
             stopped = "no_progress"
             break
     assert evaluation is not None
