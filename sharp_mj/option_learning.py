@@ -281,17 +281,17 @@ def _run_ray_job(
     setup, prior = shared
     if _WORKER.get("key") != key:
         if prior is not None:
-            folder = Path(tempfile.mkdtemp(prefix="sharp-prior-"))
-            (folder / "prior.zip").write_bytes(prior)
-            _WORKER["prior"] = folder / "prior.zip"
+            where = Path(tempfile.mkdtemp(prefix="sharp-prior-")) / "prior.zip"
+            where.write_bytes(prior)
+            _WORKER["prior"] = where
         _start_worker(setup)
         _WORKER["key"] = key
     deadline = None if left is None else time.monotonic() + left
     _WORKER["setup"] = replace(
         setup, deadline=deadline, prior=_WORKER.get("prior") if prior is not None else None
     )
-    with tempfile.TemporaryDirectory() as folder:
-        local = Path(folder) / job.policy_path.name
+    with tempfile.TemporaryDirectory() as scratch:
+        local = Path(scratch) / job.policy_path.name
         result = _run_job(replace(job, policy_path=local))
         policy = local.read_bytes()
     return replace(result, policy_path=job.policy_path), policy
