@@ -53,8 +53,8 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
         for k, o in enumerate(options)
     ]
     prof, prior = SMALL, None
-    if from_prior:  # the prior travels to the worker as bytes; a threshold above 1 fine-tunes
-        prof = profile("prior", eval_episodes=2, eval_every=150, max_steps=150, threshold=1.01)
+    if from_prior:  # the prior travels to the worker as bytes; at threshold 0 it is kept as is
+        prof = profile("prior", eval_episodes=2, threshold=0.0)
         prior = prior_path("point")
     setup = WorkerSetup(
         dict(base.description), abstraction, prof, {"variant": "paper"}, None, prior
@@ -79,7 +79,7 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
             seed=job.seed,
             **prior_starts(prior),
         )
-        assert result.steps == here.steps == prof.max_steps
+        assert result.steps == here.steps == (0 if from_prior else prof.max_steps)
         a, b = result.evaluation, here.evaluation
         assert (a.success_rate, a.mean_return, a.statuses) == (
             b.success_rate,

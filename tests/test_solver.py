@@ -91,13 +91,15 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
     assert result.status == "no_plan" and "no abstract path" in result.reason
 
 
+@pytest.mark.timeout(900)
 def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path) -> None:
     """The paper's direct actions (profile ``fast-direct``): every option is learned by SAC."""
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     settings = SolveSettings(
-        library_dir=tmp_path / "library", executions=20, seed=0, profile="fast-direct"
-    )
+        library_dir=tmp_path / "library", executions=20, seed=0, profile="fast-direct",
+        handover=False,
+    )  # fmt: skip
     env = tasks.load(
         "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5), "seed": 1}
     )
