@@ -224,7 +224,11 @@ def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) ->
         OptionMixture(specs, seed=0, weights=[0.0, 0.0])
 
 
-def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path: Path) -> None:
+def _probe(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A point robot's option between two rooms of the three-room map, its training and
+    evaluation environments, and ``model(bias)``: a small residual SAC policy whose correction
+    is ``bias`` everywhere (-3: a full step against x, which stops the follower; 0: the
+    follower)."""
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     env = tasks.load(
@@ -246,6 +250,12 @@ def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path
             m.actor.mu.weight.zero_()
             m.actor.mu.bias.fill_(bias)
         return m
+
+    return env, abstraction, reward, train, evaluation, model
+
+
+def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path: Path) -> None:
+    env, abstraction, reward, train, evaluation, model = _probe(tmp_path)
 
     # A correction of a full step against x stops the follower; a zero correction is the follower.
     stuck, follower = model(-3.0), model(0.0)
@@ -270,37 +280,17 @@ def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path
 
 
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
-    path = save_map(three_room_map(), tmp_path / "three.yaml")
-    abstraction = three_room_abstraction()
-    env = tasks.load(
-        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5), "noise": 0.0}
-    )
-    option = Option(
-        "probe", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)), Region((6.0, 2.0), 0.5, (1,)),
-        (0, 1),
-    )  # fmt: skip
-    reward = PseudoReward(option, Guide("probe", np.array([[1.5, 1.5], [6.0, 2.0]]), 0.1, 0.0))
-    train, evaluation = (
-        make_option_environment(env, abstraction, reward, seed=s, residual=True) for s in (1, 2)
-    )
-
-    def stuck() -> SAC:  # a correction of a full step against x: 0 % success
-        m = SAC("MlpPolicy", RescaleAction(SharpGymEnv(train), np.float64(-1.0), np.float64(1.0)),
-                policy_kwargs={"net_arch": [16, 16]}, buffer_size=5000, seed=0, device="cpu")  # fmt: skip
-        with torch.no_grad():
-            m.actor.mu.weight.zero_()
-            m.actor.mu.bias.fill_(-3.0)
-        return m
+    _, _, _, train, evaluation, model = _probe(tmp_path)
 
     small = dict(eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01)
     given_up = learn_option(
         train, evaluation, profile("fast", give_up_after=100, **small), seed=0,
-        initial_model=stuck(),
+        initial_model=model(-3.0),
     )  # fmt: skip
     assert given_up.stopped == "no_progress" and given_up.steps == 100
     assert max(success for _, success, _ in given_up.evaluations) < 0.5
     kept_on = learn_option(
         train, evaluation, profile("fast", give_up_after=None, **small), seed=0,
-        initial_model=stuck(),
+        initial_model=model(-3.0),
     )  # fmt: skip
     assert kept_on.steps == 300
