@@ -359,6 +359,8 @@ class OptionTask(ReachTask):
         self._potential = 0.0
         self._observation = observation
         self._obs_dim = len(policy_observation(robot, abstraction, reward, start, observation))
+        self._outcome_key: tuple[int, float, bytes] | None = None
+        self._outcome_value: tuple[bool, float, RewardEvent] = (False, 0.0, RewardEvent.PROGRESS)
 
     @staticmethod
     def _configuration_at(robot: Robot, position: ArrayLike, yaw: float) -> NDArray[np.float64]:
@@ -444,6 +446,19 @@ class OptionTask(ReachTask):
         )
         return collections.OrderedDict(observation=obs)
 
+    def _outcome(self, physics: RobotPhysics) -> tuple[bool, float, RewardEvent]:
+        """``(in collision, reward, event)`` of the physics state; computed once per state, since
+        the environment asks for the reward, the termination and the status after each step."""
+        data = physics.data.ptr
+        key = (id(physics), float(data.time), data.qpos.tobytes())
+        if self._outcome_key != key:
+            collision = physics.in_collision()
+            reward, event = (
+                (self._reward_fn.r_p, RewardEvent.DRIFTED) if collision else self._evaluate(physics)
+            )
+            self._outcome_key, self._outcome_value = key, (collision, reward, event)
+        return self._outcome_value
+
     def _evaluate(self, physics: RobotPhysics) -> tuple[float, RewardEvent]:
         q = physics.configuration()
         p = self._abstraction.position(q)
@@ -466,9 +481,11 @@ class OptionTask(ReachTask):
         )
 
     def get_reward(self, physics: RobotPhysics) -> float:
-        if physics.divergence is not None or physics.in_collision():
+        if physics.divergence is not None:
             return self._reward_fn.r_p
-        reward, event = self._evaluate(physics)
+        collision, reward, event = self._outcome(physics)
+        if collision:
+            return self._reward_fn.r_p
         if self._reward_fn.variant == "potential" and event is RewardEvent.PROGRESS:
             potential = self._reward_fn.potential(
                 self._abstraction.position(physics.configuration())
@@ -479,9 +496,9 @@ class OptionTask(ReachTask):
     def status(self, physics: RobotPhysics) -> Status:
         if physics.divergence is not None:
             return Status.PHYSICS_ERROR
-        if physics.in_collision():
+        collision, _, event = self._outcome(physics)
+        if collision:
             return Status.COLLISION
-        _, event = self._evaluate(physics)
         if event is RewardEvent.TERMINATED:
             return Status.REACHED_GOAL
         if event is RewardEvent.DRIFTED:

@@ -15,13 +15,13 @@ import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
-from dm_control.rl.control import PhysicsError
 from numpy.typing import ArrayLike, NDArray
 
 from sharp_mj.robot import Robot, RobotBinding
 from sharp_mj.world import World
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+_WARNINGS = tuple(w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING")
 
 
 class RobotPhysics(dm_mujoco.Physics):
@@ -72,22 +72,43 @@ class RobotPhysics(dm_mujoco.Physics):
         self._divergence = None
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps, ticking the default controller on the way."""
+        """Advance ``nstep`` physics steps, ticking the default controller on the way.
+
+        Each tick is dm_control's legacy step of ``controller_substeps`` physics steps (``mj_step2``,
+        ``mj_step``, then ``mj_step1``, so position-dependent fields such as contacts are current
+        afterwards), called here directly; a new MuJoCo warning after a tick counts as a divergence, as
+        in dm_control's ``check_invalid_state``.
+        """
         model, data = self.model.ptr, self.data.ptr
         mujoco.mj_getState(model, data, self._state, _STATE)
+        warnings = data.warning.number
+        before = warnings.copy()
+        unchanged = before.tobytes()
         k = self.robot.controller_substeps
         target = data.userdata[: self._dim]
+        control = self._binding.control
+        rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
         done = 0
-        try:
-            while done < nstep:
-                n = min(k, nstep - done)
-                data.ctrl[:] = self._binding.control(data, target)
-                super().step(n)
-                done += n
-        except PhysicsError as exc:
-            mujoco.mj_setState(model, data, self._state, _STATE)
-            mujoco.mj_forward(model, data)
-            self._divergence = str(exc)
+        while done < nstep:
+            n = min(k, nstep - done)
+            data.ctrl[:] = control(data, target)
+            if rk4:
+                mujoco.mj_step(model, data, n)
+            else:
+                mujoco.mj_step2(model, data)
+                if n > 1:
+                    mujoco.mj_step(model, data, n - 1)
+            mujoco.mj_step1(model, data)
+            done += n
+            if warnings.tobytes() == unchanged:
+                continue
+            new = warnings > before
+            if new.any():
+                names = [w for w, flag in zip(_WARNINGS, new, strict=True) if flag]
+                mujoco.mj_setState(model, data, self._state, _STATE)
+                mujoco.mj_forward(model, data)
+                self._divergence = f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
+                return
 
     @property
     def divergence(self) -> str | None:

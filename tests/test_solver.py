@@ -91,9 +91,30 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
     assert result.status == "no_plan" and "no abstract path" in result.reason
 
 
+def test_sac_learns_an_option_from_scratch_with_direct_actions(tmp_path: Path) -> None:
+    """The paper's direct actions (profile ``fast-direct``) on a one-option plan: start and goal
+    in one room, the option learned by SAC from nothing, its composed policy reliable."""
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    settings = SolveSettings(
+        library_dir=tmp_path / "library", executions=20, seed=0, profile="fast-direct",
+        handover=False,
+    )  # fmt: skip
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (2.5, 2.5), "seed": 1}
+    )
+    result = Solver(env, settings, abstraction=three_room_abstraction()).solve()
+    assert result.status == "solved", result.reason
+    (option,) = result.options_in_plan
+    assert result.learning[option]["steps"] > 0
+    assert result.learning[option]["origin"] == "learned"
+    assert result.success_rate >= 0.8, result.executions
+
+
+@pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path) -> None:
-    """The paper's direct actions (profile ``fast-direct``): every option is learned by SAC."""
+    """The paper's direct actions (profile ``fast-direct``): every option of a three-option plan
+    is learned by SAC (about 12k SAC steps, 5 minutes; the one-option test above covers it)."""
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     settings = SolveSettings(
