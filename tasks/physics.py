@@ -107,7 +107,9 @@ class RobotPhysics(dm_mujoco.Physics):
                 names = [w for w, flag in zip(_WARNINGS, new, strict=True) if flag]
                 mujoco.mj_setState(model, data, self._state, _STATE)
                 mujoco.mj_forward(model, data)
-                self._divergence = f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
+                self._divergence = (
+                    f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
+                )
                 return
 
     @property
