@@ -11,7 +11,8 @@ import pytest
 from sharp_mj import scenes
 from sharp_mj.arm_options import ArmGuidePlanner, follow_configuration_path
 from sharp_mj.exceptions import MapError, WeightsError
-from sharp_mj.options import centroid_options
+from sharp_mj.option_guide import Guide
+from sharp_mj.options import Option, centroid_options
 from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
 from sharp_mj.scenes import Opening
 from sharp_mj.unet import UNet
@@ -224,14 +225,27 @@ def test_predictor_trains_resumes_and_round_trips(m1: World, tmp_path: Path) -> 
 
 
 # -- options in the configuration space -------------------------------------------------------------
+# An option of M1 with a configuration-space guide (from shelf cell 1 to cell 3; the first six
+# centroid options have none, and proving that takes 10-15 s each).
+M1_OPTION = "c1-3"
+
+
+@pytest.fixture(scope="module")
+def m1_guide(m1: World, m1_abstraction: WorkspaceAbstraction) -> tuple[Option, Guide]:
+    options = {o.id: o for o in centroid_options(m1_abstraction, 0.1)}
+    option = options[M1_OPTION]
+    guide = ArmGuidePlanner(m1_abstraction, m1).plan(option, seed=0)
+    assert guide is not None
+    return option, guide
+
+
 def test_guide_keeps_the_end_effector_in_its_two_cells(
-    m1: World, m1_abstraction: WorkspaceAbstraction
+    m1: World, m1_abstraction: WorkspaceAbstraction, m1_guide: tuple[Option, Guide]
 ) -> None:
     a = m1_abstraction
     planner = ArmGuidePlanner(a, m1)
-    option = next(o for o in centroid_options(a, 0.1) if planner.plan(o, seed=0) is not None)
-    guide = planner.plan(option, seed=0)
-    assert guide is not None and guide.configurations is not None
+    option, guide = m1_guide
+    assert guide.configurations is not None
     q = guide.configurations
     robot = m1.robot
     assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=1) <= 0.05 + 1e-9)
@@ -249,7 +263,7 @@ def test_guide_keeps_the_end_effector_in_its_two_cells(
 
 
 def test_a_residual_option_episode_verifies_bit_exact(
-    m1: World, m1_abstraction: WorkspaceAbstraction, tmp_path: Path
+    m1_abstraction: WorkspaceAbstraction, m1_guide: tuple[Option, Guide], tmp_path: Path
 ) -> None:
     """The recording holds the intended change the controller got (follower + correction),
     so ``sharp replay verify`` re-simulates an option's residual episodes exactly."""
@@ -259,10 +273,7 @@ def test_a_residual_option_episode_verifies_bit_exact(
     from sharp_mj.replay import record_environment, verify_recording
 
     a = m1_abstraction
-    planner = ArmGuidePlanner(a, m1)
-    option = next(o for o in centroid_options(a, 0.1) if planner.plan(o, seed=0) is not None)
-    guide = planner.plan(option, seed=0)
-    assert guide is not None
+    option, guide = m1_guide
     base = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0})
     env = make_option_environment(base, a, PseudoReward(option, guide), seed=5, residual=True)
     rng = np.random.default_rng(0)
