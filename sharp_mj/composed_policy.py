@@ -3,7 +3,7 @@
 The controller has one state per option ``pi_0, pi_1, ..., pi_n, pi_{n+1}``; in state ``q_i`` it
 acts with ``pi_i`` and it moves to ``q_{i+1}`` when the robot reaches a configuration in the
 initiation set of option ``i + 1`` (for a robot with a footprint: once it may be handed over, as
-in the option tasks, see :class:`~sharp_mj.option_task.HandoverTest`). :func:`execute` runs it
+in the option tasks, see :class:`~sharp_mj.handover_test.HandoverTest`). :func:`execute` runs it
 on a real task under control noise and reports the outcome: reached goal, collision, drift (the
 robot entered an abstract state that neither the active option nor the next one may visit),
 timeout or physics error.

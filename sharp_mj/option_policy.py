@@ -27,7 +27,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure as configure_logger
 
 from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.option_task import OptionTask, guide_follower_action
+from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.option_task import OptionTask
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.gym import SharpGymEnv
 from sharp_mj.tasks.reach import Status

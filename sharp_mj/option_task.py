@@ -12,23 +12,18 @@ from __future__ import annotations
 
 import collections
 import math
-import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any, Literal, Protocol
 
 import numpy as np
 from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
-from sharp_mj.arm_options import (
-    ARM_RESIDUAL_SCALE,
-    ARM_TARGET_TOLERANCE,
-    follow_configuration_path,
-    sample_arm_start,
-)
+from sharp_mj.arm_options import ARM_RESIDUAL_SCALE, sample_arm_start
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.handover_test import HandoverTest
 from sharp_mj.local_observation import (
     LOCAL_RESIDUAL_SCALE,
     frame_heading,
@@ -36,21 +31,14 @@ from sharp_mj.local_observation import (
     to_map_frame,
 )
 from sharp_mj.noise import ControlNoise
-from sharp_mj.options import Option, Region
+from sharp_mj.options import Option
 from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
 from sharp_mj.robot import Robot
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.physics import RobotPhysics
 from sharp_mj.tasks.reach import Goal, ReachTask, StartJitter, Status
-from sharp_mj.world import World
 
 _START_TRIES = 200
-# Option episodes start anywhere in the initiation set, with any yaw, where the robot is clear of
-# obstacles by START_MARGIN: the configurations in which an earlier option can deliver it (its
-# guide is epsilon-clear). A base placed across a door, which no composed policy produces and
-# which cannot turn there, is not a start.
-START_MARGIN = 0.1  # [m]
-FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 # Episode step limit per metre of guide. A full step covers 0.1 m; the point robot realises about
 # 0.08 m per step along a guide, a skid-steer base that turns and lands short about 0.04 m.
 STEPS_PER_METRE = 40
@@ -148,142 +136,6 @@ def option_observation(
     return np.concatenate([q, p - centre, nearest])
 
 
-def guide_follower_action(
-    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """A simple guide-tracking action: step toward the guide point after the nearest one.
-
-    On its own it is not an option policy (it ignores the noise and cuts corners). It seeds the
-    replay buffer of a ``guided`` warm-up, and it is the prior that a ``residual`` option policy
-    corrects: such a policy's action is this action plus the learned one (see
-    :class:`OptionTask`).
-    """
-    guide = reward.guide
-    if guide.configurations is not None and robot.kind == "planar":
-        # The final option ends at the task's goal, whose heading may count.
-        reversible = robot.turning_radius == 0.0 and reward.option.kind != "final"
-        return follow_path(robot, guide.configurations, q, reversible=reversible)
-    if guide.configurations is not None and robot.kind == "arm":
-        return follow_configuration_path(robot, guide.configurations, q)
-    p = abstraction.position(q)
-    points = guide.points
-    aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
-    if robot.kind != "planar":
-        return robot.clip_action(robot.difference(aim, q))
-    u = np.zeros(robot.dim)
-    u[:2] = aim - p
-    if "yaw" in robot.dof_names:
-        k = robot.dof_names.index("yaw")
-        u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
-    return robot.clip_action(u)
-
-
-def follow_path(
-    robot: Robot,
-    path: NDArray[np.float64],
-    q: NDArray[np.float64],
-    *,
-    lookahead: float = FOLLOW_LOOKAHEAD,
-    reversible: bool = False,
-) -> NDArray[np.float64]:
-    """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
-
-    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF;
-    with ``reversible``, ``dyaw`` to the nearer of a heading and its reverse, which is then also
-    the turn the step asks for: a base that turns in place drives both ways, and its footprint
-    is centred on its configuration point, so a heading and its reverse are the same pose to
-    follow from).
-    The position step keeps the direction to the look-ahead point (scaled down to the step
-    bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
-    base's heading. ``path`` holds configurations of a planar robot.
-    """
-    d = path - q
-    dxy = np.linalg.norm(d[:, :2], axis=1)
-    score = dxy
-    if "yaw" in robot.dof_names:
-        k = robot.dof_names.index("yaw")
-        period = math.pi if reversible else 2 * math.pi
-        d[:, k] = np.remainder(d[:, k] + period / 2, period) - period / 2
-        score = dxy + 0.5 * np.abs(d[:, k])
-    nearest = int(np.argmin(score))
-    ahead = np.flatnonzero(dxy[nearest:] >= lookahead)
-    aim = nearest + int(ahead[0]) if ahead.size else len(path) - 1
-    u = d[aim].copy()
-    bound = float(robot.step_bound[0])
-    if dxy[aim] > bound:
-        u[:2] *= bound / dxy[aim]
-    return robot.clip_action(u)
-
-
-class HandoverTest:
-    """When a robot in a termination set is handed over to the next option.
-
-    A base whose centre has entered the set while its rear is still in a door would be handed to
-    a successor that turns at once and sweeps its corners into the jamb (measured: every failed
-    Husky execution of the earlier composed policies). So a robot with a footprint is handed over
-    only once it is START_MARGIN clear and either free to turn in place (no obstacle within its
-    circumscribed radius plus START_MARGIN) or within half the set's radius of its centre (a set
-    in a narrow corridor, where turning is never free).
-    """
-
-    def __init__(self, world: World) -> None:
-        robot = world.robot
-        occupancy = world.scene.occupancy
-        # START_MARGIN-inflated checker (a copy of the world's model); option tasks also sample
-        # their starts with it.
-        self.clear = CollisionChecker(world, margin=START_MARGIN)
-        self._robot = robot
-        self._arm_target: Callable[[Region], NDArray[np.float64] | None] | None = None
-        self._active = robot.kind == "planar" and occupancy is not None
-        if not self._active:
-            return
-        assert occupancy is not None
-        self._occupancy = occupancy
-        # Distance from each cell centre to the nearest obstacle cell, less half a cell.
-        distance = ndimage.distance_transform_edt(occupancy.free) * occupancy.resolution
-        self._distance = distance - 0.5 * occupancy.resolution
-        footprint = robot.footprint
-        radius = 0.0 if footprint is None else footprint.circumscribed_radius
-        self._turning = radius + START_MARGIN
-
-    @classmethod
-    def of(cls, world: World) -> HandoverTest:
-        """The test of ``world``, built once per world (a model copy and a distance transform)."""
-        test = _HANDOVER_TESTS.get(world)
-        if test is None:
-            test = _HANDOVER_TESTS[world] = cls(world)
-        return test
-
-    def set_arm_targets(self, target: Callable[[Region], NDArray[np.float64] | None]) -> None:
-        """For an arm: hand over only within :data:`~sharp_mj.arm_options.ARM_TARGET_TOLERANCE`
-        step bounds of the region's configuration target (``target(region)``, the inverse
-        kinematics of its centre that the option guides start and end at), so that the next
-        option starts where its guide and its training starts do, not at any configuration
-        whose end effector happens to lie in the set (the arm is redundant)."""
-        self._arm_target = target
-
-    def __call__(self, q: NDArray[np.float64], region: Region) -> bool:
-        if self._arm_target is not None:
-            goal = self._arm_target(region)
-            if goal is None:
-                return True
-            steps = np.max(np.abs(np.asarray(q) - goal) / self._robot.step_bound)
-            return bool(steps <= ARM_TARGET_TOLERANCE)
-        if not self._active:
-            return True
-        if not self.clear.is_free(q):
-            return False
-        p = np.asarray(q[:2], dtype=float)
-        row, col = self._occupancy.cell_of(p)
-        rows, cols = self._distance.shape
-        if 0 <= row < rows and 0 <= col < cols and self._distance[row, col] >= self._turning:
-            return True
-        return bool(np.linalg.norm(p - np.asarray(region.center)) <= 0.5 * region.radius)
-
-
-_HANDOVER_TESTS: weakref.WeakKeyDictionary[World, HandoverTest] = weakref.WeakKeyDictionary()
-
-
 class OptionTask(ReachTask):
     """Learn or evaluate one option.
 
@@ -295,7 +147,7 @@ class OptionTask(ReachTask):
         seed: Root seed of the episodes.
         start_configuration: For the initial option, the configuration episodes start from.
         jitter: For the initial option, the real task's start perturbation.
-        residual: Interpret actions as corrections of :func:`guide_follower_action`: the
+        residual: Interpret actions as corrections of :func:`~sharp_mj.guide_follower.guide_follower_action`: the
             intended change is the follower's plus the given one (clipped to the step bound).
         arrivals: Physics states (:meth:`RobotPhysics.state`) in which a preceding option
             hands the robot over, moving; see :mod:`sharp_mj.handover`.

@@ -33,9 +33,9 @@ from sharp_mj.arm_options import (
 )
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.events import NULL_RECORDER, Recorder
+from sharp_mj.guide_follower import FOLLOW_LOOKAHEAD, follow_path
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.option_guide import DEFAULT_EPSILON, FALLBACKS
-from sharp_mj.option_task import FOLLOW_LOOKAHEAD, follow_path
 from sharp_mj.robot import Robot
 from sharp_mj.seeding import derive_seed
 from sharp_mj.solve_result import SolveResult, execute_controller, record_executions
@@ -75,7 +75,7 @@ class ReplanSettings:
 def follow(
     robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64], lookahead: float
 ) -> NDArray[np.float64]:
-    """The path follower of ``robot``: :func:`~sharp_mj.option_task.follow_path` for a base,
+    """The path follower of ``robot``: :func:`~sharp_mj.guide_follower.follow_path` for a base,
     :func:`~sharp_mj.arm_options.follow_configuration_path` for an arm (its own look-ahead)."""
     if robot.kind == "arm":
         return follow_configuration_path(robot, path, q)

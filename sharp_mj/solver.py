@@ -38,6 +38,7 @@ from sharp_mj.events import (
     Recorder,
 )
 from sharp_mj.exceptions import TaskError
+from sharp_mj.handover_test import HandoverTest
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
@@ -45,7 +46,6 @@ from sharp_mj.option_policy import profile
 from sharp_mj.option_pool import PRIOR_REWARD
 from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner
-from sharp_mj.option_task import HandoverTest
 from sharp_mj.options import (
     DEFAULT_RADIUS,
     AnyAbstraction,
@@ -430,7 +430,7 @@ class Solver:
             "reward": self.settings.reward,
             "profile": self.settings.profile,
             "epsilon": self.settings.epsilon,
-            "termination": "handover-test"  # option_task.HandoverTest
+            "termination": "handover-test"  # handover_test.HandoverTest
             if self.robot.kind != "arm"
             else f"arm-target-{ARM_TARGET_TOLERANCE}",
             **({"prior": file_sha256(self.prior)} if self.prior is not None else {}),

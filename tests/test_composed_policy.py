@@ -6,9 +6,9 @@ import numpy as np
 
 from sharp_mj import tasks
 from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
+from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.maps import save_map
 from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_task import guide_follower_action
 from sharp_mj.options import centroid_options, final_option, initial_option
 from sharp_mj.pseudo_reward import PseudoReward
 from tests.planner_maps import three_room_abstraction, three_room_map

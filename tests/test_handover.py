@@ -204,7 +204,7 @@ def test_an_option_hands_over_only_once_the_base_is_clear_and_free_to_turn(tmp_p
 
     from sharp_mj.collision import CollisionChecker
     from sharp_mj.composed_policy import ComposedPolicy, Stage
-    from sharp_mj.option_task import START_MARGIN, HandoverTest
+    from sharp_mj.handover_test import START_MARGIN, HandoverTest
     from sharp_mj.options import Region
     from sharp_mj.pseudo_reward import RewardEvent
     from sharp_mj.tasks.reach import Status

@@ -13,6 +13,7 @@ from stable_baselines3 import SAC
 
 from sharp_mj import tasks
 from sharp_mj.exceptions import SharpError
+from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.local_observation import local_observation, local_observation_size
 from sharp_mj.maps import OccupancyMap, save_map
 from sharp_mj.option_guide import Guide
@@ -21,7 +22,7 @@ from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import evaluate, learn_option, profile, save_model
 from sharp_mj.option_pool import OptionMixture, OptionSpec
 from sharp_mj.option_prior import load_prior
-from sharp_mj.option_task import guide_follower_action, intended_change, make_option_environment
+from sharp_mj.option_task import intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robots_xml import get_robot

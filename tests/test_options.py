@@ -228,8 +228,9 @@ def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp
 def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None:
     from sharp_mj import tasks
     from sharp_mj.collision import CollisionChecker
+    from sharp_mj.handover_test import START_MARGIN
     from sharp_mj.maps import save_map
-    from sharp_mj.option_task import START_MARGIN, make_option_environment
+    from sharp_mj.option_task import make_option_environment
     from sharp_mj.pseudo_reward import PseudoReward
     from tests.planner_maps import three_room_map
 
@@ -278,7 +279,7 @@ def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel(
 
 
 def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_that_turns_in_place():
-    from sharp_mj.option_task import follow_path
+    from sharp_mj.guide_follower import follow_path
 
     husky = get_robot("husky")
     path = np.column_stack([np.linspace(0.0, 2.0, 21), np.zeros(21), np.zeros(21)])

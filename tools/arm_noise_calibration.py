@@ -17,7 +17,9 @@ import numpy as np
 
 from sharp_mj import scenes, tasks
 from sharp_mj.arm_options import ARM_RADIUS, ArmGuidePlanner
-from sharp_mj.option_task import HandoverTest, guide_follower_action, make_option_environment
+from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.handover_test import HandoverTest
+from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robots_xml.fetch import Fetch
