@@ -69,9 +69,11 @@ class LearningProfile:
             ``"local"`` observation): used as it is where its evaluation meets the criterion,
             else fine-tuned with the same stopping rule.
         give_up_after: Stop once this many SAC steps have not brought any evaluation to
-            ``give_up_below`` success (``None``: never). A solve plans around an option below
-            its ``min_success`` (0.5) anyway; SAC seldom lifts one from there to the criterion
-            within the step cap, and on a large map those runs are most of the budget.
+            ``give_up_below`` success, or above the success of the policy learning started from
+            (``None``: never). A solve plans around an option below its ``min_success`` (0.5)
+            anyway; SAC seldom lifts one from there to the criterion within the step cap. From a
+            residual start (the follower or the prior) SAC first undoes the policy and seldom gets
+            back past it; on a large map those runs are most of the budget.
         give_up_below: See ``give_up_after``.
     """
 
@@ -379,13 +381,14 @@ def _learn(
         if prof.patience is not None and _since_best_success(history) >= prof.patience:
             stopped = "no_progress"
             break
-        if (
-            prof.give_up_after is not None
-            and steps >= prof.give_up_after
-            and max(success for _, success, _ in history) < prof.give_up_below
-        ):
-            stopped = "no_progress"
-            break
+        if prof.give_up_after is not None and steps >= prof.give_up_after:
+            best_success = max(success for _, success, _ in history)
+            if (
+                best_success < prof.give_up_below
+                or _since_best_success(history) == len(history) - 1
+            ):
+                stopped = "no_progress"
+                break
     assert evaluation is not None
     if stopped != "criterion":
         evaluation = best.restore(model, evaluation)

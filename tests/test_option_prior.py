@@ -295,3 +295,16 @@ def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path)
         initial_model=model(-3.0),
     )  # fmt: skip
     assert kept_on.steps == 300
+
+
+def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path) -> None:
+    _, _, _, train, evaluation, model = _probe(tmp_path)
+
+    # The follower reaches the set in every noiseless episode: no evaluation can beat it, and
+    # with the bar out of reach (threshold above 1) learning stops at the give-up step.
+    small = dict(eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01)
+    prof = profile("fast", give_up_after=100, give_up_below=0.0, **small)
+    given_up = learn_option(train, evaluation, prof, seed=0, initial_model=model(0.0))
+    assert given_up.evaluations[0][1] == 1.0
+    assert given_up.stopped == "no_progress" and given_up.steps == 100
+    assert given_up.evaluation.success_rate == 1.0  # the start, kept
