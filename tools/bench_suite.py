@@ -1,8 +1,11 @@
 """Benchmark the task suite: control steps per second through ``env.step`` per robot (noise,
-controller ticks and dm_control bookkeeping included) and the time to load a 75 x 75 m
-environment (map file, rectangle merging, world compile, physics).
+controller ticks and dm_control bookkeeping included), the same in option episodes (the guide
+follower driving the first centroid options of S1 under the default noise, with the option
+task's reward, termination and handover test: what an option's evaluation costs per step) and
+the time to load a 75 x 75 m environment (map file, rectangle merging, world compile, physics).
 
-Usage: ``python tools/bench_suite.py [--steps 3000] [--repeats 3]``; prints a markdown table.
+Usage: ``python tools/bench_suite.py [--steps 3000] [--repeats 3] [--options 4]``; prints
+markdown tables.
 """
 
 from __future__ import annotations
@@ -13,8 +16,14 @@ import time
 import numpy as np
 
 from sharp_mj import tasks
+from sharp_mj.abstraction import build_abstraction
 from sharp_mj.maps import load_map
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import centroid_options
+from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robots_xml import get_robot
+from sharp_mj.seeding import derive_seed
 from sharp_mj.tasks.builtin import maps_dir
 from sharp_mj.world import build_world, scene_from_map
 
@@ -31,6 +40,35 @@ def control_rate(robot: str, env_name: str, steps: int, seed: int = 0) -> float:
     for a in actions:
         if env.step(a).last():
             env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def option_rate(robot: str, env_name: str, options: int, episodes: int = 5) -> float:
+    """Control steps per second of guide-follower episodes of the first ``options`` centroid
+    options of the map that have a guide."""
+    env = tasks.load(robot, env_name, task_kwargs={"task_id": 0})
+    world = env.physics.world
+    abstraction = build_abstraction(robot=world.robot, env=world.scene.occupancy)
+    planner = PlanarGuidePlanner(abstraction, world.robot, world=world)
+    option_envs = []
+    for option in centroid_options(abstraction, 0.5):
+        guide = planner.plan(option, seed=derive_seed(0, f"guide:{option.id}"))
+        if guide is not None:
+            reward = PseudoReward(option, guide)
+            option_envs.append(
+                make_option_environment(env, abstraction, reward, seed=1, residual=True)
+            )
+        if len(option_envs) == options:
+            break
+    zero = np.zeros(world.robot.dim)
+    steps = 0
+    start = time.perf_counter()
+    for option_env in option_envs:
+        for _ in range(episodes):
+            ts = option_env.reset()
+            while not ts.last():
+                ts = option_env.step(zero)
+                steps += 1
     return steps / (time.perf_counter() - start)
 
 
@@ -51,6 +89,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--options", type=int, default=4, help="options per robot (episodes)")
     args = parser.parse_args()
     print("| robot | env | control steps/s (env.step, median) | physics steps per control step |")
     print("|---|---|---|---|")
@@ -58,6 +97,12 @@ def main() -> None:
         rates = [control_rate(robot, env_name, args.steps, seed=s) for s in range(args.repeats)]
         n_sub = get_robot(robot).n_sub_steps
         print(f"| {robot} | {env_name} | {np.median(rates):,.0f} | {n_sub} |")
+    print()
+    print("| robot | env | control steps/s in option episodes (guide follower, median) |")
+    print("|---|---|---|")
+    for robot in ("point", "husky", "limo"):
+        rates = [option_rate(robot, "s1", args.options) for _ in range(args.repeats)]
+        print(f"| {robot} | s1 | {np.median(rates):,.0f} |")
     print()
     print("| 75 x 75 m map | map file [ms] | merge [ms] | compile [ms] | tasks.load [ms] |")
     print("|---|---|---|---|---|")
