@@ -147,3 +147,31 @@ def test_physics_divergence_ends_the_episode_without_crashing(two_room_yaml) -> 
     assert "BADQVEL" in (e.physics.divergence or "")
     ts = e.step(np.zeros(2))  # the next step starts a new episode
     assert ts.first() and e.physics.divergence is None
+
+
+@pytest.mark.parametrize(("robot", "env"), [("husky", "s1"), ("limo", "s1"), ("fetch", "m1")])
+def test_the_physics_step_equals_dm_controls_legacy_step(robot: str, env: str) -> None:
+    """``RobotPhysics.step`` calls MuJoCo directly; the same controller ticks through
+    dm_control's ``Physics.step`` give the same states and contacts, bit for bit."""
+    from dm_control.mujoco import Physics
+
+    direct, wrapped = _load(robot, env, seed=2), _load(robot, env, seed=2)
+    for e in (direct, wrapped):
+        e.reset()
+    physics = wrapped.physics
+    data = physics.data.ptr
+    rng = np.random.default_rng(0)
+    bound = direct.physics.robot.step_bound
+    for _ in range(25):
+        target = direct.physics.configuration() + rng.uniform(-bound, bound)
+        for e in (direct, wrapped):
+            e.physics.set_target(e.physics.robot.normalize(target))
+        direct.physics.step(physics.robot.n_sub_steps)
+        for _ in range(physics.robot.n_sub_steps // physics.robot.controller_substeps):
+            data.ctrl[:] = physics.binding.control(data, data.userdata[: physics.robot.dim])
+            Physics.step(physics, physics.robot.controller_substeps)
+        a, b = direct.physics.data.ptr, data
+        np.testing.assert_array_equal(a.qpos, b.qpos)
+        np.testing.assert_array_equal(a.qvel, b.qvel)
+        np.testing.assert_array_equal(a.contact.geom[: a.ncon], b.contact.geom[: b.ncon])
+    assert direct.physics.divergence is None
