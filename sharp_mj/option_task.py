@@ -147,8 +147,9 @@ class OptionTask(ReachTask):
         seed: Root seed of the episodes.
         start_configuration: For the initial option, the configuration episodes start from.
         jitter: For the initial option, the real task's start perturbation.
-        residual: Interpret actions as corrections of :func:`~sharp_mj.guide_follower.guide_follower_action`: the
-            intended change is the follower's plus the given one (clipped to the step bound).
+        residual: Interpret actions as corrections of the guide follower
+            (:func:`~sharp_mj.guide_follower.guide_follower_action`): the intended change is the
+            follower's plus the given one (clipped to the step bound).
         arrivals: Physics states (:meth:`RobotPhysics.state`) in which a preceding option
             hands the robot over, moving; see :mod:`sharp_mj.handover`.
         arrival_share: Share of episodes that start from one of ``arrivals`` (drawn uniformly)

@@ -91,18 +91,22 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
     assert result.status == "no_plan" and "no abstract path" in result.reason
 
 
-def test_sac_learns_an_option_from_scratch_with_direct_actions(tmp_path: Path) -> None:
-    """The paper's direct actions (profile ``fast-direct``) on a one-option plan: start and goal
-    in one room, the option learned by SAC from nothing, its composed policy reliable."""
+def _direct_solve(tmp_path: Path, goal: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """A point-robot solve on the three-room map from (1.5, 1.5) with the paper's direct actions
+    (profile ``fast-direct``), 20 executions, no handover checks."""
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     settings = SolveSettings(
         library_dir=tmp_path / "library", executions=20, seed=0, profile="fast-direct",
         handover=False,
     )  # fmt: skip
-    env = tasks.load(
-        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (2.5, 2.5), "seed": 1}
-    )
-    result = Solver(env, settings, abstraction=three_room_abstraction()).solve()
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": goal, "seed": 1})
+    return Solver(env, settings, abstraction=three_room_abstraction()).solve()
+
+
+def test_sac_learns_an_option_from_scratch_with_direct_actions(tmp_path: Path) -> None:
+    """The paper's direct actions on a one-option plan: start and goal in one room, the option
+    learned by SAC from nothing, its composed policy reliable."""
+    result = _direct_solve(tmp_path, (2.5, 2.5))
     assert result.status == "solved", result.reason
     (option,) = result.options_in_plan
     assert result.learning[option]["steps"] > 0
@@ -115,16 +119,7 @@ def test_sac_learns_an_option_from_scratch_with_direct_actions(tmp_path: Path) -
 def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path) -> None:
     """The paper's direct actions (profile ``fast-direct``): every option of a three-option plan
     is learned by SAC (about 12k SAC steps, 5 minutes; the one-option test above covers it)."""
-    path = save_map(three_room_map(), tmp_path / "three.yaml")
-    abstraction = three_room_abstraction()
-    settings = SolveSettings(
-        library_dir=tmp_path / "library", executions=20, seed=0, profile="fast-direct",
-        handover=False,
-    )  # fmt: skip
-    env = tasks.load(
-        "point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5), "seed": 1}
-    )
-    result = Solver(env, settings, abstraction=abstraction).solve()
+    result = _direct_solve(tmp_path, (6.5, 2.5))
     assert result.status == "solved", result.reason
     assert all(result.learning[o]["steps"] > 0 for o in result.options_in_plan)
     assert result.success_rate >= 0.8, result.executions
