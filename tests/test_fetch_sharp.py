@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sharp_mj import scenes, tasks
 from sharp_mj.robots_xml.fetch import Fetch
@@ -16,6 +17,7 @@ from sharp_mj.workspace_abstraction import abstract_workspace
 from sharp_mj.workspace_dataset import opening_label
 
 
+@pytest.mark.timeout(900)
 def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
     """Shelf 0 left to shelf 1 right (task 1) under light noise, small budgets: every option
     comes from its guide and a little learning; the composed policy reaches the goal."""
@@ -26,7 +28,8 @@ def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
     used = np.ones(DEFAULT_GRID.shape, dtype=np.int32)
     label = opening_label(scenes.openings("m1"), used, 1, reachable, occupied)
     abstraction = abstract_workspace(Fetch(), "m1", occupied, reachable, label.astype(np.float32))
-    settings = SolveSettings(budget_s=240.0, executions=10, library_dir=tmp_path / "library")
+    # The solve takes about 110 s alone; the budget leaves room for a loaded CI machine.
+    settings = SolveSettings(budget_s=600.0, executions=10, library_dir=tmp_path / "library")
     result = Solver(env, settings, abstraction=abstraction).solve()
     assert result.status == "solved", result.reason
     assert result.success_rate >= 0.8, result.executions
