@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
 from sharp_mj.composed_policy import Policy
+from sharp_mj.option_evaluation import Evaluator, evaluate
 from sharp_mj.option_policy import LearningProfile, learn_option
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
@@ -124,6 +125,7 @@ def check_handover(
     seed: int,
     deadline: float | None = None,
     on_evaluation: Any = None,
+    evaluator: Evaluator = evaluate,
 ) -> HandoverCheck:
     """Evaluate the successor's ``model`` from ``arrivals``; fine-tune it if it falls short.
 
@@ -138,6 +140,7 @@ def check_handover(
         seed: Root seed of the check.
         deadline: ``time.monotonic()`` value at which fine-tuning stops.
         on_evaluation: Progress callback, as in :func:`learn_option`.
+        evaluator: Runs the evaluations, as in :func:`learn_option`.
     """
     if not arrivals:
         return HandoverCheck(predecessor, successor, 0, None, None, None, math.nan, 0, "", 0.0)
@@ -149,6 +152,7 @@ def check_handover(
         deadline=deadline,
         initial_model=model,
         on_evaluation=on_evaluation,
+        evaluator=evaluator,
     )
     before = learned.evaluations[0][1]
     passed = learned.steps == 0 and learned.stopped == "criterion"

@@ -30,6 +30,7 @@ import torch
 
 from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.option_evaluation import Evaluator, evaluate
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import (
     Evaluation,
@@ -59,11 +60,12 @@ def learn_planned_option(
     deadline: float | None = None,
     recorder: Recorder = NULL_RECORDER,
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
+    evaluator: Evaluator = evaluate,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
     ``initial_model``, e.g. the option prior, or the first of it and ``alternatives`` that meets
-    the criterion, else the best evaluated, when one is given); the profile sets the policy's action (direct or residual) and
-    observation."""
+    the criterion, else the best evaluated, when one is given); the profile sets the policy's
+    action (direct or residual) and observation; ``evaluator`` runs the evaluations."""
     environments = [
         make_option_environment(
             base,
@@ -89,6 +91,7 @@ def learn_planned_option(
         initial_model=initial_model,
         alternatives=alternatives,
         on_evaluation=on_evaluation,
+        evaluator=evaluator,
     )
 
 

@@ -14,24 +14,23 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
 from gymnasium.wrappers import RescaleAction
-from numpy.typing import NDArray
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure as configure_logger
 
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.option_evaluation import Evaluation, Evaluator, evaluate
 from sharp_mj.option_task import OptionTask
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.gym import SharpGymEnv
-from sharp_mj.tasks.reach import Status
 
 TORCH_THREADS = (
     1  # small networks: a second thread gains little and loses a lot when cores are shared
@@ -154,19 +153,6 @@ def profile(name: str, **overrides: Any) -> LearningProfile:
 
 
 @dataclass(frozen=True)
-class Evaluation:
-    """Result of evaluating a policy on ``episodes`` noisy episodes."""
-
-    episodes: int
-    success_rate: float
-    mean_return: float
-    mean_steps: float  # over successful episodes; nan if none succeeded
-    statuses: dict[str, int]
-    # The physics state at the end of each successful episode: where the policy hands over.
-    arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
-
-
-@dataclass(frozen=True)
 class LearningResult:
     """A learned option policy and how it was learned."""
 
@@ -181,37 +167,6 @@ class LearningResult:
 
 def _gym(env: SharpEnvironment) -> RescaleAction:
     return RescaleAction(SharpGymEnv(env), np.float64(-1.0), np.float64(1.0))
-
-
-def evaluate(model: SAC | Any, env: SharpEnvironment, episodes: int) -> Evaluation:
-    """Run ``episodes`` episodes of the deterministic policy (actions in [-1, 1])."""
-    scale = env.physics.robot.step_bound
-    returns: list[float] = []
-    steps: list[int] = []
-    statuses: dict[str, int] = {}
-    arrivals: list[NDArray[np.float64]] = []
-    for _ in range(episodes):
-        ts = env.reset()
-        total = 0.0
-        while not ts.last():
-            action, _ = model.predict(ts.observation["observation"], deterministic=True)
-            ts = env.step(np.asarray(action, dtype=float) * scale)
-            total += float(ts.reward)
-        status = env.status.value
-        statuses[status] = statuses.get(status, 0) + 1
-        returns.append(total)
-        if env.status is Status.REACHED_GOAL:
-            steps.append(env.steps)
-            arrivals.append(env.physics.state())
-    success = statuses.get(Status.REACHED_GOAL.value, 0) / episodes
-    return Evaluation(
-        episodes,
-        success,
-        float(np.mean(returns)),
-        float(np.mean(steps)) if steps else math.nan,
-        statuses,
-        tuple(arrivals),
-    )
 
 
 def _met(prof: LearningProfile, ev: Evaluation) -> bool:
@@ -265,6 +220,7 @@ def learn_option(
     initial_model: SAC | None = None,
     alternatives: Sequence[SAC] = (),
     on_evaluation: Any = None,
+    evaluator: Evaluator = evaluate,
 ) -> LearningResult:
     """Learn a policy for the option of ``train_env``.
 
@@ -280,13 +236,15 @@ def learn_option(
             until one meets the criterion (that one is used as it is); when none does,
             learning goes on from the best evaluated one (``LearningResult.start`` says which).
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
+        evaluator: Runs the evaluations (:func:`~sharp_mj.option_evaluation.evaluate`, or an
+            :class:`~sharp_mj.option_evaluation.EvaluationPool`: the same result, on more cores).
     """
     torch.manual_seed(seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)
     try:
         starts = [] if initial_model is None else [initial_model, *alternatives]
-        return _learn(train_env, eval_env, prof, seed, deadline, starts, on_evaluation)
+        return _learn(train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator)
     finally:
         torch.set_num_threads(threads)
 
@@ -299,6 +257,7 @@ def _learn(
     deadline: float | None,
     starts: list[SAC],
     on_evaluation: Any,
+    evaluate: Evaluator,
 ) -> LearningResult:
     gym_env = _gym(train_env)
     start = time.monotonic()

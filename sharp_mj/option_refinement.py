@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from sharp_mj.composed_policy import Stage
 from sharp_mj.events import GuideComputed, Recorder
 from sharp_mj.handover import ARRIVALS, arrival_states, check_handover
+from sharp_mj.option_evaluation import Evaluator, evaluate
 from sharp_mj.option_guide import Guide, GuidePlanner
 from sharp_mj.option_learning import (
     LearningJob,
@@ -89,6 +90,7 @@ class OptionRefiner:
         recorder: Receives the events of learning and evaluation episodes.
         progress: Called with one-line progress messages.
         prior: The option prior every new option starts from (``None``: from scratch).
+        evaluator: Runs the evaluations of options and handovers (in this process by default).
     """
 
     def __init__(
@@ -104,8 +106,10 @@ class OptionRefiner:
         recorder: Recorder,
         progress: Callable[[str], None],
         prior: Path | None = None,
+        evaluator: Evaluator = evaluate,
     ) -> None:
         self.env = env
+        self.evaluator = evaluator
         self.abstraction = abstraction
         self.library = library
         self.guides = guides
@@ -323,6 +327,7 @@ class OptionRefiner:
                 seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
                 deadline=self.clock.deadline,
                 on_evaluation=report,
+                evaluator=self.evaluator,
             )
         finally:
             self.clock.timed("handover", t)
@@ -366,6 +371,7 @@ class OptionRefiner:
                 deadline=self.clock.deadline,
                 recorder=self.recorder,
                 on_evaluation=report,
+                evaluator=self.evaluator,
             )
         finally:
             self.clock.timed("learning", t)

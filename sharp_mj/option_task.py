@@ -206,6 +206,7 @@ class OptionTask(ReachTask):
         self._clear = None if start_configuration is not None else handover.clear  # sampled starts
         self._handover = None if option.kind == "final" else handover
         self._residual = bool(residual)
+        self._start_configuration = None if start_configuration is None else start.copy()
         self._arrivals = tuple(np.array(a, dtype=float) for a in arrivals)
         self._arrival_share = float(arrival_share)
         self._pending_state: NDArray[np.float64] | None = None
@@ -241,6 +242,19 @@ class OptionTask(ReachTask):
     @property
     def observation(self) -> str:
         return self._observation
+
+    def environment_kwargs(self) -> dict[str, Any]:
+        """What :func:`make_option_environment` needs besides the base environment and the
+        abstraction to build this task again (another process's copy runs the same episodes)."""
+        return {
+            "reward": self._reward_fn,
+            "seed": self.seed,
+            "start_configuration": self._start_configuration,
+            "residual": self._residual,
+            "arrivals": self._arrivals,
+            "arrival_share": self._arrival_share,
+            "observation": self._observation,
+        }
 
     def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
         if self._residual or self._observation != "paper":

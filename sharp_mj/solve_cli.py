@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -89,6 +90,12 @@ def register(subparsers: Any) -> None:
         help="processes that learn the options of a plan concurrently",
     )
     p.add_argument(
+        "--eval-workers",
+        default="auto",
+        help="worker processes that run part of each evaluation's episodes "
+        "(auto: one fewer than the available cores, at most 3; 0: none)",
+    )
+    p.add_argument(
         "--backend",
         choices=("local", "ray"),
         default="local",
@@ -125,6 +132,20 @@ def _task_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return kwargs
 
 
+def _evaluation_workers(value: str) -> int:
+    """``--eval-workers``: a count, or ``auto`` (one fewer than this process's cores, at most 3:
+    this process runs a share of every evaluation too)."""
+    if value == "auto":
+        return max(0, min(3, len(os.sched_getaffinity(0)) - 1))
+    try:
+        n = int(value)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise TaskError(f"--eval-workers must be 'auto' or a count >= 0, got {value!r}")
+    return n
+
+
 def run(args: argparse.Namespace) -> int:
     from sharp_mj import tasks
     from sharp_mj.methods import solve
@@ -140,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         raise TaskError(f"--failure-cost must not be negative, got {args.failure_cost}")
     if args.workers < 1:
         raise TaskError(f"--workers must be at least 1, got {args.workers}")
+    evaluation_workers = _evaluation_workers(args.eval_workers)
     settings = SolveSettings(
         options=args.options,
         radius=args.radius,
@@ -150,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
         min_success=args.min_success,
         handover=not args.no_handover,
         workers=args.workers,
+        evaluation_workers=evaluation_workers,
         backend=args.backend,
         ray_address=args.address,
         failure_cost=args.failure_cost,

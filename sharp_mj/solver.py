@@ -16,6 +16,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,7 @@ from sharp_mj.events import (
 from sharp_mj.exceptions import TaskError
 from sharp_mj.handover_test import HandoverTest
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.option_evaluation import EvaluationPool, Evaluator, evaluate
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
 from sharp_mj.option_policy import profile
@@ -98,6 +100,10 @@ class SolveSettings:
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
         prior: The option prior for a profile that starts options from one (``None``: the
             robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
+        evaluation_workers: Worker processes that run part of each evaluation's episodes
+            (:class:`~sharp_mj.option_evaluation.EvaluationPool`; the evaluations are the same
+            as in one process). 0: every episode here. Planar robots only: an arm's handover
+            test holds the guide planner's targets, which a worker does not have.
         backend: Where ``workers`` learn: ``"local"`` processes or ``"ray"`` (the ``ray``
             extra; a local Ray with ``workers`` CPUs, or the cluster at ``ray_address``).
         ray_address: Address of a running Ray cluster, with ``backend="ray"``.
@@ -117,6 +123,7 @@ class SolveSettings:
     min_success: float = 0.5
     handover: bool = True
     workers: int = 1
+    evaluation_workers: int = 0
     failure_cost: float = 1000.0
     prior: Path | None = None
     backend: str = "local"
@@ -169,7 +176,7 @@ class Solver:
 
     # -- the algorithm -----------------------------------------------------------------------
     def solve(self) -> SolveResult:
-        self.clock = clock = Clock(self.settings.budget_s)
+        self.clock = Clock(self.settings.budget_s)
         world = self.env.physics.world
         occupancy = world.scene.occupancy
         arm = self.robot.kind == "arm"
@@ -211,6 +218,18 @@ class Solver:
         options = synthesize_options(abstraction, self.settings.options, self.radius)
         self.clock.timed("options", t)
         self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
+        with ExitStack() as stack:
+            evaluator: Evaluator = evaluate
+            if self.settings.evaluation_workers > 0 and not arm:
+                evaluator = stack.enter_context(
+                    EvaluationPool(self.env, abstraction, workers=self.settings.evaluation_workers)
+                )
+            return self._solve(abstraction, options, evaluator)
+
+    def _solve(
+        self, abstraction: AnyAbstraction, options: list[Option], evaluator: Evaluator
+    ) -> SolveResult:
+        clock = self.clock
         self.refiner = OptionRefiner(
             env=self.env,
             abstraction=abstraction,
@@ -222,6 +241,7 @@ class Solver:
             recorder=self.recorder,
             progress=self.progress,
             prior=self.prior,
+            evaluator=evaluator,
         )
         method = "sharp-prior" if self.profile.prior else "sharp"
         result = SolveResult(status="running", method=method)

@@ -94,6 +94,16 @@ class SharpEnvironment(control.Environment):
         self._kind = kind
         self._option_id = option_id
 
+    @property
+    def recorder(self) -> Recorder:
+        """Where the events of the following episodes go."""
+        return self._recorder
+
+    @property
+    def episode_labels(self) -> tuple[EpisodeKind, str | None]:
+        """The kind and option id the following episodes are recorded with."""
+        return self._kind, self._option_id
+
     def set_option(self, option_id: str | None) -> None:
         """Label the following steps with ``option_id`` (the composed policy's active option)."""
         if option_id != self._option_id and self._episode is not None and option_id is not None:

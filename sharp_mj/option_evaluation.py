@@ -1,0 +1,232 @@
+"""Evaluating option policies: noisy episodes of the deterministic policy, here or on workers.
+
+An option's evaluation is ``episodes`` episodes of its deterministic policy under the task's
+control noise (:func:`evaluate`). Episode ``k`` of an option task draws its start and its noise
+from its own seeds (``EpisodeSeeds(seed, k)``), so the episodes of one evaluation are independent
+of each other and of who runs them. :class:`EvaluationPool` uses that: it runs some of an
+evaluation's episodes in worker processes, the rest here, and puts the outcomes together in
+episode order, so the :class:`Evaluation` equals the one :func:`evaluate` gives alone, arrivals
+included. Learning an option is mostly evaluations (20 episodes per candidate policy and per
+handover), and a solve learns in one process, so a second core otherwise sits idle.
+
+Workers rebuild the base task from its description (as :func:`sharp_mj.tasks.load` takes it) and
+an option task from :meth:`~sharp_mj.option_task.OptionTask.environment_kwargs`, run one torch
+thread each, and are used once they have started (until then this process runs every episode).
+Episodes a worker runs while a recording is on are recorded there and replayed into this
+process's recorder, each as one complete episode, after the episodes run here.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import pickle
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from sharp_mj.events import Event, EventSink, Recorder
+from sharp_mj.option_task import OptionTask, StateAbstraction, make_option_environment
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.reach import Status
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of evaluating a policy on ``episodes`` noisy episodes."""
+
+    episodes: int
+    success_rate: float
+    mean_return: float
+    mean_steps: float  # over successful episodes; nan if none succeeded
+    statuses: dict[str, int]
+    # The physics state at the end of each successful episode: where the policy hands over.
+    arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """How one evaluation episode ended (``arrival``: the final physics state on success)."""
+
+    status: str
+    steps: int
+    total_reward: float
+    arrival: NDArray[np.float64] | None = field(default=None, repr=False)
+
+
+# What learning calls to evaluate a policy: ``evaluator(model, env, episodes)``.
+Evaluator = Callable[[Any, SharpEnvironment, int], Evaluation]
+
+
+def run_episode(model: Any, env: SharpEnvironment) -> EpisodeOutcome:
+    """One episode of the deterministic policy (``model.predict``, actions in [-1, 1])."""
+    scale = env.physics.robot.step_bound
+    ts = env.reset()
+    total = 0.0
+    while not ts.last():
+        action, _ = model.predict(ts.observation["observation"], deterministic=True)
+        ts = env.step(np.asarray(action, dtype=float) * scale)
+        total += float(ts.reward)
+    reached = env.status is Status.REACHED_GOAL
+    return EpisodeOutcome(
+        env.status.value, env.steps, total, env.physics.state() if reached else None
+    )
+
+
+def summarize(outcomes: Sequence[EpisodeOutcome]) -> Evaluation:
+    """The :class:`Evaluation` of ``outcomes``, in episode order."""
+    statuses: dict[str, int] = {}
+    for o in outcomes:
+        statuses[o.status] = statuses.get(o.status, 0) + 1
+    reached = [o for o in outcomes if o.status == Status.REACHED_GOAL.value]
+    return Evaluation(
+        len(outcomes),
+        len(reached) / len(outcomes) if outcomes else 0.0,
+        float(np.mean([o.total_reward for o in outcomes])) if outcomes else math.nan,
+        float(np.mean([o.steps for o in reached])) if reached else math.nan,
+        statuses,
+        tuple(o.arrival for o in reached if o.arrival is not None),
+    )
+
+
+def evaluate(model: Any, env: SharpEnvironment, episodes: int) -> Evaluation:
+    """Run ``episodes`` episodes of the deterministic policy (actions in [-1, 1])."""
+    return summarize([run_episode(model, env) for _ in range(episodes)])
+
+
+class EvaluationPool:
+    """Evaluations of option policies split between this process and ``workers`` processes.
+
+    Args:
+        base: The real task (its ``description`` rebuilds it in a worker).
+        abstraction: The abstraction of its option tasks.
+        workers: Worker processes (at least 1).
+
+    Use it as an :data:`Evaluator` (``pool(model, env, episodes)``); close it, or use it as a
+    context manager. Environments that are not option tasks are evaluated here.
+    """
+
+    def __init__(
+        self, base: SharpEnvironment, abstraction: StateAbstraction, *, workers: int
+    ) -> None:
+        if workers < 1:
+            raise ValueError(f"an evaluation pool needs at least 1 worker, got {workers}")
+        self.workers = workers
+        self.episodes_here = 0  # episodes of evaluations that ran in this process
+        self.episodes_on_workers = 0
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_start_worker,
+            initargs=(dict(base.description), abstraction),
+        )
+        # One no-op per worker: once one has run, a worker has finished starting. (A worker that
+        # starts first may run two; then a share may wait for a worker that runs another.)
+        self._ready = [self._pool.submit(os.getpid) for _ in range(workers)]
+
+    def ready_workers(self) -> int:
+        """Workers taken to have started (shares are given to that many)."""
+        return sum(f.done() and f.exception() is None for f in self._ready)
+
+    def __call__(self, model: Any, env: SharpEnvironment, episodes: int) -> Evaluation:
+        helpers = self.ready_workers()
+        task = env.task
+        if helpers == 0 or episodes < 2 or not isinstance(task, OptionTask):
+            self.episodes_here += episodes
+            return evaluate(model, env, episodes)
+        first = task.next_episode
+        shares = min(helpers + 1, episodes)
+        indices = list(range(first, first + episodes))
+        recording = env.recorder.active
+        request = pickle.dumps(
+            (
+                dict(env.description),
+                task.environment_kwargs(),
+                getattr(model, "policy", model),
+                env.episode_labels if recording else None,
+            )
+        )
+        futures: list[tuple[list[int], Future]] = [
+            (indices[k::shares], self._pool.submit(_run_share, request, indices[k::shares]))
+            for k in range(1, shares)
+        ]
+        outcomes: dict[int, EpisodeOutcome] = {}
+        for k in indices[0::shares]:
+            task.set_next_episode(k)
+            outcomes[k] = run_episode(model, env)
+        for share, future in futures:
+            results, events = future.result()
+            outcomes.update(zip(share, results, strict=True))
+            if recording:
+                _replay_events(env.recorder, events)
+        task.set_next_episode(first + episodes)
+        self.episodes_on_workers += episodes - len(indices[0::shares])
+        self.episodes_here += len(indices[0::shares])
+        return summarize([outcomes[k] for k in indices])
+
+    def close(self) -> None:
+        """Stop the workers."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> EvaluationPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _Collect(EventSink):
+    def __init__(self) -> None:
+        self.events: list[Event] = []
+
+    def handle(self, event: Event) -> None:
+        self.events.append(event)
+
+
+def _replay_events(recorder: Recorder, events: Sequence[Event]) -> None:
+    """Emit a worker's recorded episodes with episode indices of ``recorder``'s run."""
+    index: dict[int, int] = {}
+    for event in events:
+        old = getattr(event, "episode", None)
+        if old is None:
+            recorder.emit(event)
+            continue
+        if old not in index:
+            index[old] = recorder.next_episode("evaluation")[0]
+        recorder.emit(replace(event, episode=index[old]))  # type: ignore[type-var]
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(description: dict[str, Any], abstraction: StateAbstraction) -> None:
+    from sharp_mj import tasks
+
+    torch.set_num_threads(1)
+    _WORKER["base"] = tasks.load(
+        description["robot"], description["env"], task_kwargs=description.get("task_kwargs") or {}
+    )
+    _WORKER["abstraction"] = abstraction
+
+
+def _run_share(request: bytes, indices: list[int]) -> tuple[list[EpisodeOutcome], list[Event]]:
+    description, kwargs, policy, labels = pickle.loads(request)
+    env = make_option_environment(
+        _WORKER["base"], _WORKER["abstraction"], description=description, **kwargs
+    )
+    sink = _Collect()
+    if labels is not None:
+        env.set_recorder(Recorder([sink]), kind=labels[0], option_id=labels[1])
+    task = env.task
+    assert isinstance(task, OptionTask)
+    outcomes = []
+    for k in indices:
+        task.set_next_episode(k)
+        outcomes.append(run_episode(policy, env))
+    return outcomes, sink.events

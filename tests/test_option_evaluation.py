@@ -1,0 +1,164 @@
+"""An evaluation split over worker processes equals the same evaluation in one process."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sharp_mj import tasks
+from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
+from sharp_mj.exceptions import TaskError
+from sharp_mj.maps import save_map
+from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate
+from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_policy import profile
+from sharp_mj.option_pool import Follower
+from sharp_mj.option_prior import load_prior, prior_path
+from sharp_mj.option_task import make_option_environment
+from sharp_mj.options import centroid_options
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.solve_cli import _evaluation_workers
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+
+class ListSink(EventSink):
+    def __init__(self) -> None:
+        self.events: list[Event] = []
+
+    def handle(self, event: Event) -> None:
+        self.events.append(event)
+
+
+def _same(a: Evaluation, b: Evaluation) -> bool:
+    return (
+        a == b
+        and len(a.arrivals) == len(b.arrivals)
+        and all(np.array_equal(x, y) for x, y in zip(a.arrivals, b.arrivals, strict=True))
+    )
+
+
+@pytest.fixture(scope="module")
+def option_setup(tmp_path_factory: pytest.TempPathFactory):
+    path = save_map(three_room_map(), tmp_path_factory.mktemp("map") / "three.yaml")
+    base = tasks.load(
+        "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": 1.0}
+    )
+    abstraction = three_room_abstraction()
+    option = centroid_options(abstraction, 0.5)[0]
+    guide = PlanarGuidePlanner(abstraction, base.physics.robot).plan(option, seed=0)
+    assert guide is not None
+    return base, abstraction, PseudoReward(option, guide, variant="potential")
+
+
+def _ready(pool: EvaluationPool) -> EvaluationPool:
+    deadline = time.monotonic() + 120
+    while pool.ready_workers() < pool.workers:
+        assert time.monotonic() < deadline, "the evaluation workers did not start"
+        time.sleep(0.1)
+    return pool
+
+
+@pytest.mark.timeout(300)
+def test_an_evaluation_on_workers_equals_the_evaluation_in_one_process(option_setup) -> None:
+    base, abstraction, reward = option_setup
+    prior = load_prior(prior_path("point"))
+    models = {"prior": prior, "follower": Follower(base.physics.robot.dim)}
+    with _ready(EvaluationPool(base, abstraction, workers=2)) as pool:
+        for name, model in models.items():
+            here, split = (
+                make_option_environment(
+                    base, abstraction, reward, seed=3, residual=True, observation="local"
+                )
+                for _ in range(2)
+            )
+            for _ in range(2):  # the second evaluation goes on with the next episodes
+                alone, shared = evaluate(model, here, 7), pool(model, split, 7)
+                assert _same(alone, shared), name
+                assert alone.success_rate > 0.0  # episodes that reach hand over their states
+                assert split.task.next_episode == here.task.next_episode
+        assert here.task.next_episode == 14
+        assert pool.episodes_here + pool.episodes_on_workers == 28
+        assert pool.episodes_on_workers >= 14  # two of every three episodes, once both started
+
+
+@pytest.mark.timeout(300)
+def test_episodes_run_on_workers_are_recorded_here_in_full(option_setup) -> None:
+    base, abstraction, reward = option_setup
+    model = Follower(base.physics.robot.dim)
+    sinks = []
+    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
+        for run in (evaluate, pool):
+            sink = ListSink()
+            env = make_option_environment(base, abstraction, reward, seed=5, residual=True)
+            env.set_recorder(Recorder([sink]), kind="evaluation", option_id=reward.option.id)
+            run(model, env, 4)
+            sinks.append(sink)
+        assert pool.episodes_on_workers == 2
+    alone, shared = sinks
+    for sink in sinks:
+        started = [e for e in sink.events if isinstance(e, EpisodeStarted)]
+        assert sorted(e.episode for e in started) == [0, 1, 2, 3]
+        assert {e.kind for e in started} == {"evaluation"}
+        assert {e.option_id for e in started} == {reward.option.id}
+
+    def episodes(events: list[Event]) -> dict[int, list[Event]]:
+        """Each episode's events, keyed by its episode seeds, the episode index left out."""
+        starts = {e.episode: e.seeds.episode for e in events if isinstance(e, EpisodeStarted)}
+        out: dict[int, list[Event]] = {}
+        for e in events:
+            if isinstance(e, EpisodeStarted | StepTaken | EpisodeEnded):
+                out.setdefault(starts[e.episode], []).append(e)
+        return out
+
+    a, b = episodes(alone.events), episodes(shared.events)
+    assert sorted(a) == sorted(b) == [0, 1, 2, 3]
+    for k in a:
+        assert len(a[k]) == len(b[k]) > 2
+        for x, y in zip(a[k], b[k], strict=True):
+            assert type(x) is type(y)
+            if isinstance(x, StepTaken):
+                np.testing.assert_array_equal(x.qpos, y.qpos)
+                assert x.reward == y.reward
+            if isinstance(x, EpisodeEnded):
+                assert (x.status, x.steps, x.total_reward) == (y.status, y.steps, y.total_reward)
+
+
+def test_eval_workers_takes_a_count_or_auto() -> None:
+    assert _evaluation_workers("0") == 0
+    assert _evaluation_workers("2") == 2
+    assert 0 <= _evaluation_workers("auto") <= 3
+    for bad in ("-1", "two", "1.5"):
+        with pytest.raises(TaskError, match="--eval-workers"):
+            _evaluation_workers(bad)
+    with pytest.raises(ValueError, match="at least 1 worker"):
+        EvaluationPool(None, None, workers=0)  # type: ignore[arg-type]
+
+
+def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
+    option_setup, tmp_path: Path
+) -> None:
+    from sharp_mj.option_learning import learn_planned_option
+
+    base, abstraction, reward = option_setup
+    prof = profile(
+        "fast-direct", eval_episodes=4, eval_every=150, max_steps=300, warmup_steps=100,
+        threshold=1.01,
+    )  # fmt: skip
+    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
+        results = [
+            learn_planned_option(base, abstraction, reward, prof=prof, seed=4, evaluator=e)
+            for e in (evaluate, pool)
+        ]
+        assert pool.episodes_on_workers == 4  # half of each of the two evaluations
+    alone, shared = results
+    assert alone.evaluations == shared.evaluations
+    assert alone.steps == shared.steps == 300
+    for a, b in zip(
+        alone.model.policy.state_dict().values(),
+        shared.model.policy.state_dict().values(),
+        strict=True,
+    ):
+        assert np.array_equal(a.numpy(), b.numpy())
