@@ -199,7 +199,7 @@ def _replay_events(recorder: Recorder, events: Sequence[Event]) -> None:
             continue
         if old not in index:
             index[old] = recorder.next_episode("evaluation")[0]
-        recorder.emit(replace(event, episode=index[old]))  # type: ignore[type-var]
+        recorder.emit(replace(event, episode=index[old]))  # type: ignore[arg-type]
 
 
 _WORKER: dict[str, Any] = {}

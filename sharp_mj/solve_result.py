@@ -46,6 +46,9 @@ class SolveResult:
     stage_times_s: dict[str, float] = field(default_factory=dict)
     learning: dict[str, dict[str, Any]] = field(default_factory=dict)
     handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # With evaluation workers: the evaluation episodes of options and handovers run here and on
+    # the workers (executions of the composed policy not included).
+    evaluation_episodes: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)

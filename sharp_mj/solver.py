@@ -219,12 +219,19 @@ class Solver:
         self.clock.timed("options", t)
         self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
         with ExitStack() as stack:
-            evaluator: Evaluator = evaluate
+            pool: EvaluationPool | None = None
             if self.settings.evaluation_workers > 0 and not arm:
-                evaluator = stack.enter_context(
-                    EvaluationPool(self.env, abstraction, workers=self.settings.evaluation_workers)
+                pool = EvaluationPool(
+                    self.env, abstraction, workers=self.settings.evaluation_workers
                 )
-            return self._solve(abstraction, options, evaluator)
+                stack.enter_context(pool)
+            result = self._solve(abstraction, options, evaluate if pool is None else pool)
+            if pool is not None:
+                result.evaluation_episodes = {
+                    "here": pool.episodes_here,
+                    "on_workers": pool.episodes_on_workers,
+                }
+            return result
 
     def _solve(
         self, abstraction: AnyAbstraction, options: list[Option], evaluator: Evaluator

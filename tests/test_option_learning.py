@@ -95,14 +95,23 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
         learn_concurrently(setup, jobs, workers=2, backend="dask")
 
 
-def test_the_solver_learns_a_plan_on_two_processes_as_on_one(tmp_path: Path) -> None:
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize(
+    ("workers", "evaluation_workers"), [(2, 0), (1, 1)], ids=["learning", "evaluation"]
+)
+def test_the_solver_learns_a_plan_on_two_processes_as_on_one(
+    tmp_path: Path, workers: int, evaluation_workers: int
+) -> None:
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     kwargs = {"start": (1.5, 1.5), "goal": (10.5, 2.5), "seed": 1}
     results, libraries = [], []
-    for workers in (1, 2):
+    for k, (n, m) in enumerate([(1, 0), (workers, evaluation_workers)]):
         settings = SolveSettings(
-            library_dir=tmp_path / f"library{workers}", executions=5, workers=workers
+            library_dir=tmp_path / f"library{k}",
+            executions=5,
+            workers=n,
+            evaluation_workers=m,
         )
         env = tasks.load("point", path, task_kwargs=kwargs)
         solver = Solver(env, settings, abstraction=abstraction)
@@ -110,6 +119,8 @@ def test_the_solver_learns_a_plan_on_two_processes_as_on_one(tmp_path: Path) -> 
         libraries.append(solver.library)
     sequential, parallel = results
     assert sequential.status == parallel.status == "solved"
+    if evaluation_workers:
+        assert parallel.evaluation_episodes["on_workers"] > 0
     assert parallel.options_learned == sequential.options_learned  # the same, in plan order
     assert not parallel.options_reused
     assert [e["success"] for e in parallel.executions] == [
