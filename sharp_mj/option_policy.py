@@ -74,6 +74,11 @@ class LearningProfile:
             residual start (the follower or the prior) SAC first undoes the policy and seldom gets
             back past it; on a large map those runs are most of the budget.
         give_up_below: See ``give_up_after``.
+        hopeless_below: No SAC at all from a starting policy (the follower, the prior, a
+            pair's successor) that evaluates below this success (``None``: always learn): in
+            every measured run SAC took none of the Husky's options that started below 25 %
+            even to 50 % within 4k steps (docs/option_learning.md), which a solve then plans
+            around anyway.
     """
 
     name: str
@@ -96,6 +101,7 @@ class LearningProfile:
     prior: bool = False
     give_up_after: int | None = None
     give_up_below: float = 0.5
+    hopeless_below: float | None = None
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -134,12 +140,13 @@ PROFILES: dict[str, LearningProfile] = {
         max_steps=30_000,
         patience=5,
         give_up_after=4000,
+        hopeless_below=0.25,
     ),
 }
 # ``fast`` with the paper's direct actions: the comparison point for the residual policies
 # (learned from nothing, so not given up early).
 PROFILES["fast-direct"] = replace(
-    PROFILES["fast"], name="fast-direct", action="direct", give_up_after=None
+    PROFILES["fast"], name="fast-direct", action="direct", give_up_after=None, hopeless_below=None
 )
 # ``fast``, every option starting from the robot's option prior.
 PROFILES["prior"] = replace(PROFILES["fast"], name="prior", observation="local", prior=True)
@@ -305,9 +312,15 @@ def _learn(
     if evaluation is None and prof.action == "residual":
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
     met_already = evaluation is not None and _met(prof, evaluation)
-    if prof.warmup == "guided" and not met_already:
+    hopeless = (
+        evaluation is not None
+        and not met_already
+        and prof.hopeless_below is not None
+        and evaluation.success_rate < prof.hopeless_below
+    )
+    if prof.warmup == "guided" and not (met_already or hopeless):
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
-    if initial_model is not None and not met_already:
+    if initial_model is not None and not (met_already or hopeless):
         settle(model, prof.batch_size)
     history: list[tuple[int, float, float]] = []
     steps = 0
@@ -316,9 +329,10 @@ def _learn(
         history.append((0, evaluation.success_rate, evaluation.mean_return))
         if on_evaluation is not None:
             on_evaluation(0, evaluation)
-        if _met(prof, evaluation):
+        if met_already or hopeless:
+            stopped = "criterion" if met_already else "no_progress"
             return LearningResult(
-                model, evaluation, 0, time.monotonic() - start, tuple(history), "criterion", chosen
+                model, evaluation, 0, time.monotonic() - start, tuple(history), stopped, chosen
             )
     best = _Best(model, evaluation)
     while steps < prof.max_steps:

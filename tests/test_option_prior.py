@@ -283,7 +283,10 @@ def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
     _, _, _, train, evaluation, model = _probe(tmp_path)
 
-    small = dict(eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01)
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01,
+        hopeless_below=None,
+    )  # fmt: skip
     given_up = learn_option(
         train, evaluation, profile("fast", give_up_after=100, **small), seed=0,
         initial_model=model(-3.0),
@@ -295,6 +298,26 @@ def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path)
         initial_model=model(-3.0),
     )  # fmt: skip
     assert kept_on.steps == 300
+
+
+def test_no_sac_runs_from_a_start_below_the_hopeless_bar(tmp_path: Path) -> None:
+    _, _, _, train, evaluation, model = _probe(tmp_path)
+
+    # The stuck start evaluates at 0 %: below the fast profile's 25 % no SAC step runs (nor
+    # the warm-up); without the bar SAC starts from it.
+    small = dict(eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01)
+    assert profile("fast").hopeless_below == 0.25
+    hopeless = learn_option(train, evaluation, profile("fast", **small), seed=0,
+                            initial_model=model(-3.0))  # fmt: skip
+    assert hopeless.stopped == "no_progress" and hopeless.steps == 0
+    assert hopeless.evaluations == ((0, 0.0, hopeless.evaluation.mean_return),)
+    tried = learn_option(train, evaluation, profile("fast", hopeless_below=None, **small), seed=0,
+                         initial_model=model(-3.0))  # fmt: skip
+    assert tried.steps == 100
+    # A start at the bar or above is learned from: the follower passes 100 %, but not 1.01.
+    above = learn_option(train, evaluation, profile("fast", hopeless_below=1.0, **small), seed=0,
+                         initial_model=model(0.0))  # fmt: skip
+    assert above.steps == 100
 
 
 def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path) -> None:
