@@ -22,8 +22,9 @@ import math
 import multiprocessing
 import os
 import pickle
+import warnings
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -120,6 +121,7 @@ class EvaluationPool:
         self.workers = workers
         self.episodes_here = 0  # episodes of evaluations that ran in this process
         self.episodes_on_workers = 0
+        self._broken = False
         self._pool = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
@@ -131,7 +133,10 @@ class EvaluationPool:
         self._ready = [self._pool.submit(os.getpid) for _ in range(workers)]
 
     def ready_workers(self) -> int:
-        """Workers taken to have started (shares are given to that many)."""
+        """Workers taken to have started (shares are given to that many; none once a worker
+        has died)."""
+        if self._broken:
+            return 0
         return sum(f.done() and f.exception() is None for f in self._ready)
 
     def __call__(self, model: Any, env: SharpEnvironment, episodes: int) -> Evaluation:
@@ -152,22 +157,42 @@ class EvaluationPool:
                 env.episode_labels if recording else None,
             )
         )
-        futures: list[tuple[list[int], Future]] = [
-            (indices[k::shares], self._pool.submit(_run_share, request, indices[k::shares]))
-            for k in range(1, shares)
-        ]
+        futures: list[tuple[list[int], Future | None]] = []
+        for k in range(1, shares):
+            try:
+                future = self._pool.submit(_run_share, request, indices[k::shares])
+            except BrokenExecutor:  # submitting after a worker died
+                future = None
+            futures.append((indices[k::shares], future))
         outcomes: dict[int, EpisodeOutcome] = {}
+        ran_elsewhere = 0
         for k in indices[0::shares]:
             task.set_next_episode(k)
             outcomes[k] = run_episode(model, env)
         for share, future in futures:
-            results, events = future.result()
+            try:
+                if future is None:
+                    raise BrokenExecutor
+                results, events = future.result()
+            except BrokenExecutor:  # a worker died (killed, out of memory): run its share here
+                if not self._broken:
+                    warnings.warn(
+                        "an evaluation worker stopped; evaluating in this process from now on",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
+                self._broken = True
+                for k in share:
+                    task.set_next_episode(k)
+                    outcomes[k] = run_episode(model, env)
+                continue
             outcomes.update(zip(share, results, strict=True))
+            ran_elsewhere += len(share)
             if recording:
                 _replay_events(env.recorder, events)
         task.set_next_episode(first + episodes)
-        self.episodes_on_workers += episodes - len(indices[0::shares])
-        self.episodes_here += len(indices[0::shares])
+        self.episodes_on_workers += ran_elsewhere
+        self.episodes_here += episodes - ran_elsewhere
         return summarize([outcomes[k] for k in indices])
 
     def close(self) -> None:

@@ -131,6 +131,7 @@ class OptionRefiner:
         # evaluation's successful episodes (its own policy's), which a handover check from it
         # takes instead of running the policy again.
         self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
+        self._guides: dict[str, Guide] = {}  # planned in this solve, not yet learned
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
@@ -188,8 +189,24 @@ class OptionRefiner:
             observation=self._observation,
         )
 
+    def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
+        """Plan the guides of the chain's options that the library lacks, before any of them is
+        learned, and return those that have none (recorded infeasible): a plan through one is
+        replaced before options are learned for it (on L1 task 0, the 19th of 20 options had no
+        guide, found after 700 s of learning the 18 before it)."""
+        missing = []
+        for option in chain:
+            if option.id in self.library or option.id in self._guides:
+                continue
+            self.clock.check()
+            if self._guide(option, result) is None:
+                missing.append(option)
+        return missing
+
     def _guide(self, option: Option, result: SolveResult) -> Guide | None:
         """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
+        if option.id in self._guides:
+            return self._guides[option.id]
         t = time.monotonic()
         guide = self.guides.plan(option, seed=derive_seed(self.settings.seed, f"guide:{option.id}"))
         self.clock.timed("guides", t)
@@ -202,6 +219,7 @@ class OptionRefiner:
         # only has positions, which are the point robot's configurations.
         configurations = guide.configurations if guide.configurations is not None else guide.points
         self.recorder.emit(GuideComputed(option.id, configurations))
+        self._guides[option.id] = guide
         return guide
 
     def _record_learned(

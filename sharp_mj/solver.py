@@ -339,6 +339,16 @@ class Solver:
             self.progress(
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated)"
             )
+            without_guide = self.refiner.plan_guides(chain, result)
+            if without_guide:
+                for option in without_guide:
+                    blocked = self._blocked_by(option, plan)
+                    if blocked is None:
+                        result.status = "no_plan"
+                        result.reason = f"the task-specific option {option.id} cannot be refined"
+                        return None
+                    excluded.add(blocked)
+                continue
             if self.settings.workers > 1:
                 self.refiner.learn_ahead(chain, start_q, result)
             stages: list[Stage] = []

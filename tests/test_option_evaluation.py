@@ -162,3 +162,23 @@ def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
         strict=True,
     ):
         assert np.array_equal(a.numpy(), b.numpy())
+
+
+@pytest.mark.timeout(300)
+def test_a_worker_that_dies_leaves_its_episodes_to_this_process(option_setup) -> None:
+    import os
+    import signal
+
+    base, abstraction, reward = option_setup
+    model = Follower(base.physics.robot.dim)
+    here, split = (
+        make_option_environment(base, abstraction, reward, seed=9, residual=True) for _ in range(2)
+    )
+    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
+        for pid in list(pool._pool._processes):  # the executor's worker processes
+            os.kill(pid, signal.SIGKILL)
+        with pytest.warns(RuntimeWarning, match="evaluation worker stopped"):
+            shared = pool(model, split, 6)
+        assert _same(evaluate(model, here, 6), shared)
+        assert pool.ready_workers() == 0 and pool.episodes_here == 6
+        assert _same(evaluate(model, here, 4), pool(model, split, 4))  # in this process now

@@ -91,6 +91,38 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
     assert result.status == "no_plan" and "no abstract path" in result.reason
 
 
+def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path: Path) -> None:
+    from sharp_mj.events import NULL_RECORDER
+    from sharp_mj.option_guide import PlanarGuidePlanner
+    from sharp_mj.option_policy import profile
+    from sharp_mj.option_refinement import Clock, OptionRefiner
+    from sharp_mj.options import Option, Region
+    from sharp_mj.solve_result import SolveResult
+
+    abstraction = three_room_abstraction()
+    env = tasks.load(
+        "point", save_map(three_room_map(), tmp_path / "three.yaml"),
+        task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)},
+    )  # fmt: skip
+    library = OptionLibrary(tmp_path / "lib", {"test": 1})
+    refiner = OptionRefiner(
+        env=env, abstraction=abstraction, library=library,
+        guides=PlanarGuidePlanner(abstraction, env.physics.robot), settings=SolveSettings(),
+        prof=profile("fast"), clock=Clock(None), recorder=NULL_RECORDER, progress=print,
+    )  # fmt: skip
+    into_room = Option("a", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)),
+                       Region((6.0, 2.0), 0.5, (1,)), (0, 1))  # fmt: skip
+    into_wall = Option("b", "centroid", (1, 2), Region((6.0, 2.0), 0.5, (1,)),
+                       Region((7.95, 0.5), 0.05, (2,)), (1, 2))  # fmt: skip
+    result = SolveResult(status="running")
+    assert refiner.plan_guides([into_room, into_wall], result) == [into_wall]
+    assert result.options_infeasible == ["b"] and library["b"].status == "infeasible"
+    assert not result.options_learned and "a" not in library  # planned, not learned
+    guide = refiner._guide(into_room, result)
+    assert guide is not None and refiner._guide(into_room, result) is guide  # planned once
+    assert refiner.plan_guides([into_room, into_wall], result) == []  # both known now
+
+
 def _direct_solve(tmp_path: Path, goal: tuple[float, float]):  # type: ignore[no-untyped-def]
     """A point-robot solve on the three-room map from (1.5, 1.5) with the paper's direct actions
     (profile ``fast-direct``), 20 executions, no handover checks."""

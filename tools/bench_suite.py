@@ -4,8 +4,12 @@ follower driving the first centroid options of S1 under the default noise, with 
 task's reward, termination and handover test: what an option's evaluation costs per step) and
 the time to load a 75 x 75 m environment (map file, rectangle merging, world compile, physics).
 
-Usage: ``python tools/bench_suite.py [--steps 3000] [--repeats 3] [--options 4]``; prints
-markdown tables.
+It also times 20-episode evaluations of the Husky prior and the follower on S1 options in one
+process and with an evaluation pool (``--eval-workers``), and checks that both give the same
+evaluation.
+
+Usage: ``python tools/bench_suite.py [--steps 3000] [--repeats 3] [--options 4]
+[--eval-workers 1]``; prints markdown tables.
 """
 
 from __future__ import annotations
@@ -14,11 +18,15 @@ import argparse
 import time
 
 import numpy as np
+import torch
 
 from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
 from sharp_mj.maps import load_map
+from sharp_mj.option_evaluation import EvaluationPool, evaluate
 from sharp_mj.option_guide import PlanarGuidePlanner
+from sharp_mj.option_policy import zero_correction
+from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
@@ -43,24 +51,32 @@ def control_rate(robot: str, env_name: str, steps: int, seed: int = 0) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def option_rate(robot: str, env_name: str, options: int, episodes: int = 5) -> float:
-    """Control steps per second of guide-follower episodes of the first ``options`` centroid
-    options of the map that have a guide."""
+def _option_setup(robot: str, env_name: str, options: int, variant: str = "paper") -> tuple:
+    """The task, its abstraction and the pseudo-rewards of its first ``options`` centroid
+    options that have a guide."""
     env = tasks.load(robot, env_name, task_kwargs={"task_id": 0})
     world = env.physics.world
     abstraction = build_abstraction(robot=world.robot, env=world.scene.occupancy)
     planner = PlanarGuidePlanner(abstraction, world.robot, world=world)
-    option_envs = []
+    rewards = []
     for option in centroid_options(abstraction, 0.5):
         guide = planner.plan(option, seed=derive_seed(0, f"guide:{option.id}"))
         if guide is not None:
-            reward = PseudoReward(option, guide)
-            option_envs.append(
-                make_option_environment(env, abstraction, reward, seed=1, residual=True)
-            )
-        if len(option_envs) == options:
+            rewards.append(PseudoReward(option, guide, variant=variant))
+        if len(rewards) == options:
             break
-    zero = np.zeros(world.robot.dim)
+    return env, abstraction, rewards
+
+
+def option_rate(robot: str, env_name: str, options: int, episodes: int = 5) -> float:
+    """Control steps per second of guide-follower episodes of the first ``options`` centroid
+    options of the map that have a guide."""
+    env, abstraction, rewards = _option_setup(robot, env_name, options)
+    option_envs = [
+        make_option_environment(env, abstraction, reward, seed=1, residual=True)
+        for reward in rewards
+    ]
+    zero = np.zeros(env.physics.robot.dim)
     steps = 0
     start = time.perf_counter()
     for option_env in option_envs:
@@ -70,6 +86,40 @@ def option_rate(robot: str, env_name: str, options: int, episodes: int = 5) -> f
                 ts = option_env.step(zero)
                 steps += 1
     return steps / (time.perf_counter() - start)
+
+
+def evaluation_times(
+    robot: str, env_name: str, options: int, workers: int
+) -> list[tuple[str, str, float, float, bool]]:
+    """Seconds of a 20-episode evaluation of the prior and of the follower (the first two
+    candidates of every new option with ``--profile prior``) on the first ``options`` options, in
+    this process and with an :class:`EvaluationPool` of ``workers``, and whether the two
+    evaluations are equal (arrival states included)."""
+    env, abstraction, rewards = _option_setup(robot, env_name, options, variant="potential")
+    models = {
+        "prior": load_prior(prior_path(robot)),
+        "follower": zero_correction(load_prior(prior_path(robot))),
+    }
+    rows = []
+    with EvaluationPool(env, abstraction, workers=workers) as pool:
+        while pool.ready_workers() < workers:
+            time.sleep(0.1)
+        for reward in rewards:
+            for name, model in models.items():
+                evaluations, seconds = [], []
+                for evaluator in (evaluate, pool):
+                    option_env = make_option_environment(
+                        env, abstraction, reward, seed=1, residual=True, observation="local"
+                    )
+                    start = time.perf_counter()
+                    evaluations.append(evaluator(model, option_env, 20))
+                    seconds.append(time.perf_counter() - start)
+                a, b = evaluations
+                same = a == b and all(
+                    np.array_equal(x, y) for x, y in zip(a.arrivals, b.arrivals, strict=True)
+                )
+                rows.append((reward.option.id, name, seconds[0], seconds[1], same))
+    return rows
 
 
 def load_time(env_name: str) -> dict[str, float]:
@@ -90,7 +140,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--options", type=int, default=4, help="options per robot (episodes)")
+    parser.add_argument(
+        "--eval-workers", type=int, default=1, help="workers of the evaluation-pool table"
+    )
     args = parser.parse_args()
+    torch.set_num_threads(1)  # as while learning
     print("| robot | env | control steps/s (env.step, median) | physics steps per control step |")
     print("|---|---|---|---|")
     for robot, env_name in PAIRS:
@@ -103,6 +157,19 @@ def main() -> None:
     for robot in ("point", "husky", "limo"):
         rates = [option_rate(robot, "s1", args.options) for _ in range(args.repeats)]
         print(f"| {robot} | s1 | {np.median(rates):,.0f} |")
+    print()
+    print(
+        f"| Husky S1 option | policy | 20-episode evaluation, one process [s] | with "
+        f"{args.eval_workers} evaluation worker(s) [s] | speed-up | same evaluation |"
+    )
+    print("|---|---|---|---|---|---|")
+    for option_id, name, alone, pooled, same in evaluation_times(
+        "husky", "s1", args.options, args.eval_workers
+    ):
+        print(
+            f"| {option_id} | {name} | {alone:.1f} | {pooled:.1f} | {alone / pooled:.2f} | "
+            f"{'yes' if same else 'NO'} |"
+        )
     print()
     print("| 75 x 75 m map | map file [ms] | merge [ms] | compile [ms] | tasks.load [ms] |")
     print("|---|---|---|---|---|")
