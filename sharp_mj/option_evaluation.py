@@ -50,6 +50,16 @@ class Evaluation:
     # The physics state at the end of each successful episode: where the policy hands over.
     arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
 
+    def identical(self, other: Evaluation) -> bool:
+        """Equal to ``other`` in every field, the arrival states included, bit for bit."""
+        return (
+            self == other
+            and len(self.arrivals) == len(other.arrivals)
+            and all(
+                np.array_equal(a, b) for a, b in zip(self.arrivals, other.arrivals, strict=True)
+            )
+        )
+
 
 @dataclass(frozen=True)
 class EpisodeOutcome:

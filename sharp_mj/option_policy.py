@@ -318,9 +318,10 @@ def _learn(
         and prof.hopeless_below is not None
         and evaluation.success_rate < prof.hopeless_below
     )
-    if prof.warmup == "guided" and not (met_already or hopeless):
+    learning = not (met_already or hopeless)
+    if prof.warmup == "guided" and learning:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
-    if initial_model is not None and not (met_already or hopeless):
+    if initial_model is not None and learning:
         settle(model, prof.batch_size)
     history: list[tuple[int, float, float]] = []
     steps = 0
@@ -329,7 +330,7 @@ def _learn(
         history.append((0, evaluation.success_rate, evaluation.mean_return))
         if on_evaluation is not None:
             on_evaluation(0, evaluation)
-        if met_already or hopeless:
+        if not learning:
             stopped = "criterion" if met_already else "no_progress"
             return LearningResult(
                 model, evaluation, 0, time.monotonic() - start, tuple(history), stopped, chosen

@@ -341,13 +341,8 @@ class Solver:
             )
             without_guide = self.refiner.plan_guides(chain, result)
             if without_guide:
-                for option in without_guide:
-                    blocked = self._blocked_by(option, plan)
-                    if blocked is None:
-                        result.status = "no_plan"
-                        result.reason = f"the task-specific option {option.id} cannot be refined"
-                        return None
-                    excluded.add(blocked)
+                if not all(self._leave_out(o, plan, excluded, result) for o in without_guide):
+                    return None
                 continue
             if self.settings.workers > 1:
                 self.refiner.learn_ahead(chain, start_q, result)
@@ -362,12 +357,8 @@ class Solver:
                 if stage is not None and self._replan_after(option, result, replanned):
                     break
                 if stage is None:
-                    blocked = self._blocked_by(option, plan)
-                    if blocked is None:
-                        result.status = "no_plan"
-                        result.reason = f"the task-specific option {option.id} cannot be refined"
+                    if not self._leave_out(option, plan, excluded, result):
                         return None
-                    excluded.add(blocked)
                     break
                 stages.append(stage)
             else:
@@ -406,6 +397,19 @@ class Solver:
             f"  {option.id}: {self._reliability(self.library[option.id]):.0%} reliable; "
             "planning again with its measured cost"
         )
+        return True
+
+    def _leave_out(
+        self, option: Option, plan: HighLevelPlan, excluded: set[str], result: SolveResult
+    ) -> bool:
+        """Exclude what ``option``, which cannot be refined, blocks from the next plans; when
+        nothing can be left out, mark ``result`` ``no_plan`` and return ``False``."""
+        blocked = self._blocked_by(option, plan)
+        if blocked is None:
+            result.status = "no_plan"
+            result.reason = f"the task-specific option {option.id} cannot be refined"
+            return False
+        excluded.add(blocked)
         return True
 
     @staticmethod

@@ -12,7 +12,7 @@ from sharp_mj import tasks
 from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
 from sharp_mj.exceptions import TaskError
 from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate
+from sharp_mj.option_evaluation import EvaluationPool, evaluate
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_policy import profile
 from sharp_mj.option_pool import Follower
@@ -30,14 +30,6 @@ class ListSink(EventSink):
 
     def handle(self, event: Event) -> None:
         self.events.append(event)
-
-
-def _same(a: Evaluation, b: Evaluation) -> bool:
-    return (
-        a == b
-        and len(a.arrivals) == len(b.arrivals)
-        and all(np.array_equal(x, y) for x, y in zip(a.arrivals, b.arrivals, strict=True))
-    )
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +68,7 @@ def test_an_evaluation_on_workers_equals_the_evaluation_in_one_process(option_se
             )
             for _ in range(2):  # the second evaluation goes on with the next episodes
                 alone, shared = evaluate(model, here, 7), pool(model, split, 7)
-                assert _same(alone, shared), name
+                assert alone.identical(shared), name
                 assert alone.success_rate > 0.0  # episodes that reach hand over their states
                 assert split.task.next_episode == here.task.next_episode
         assert here.task.next_episode == 14
@@ -179,6 +171,6 @@ def test_a_worker_that_dies_leaves_its_episodes_to_this_process(option_setup) ->
             os.kill(pid, signal.SIGKILL)
         with pytest.warns(RuntimeWarning, match="evaluation worker stopped"):
             shared = pool(model, split, 6)
-        assert _same(evaluate(model, here, 6), shared)
+        assert evaluate(model, here, 6).identical(shared)
         assert pool.ready_workers() == 0 and pool.episodes_here == 6
-        assert _same(evaluate(model, here, 4), pool(model, split, 4))  # in this process now
+        assert evaluate(model, here, 4).identical(pool(model, split, 4))  # in this process now

@@ -115,9 +115,7 @@ def evaluation_times(
                     evaluations.append(evaluator(model, option_env, 20))
                     seconds.append(time.perf_counter() - start)
                 a, b = evaluations
-                same = a == b and all(
-                    np.array_equal(x, y) for x, y in zip(a.arrivals, b.arrivals, strict=True)
-                )
+                same = a.identical(b)
                 rows.append((reward.option.id, name, seconds[0], seconds[1], same))
     return rows
 
