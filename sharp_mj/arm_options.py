@@ -41,7 +41,8 @@ if TYPE_CHECKING:
 ARM_EPSILON = 0.05  # [m], wanted clearance of an arm guide
 ARM_RADIUS = 0.1  # [m], threshold distance t of an arm's initiation and termination sets
 ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first cost estimates
-ARM_GUIDE_TIME_LIMIT = 5.0  # [s] per RRT-Connect attempt (narrow windows need several seconds)
+ARM_GUIDE_CHECKS = 25_000  # validity checks per RRT-Connect attempt (about 5 s on this CPU)
+ARM_GUIDE_TIME_LIMIT = 50.0  # [s] per attempt, a backstop for a slow machine
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states
 ARM_LOOKAHEAD = 1.0  # [step bounds], how far ahead of the nearest guide state the follower aims
 VALIDITY_RESOLUTION = 0.01  # [rad] / [m], motion checks along a guide (boards are 2-4 cm thin)
@@ -84,7 +85,10 @@ class ArmGuidePlanner:
         abstraction: The workspace abstraction.
         world: The arm in its scene.
         epsilon: Wanted clearance of guide states [m] (with the fallbacks of planar guides).
-        time_limit_s: RRT-Connect time limit per attempt [s].
+        max_checks: Validity checks per RRT-Connect attempt: an attempt that finds nothing
+            fails alike on any machine and under any load, so the same seed gives the same
+            guide (narrow windows need several seconds of checks).
+        time_limit_s: RRT-Connect time limit per attempt [s], a backstop.
         step: Largest joint change between consecutive guide states.
     """
 
@@ -94,6 +98,7 @@ class ArmGuidePlanner:
         world: World,
         *,
         epsilon: float = ARM_EPSILON,
+        max_checks: int = ARM_GUIDE_CHECKS,
         time_limit_s: float = ARM_GUIDE_TIME_LIMIT,
         step: float = ARM_GUIDE_STEP,
     ) -> None:
@@ -103,6 +108,7 @@ class ArmGuidePlanner:
         self.world = world
         self.robot = world.robot
         self.epsilon = float(epsilon)
+        self.max_checks = int(max_checks)
         self.time_limit_s = float(time_limit_s)
         self.step = float(step)
         self._space = PlanningSpace.real_vector(self.robot.lower, self.robot.upper)
@@ -157,7 +163,8 @@ class ArmGuidePlanner:
             t0 = time.perf_counter()
             result = plan_path(
                 self._space, valid, start, goal, planner="rrt_connect",
-                time_limit_s=self.time_limit_s, seed=seed, max_step=spacing or self.step,
+                time_limit_s=self.time_limit_s, max_checks=self.max_checks, seed=seed,
+                max_step=spacing or self.step,
                 validity_resolution=VALIDITY_RESOLUTION,
             )  # fmt: skip
             spent += time.perf_counter() - t0

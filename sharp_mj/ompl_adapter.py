@@ -15,7 +15,9 @@ Seeding: OMPL draws the seed of every random generator it creates from one proce
 generator. :func:`plan_path` reseeds it (``ompl.util.RNG.setSeed``) with its ``seed`` before it
 creates any OMPL object, so planners that stop at their first exact solution (``rrt_connect``,
 ``rrt``, the KPIECE family, ``fmt``) give the same path for the same seed within one process and
-across processes. Anytime planners (``rrt_star``, ``informed_rrt_star``, ``bit_star``,
+across processes, provided the query ends the same way: a solve that the time limit stops depends
+on how far the planner got, so it depends on the machine and its load. ``max_checks`` stops a solve
+after a number of validity checks instead, which does not. Anytime planners (``rrt_star``, ``informed_rrt_star``, ``bit_star``,
 ``prm_star``) refine until the time limit, so their result depends on how many iterations fit; PRM
 grows its roadmap in a second thread and is not reproducible either. Because the seed is global,
 do not plan from two threads at once.
@@ -140,9 +142,12 @@ class _CountingValidity:
         self.calls = 0
         self.error: BaseException | None = None
         self.stop: Any = None  # the solve's termination condition, fired on an exception
+        self.last_call: int | None = None  # fire ``stop`` at this call (a check budget)
 
     def check(self, q: NDArray[np.float64]) -> bool:
         self.calls += 1
+        if self.calls == self.last_call and self.stop is not None:
+            self.stop.terminate()
         if self.error is not None:
             return False
         try:
@@ -162,7 +167,14 @@ class _CountingValidity:
         return self.check(q)
 
 
-def _check_options(planner: str, time_limit_s: float, seed: int, **positive: float | None) -> None:
+def _check_options(
+    planner: str,
+    time_limit_s: float,
+    seed: int,
+    *,
+    max_checks: int | None = None,
+    **positive: float | None,
+) -> None:
     if planner not in PLANNERS:
         raise UnknownNameError("planner", planner, PLANNERS)
     if not (math.isfinite(time_limit_s) and time_limit_s > 0):
@@ -176,6 +188,12 @@ def _check_options(planner: str, time_limit_s: float, seed: int, **positive: flo
     for name, value in positive.items():
         if value is not None and not (math.isfinite(value) and value > 0):
             raise PlanningError(f"{name} must be a finite number > 0 or None, got {value}")
+    if max_checks is not None and (
+        isinstance(max_checks, bool)
+        or not isinstance(max_checks, int | np.integer)
+        or max_checks < 1
+    ):
+        raise PlanningError(f"max_checks must be an int > 0 or None, got {max_checks!r}")
 
 
 def _densify(geo: _Geometry, states: list[Any], max_step: float) -> list[Any]:
@@ -202,6 +220,7 @@ def plan_path(
     max_step: float | None = None,
     validity_resolution: float | None = None,
     accept_approximate: bool = False,
+    max_checks: int | None = None,
 ) -> PlanResult:
     """Plan a path from ``start`` to ``goal`` whose every state satisfies ``is_valid``.
 
@@ -213,6 +232,10 @@ def plan_path(
         goal: Goal configuration; yaw is wrapped.
         planner: A name from :data:`PLANNERS`.
         time_limit_s: Time budget [s] of the planner's solve.
+        max_checks: If given, the solve also stops once it has made this many validity checks.
+            A planner that stops at its first exact solution then gives the same result for the
+            same seed on any machine and under any load, as long as ``time_limit_s`` does not
+            end the solve first (make it a generous backstop).
         seed: Seed in ``[0, 2**32 - 2]``; OMPL's global seed is set to ``seed + 1``.
         goal_tolerance: Distance (the space's metric) within which the goal counts as reached.
         simplify: Shortcut and smooth the path until it stops improving (deterministic, not bound
@@ -235,7 +258,8 @@ def plan_path(
     t0 = time.perf_counter()
     _check_options(
         planner, time_limit_s, seed,
-        goal_tolerance=goal_tolerance, max_step=max_step, validity_resolution=validity_resolution,
+        max_checks=max_checks, goal_tolerance=goal_tolerance, max_step=max_step,
+        validity_resolution=validity_resolution,
     )  # fmt: skip
     q_start = space.normalize(start, what="start")
     q_goal = space.normalize(goal, what="goal")
@@ -268,7 +292,10 @@ def plan_path(
     # A C++-only condition: PRM evaluates it from a second thread, where a Python callable would
     # deadlock on the GIL that the solving thread holds.
     validity.stop = ob.timedPlannerTerminationCondition(time_limit_s)
+    if max_checks is not None:
+        validity.last_call = validity.calls + int(max_checks)
     ompl_status = setup.solve(validity.stop).getStatus()
+    validity.last_call = None
     exact = ompl_status == ob.PlannerStatus.EXACT_SOLUTION
     approximate = ompl_status == ob.PlannerStatus.APPROXIMATE_SOLUTION and accept_approximate
     if ompl_status == ob.PlannerStatus.INVALID_START:

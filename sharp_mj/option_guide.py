@@ -32,6 +32,10 @@ from the best-ranked pair of headings, the last (zero) from every pair. When no 
 plan is found the option is infeasible for the base, as when no position guide exists: the guide
 follower on such a position guide reached the termination set in 7 % of noisy episodes, mean of
 the six such Husky options of S1 and S2 (four of them at 0 %, see docs/option_learning.md).
+
+Each RRT-Connect attempt stops after ``max_checks`` validity checks (about a second on this CPU),
+not after a time: an attempt that finds nothing then fails on every machine and under any load,
+so the same seed gives the same guide (the time limit is a backstop, ten times as long).
 """
 
 from __future__ import annotations
@@ -59,6 +63,8 @@ CENTRING_ITERATIONS = 30
 CENTRING_STEP = 0.04  # [m] per iteration
 GUIDE_SPACING = 0.2  # [m], guide points are at most this far apart (and closer than t)
 FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin tried in turn
+GUIDE_CHECKS = 15_000  # validity checks per RRT-Connect attempt
+GUIDE_TIME_LIMIT = 10.0  # [s] per attempt, a backstop for a slow machine
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +113,8 @@ class PlanarGuidePlanner:
         robot: The planar robot (its footprint sets the clearance).
         epsilon: Wanted clearance beyond the inscribed radius [m].
         state_margin: Wanted distance from abstract states the option may not visit [m].
-        time_limit_s: OMPL time limit per attempt [s].
+        max_checks: Validity checks per RRT-Connect attempt (see the module docs).
+        time_limit_s: OMPL time limit per attempt [s], a backstop.
         world: The robot's world; with it, guides of bases with a yaw DOF are planned in
             configuration space with the real footprint (see the module docs).
     """
@@ -120,7 +127,8 @@ class PlanarGuidePlanner:
         world: World | None = None,
         epsilon: float = DEFAULT_EPSILON,
         state_margin: float = DEFAULT_STATE_MARGIN,
-        time_limit_s: float = 1.0,
+        max_checks: int = GUIDE_CHECKS,
+        time_limit_s: float = GUIDE_TIME_LIMIT,
     ) -> None:
         if robot.footprint is None:
             raise ValueError(f"robot {robot.name!r} is not a planar robot")
@@ -132,6 +140,7 @@ class PlanarGuidePlanner:
         self._gradient = self._clearance_gradient()
         self.epsilon = float(epsilon)
         self.state_margin = float(state_margin)
+        self.max_checks = int(max_checks)
         self.time_limit_s = float(time_limit_s)
         xmin, xmax, ymin, ymax = occ.bounds
         self._space = PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
@@ -230,6 +239,7 @@ class PlanarGuidePlanner:
             goal,
             planner="rrt_connect",
             time_limit_s=self.time_limit_s,
+            max_checks=self.max_checks,
             seed=seed,
             max_step=step,
         )

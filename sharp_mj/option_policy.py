@@ -23,7 +23,7 @@ import torch
 from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import configure as configure_logger
+from stable_baselines3.common.logger import Logger
 
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.guide_follower import guide_follower_action
@@ -307,6 +307,7 @@ def _learn(
     else:
         model = initial_model
         model.set_env(gym_env)
+    model.set_logger(quiet_logger())
     # A fine-tuned model, and a residual policy (which starts as the guide follower), are
     # evaluated before learning: they may meet the criterion as they are.
     if evaluation is None and prof.action == "residual":
@@ -371,6 +372,12 @@ def _learn(
     )
 
 
+def quiet_logger() -> Logger:
+    """An SB3 logger that writes nothing. ``SAC.learn`` without one of its own configures a
+    logger that creates an empty log directory under the temporary directory on every call."""
+    return Logger(folder=None, output_formats=[])
+
+
 def zero_correction(model: SAC) -> SAC:
     """Zero the actor's output layer: a residual policy then is the guide follower, whatever
     the input (its critics and the rest of the actor stay). Returns ``model``."""
@@ -408,7 +415,7 @@ def settle(model: SAC, batch_size: int, steps: int = SETTLE_CRITIC_STEPS) -> Non
     if steps <= 0 or model.replay_buffer is None or model.replay_buffer.size() == 0:
         return
     if not hasattr(model, "_logger"):  # set by ``learn``; training before it needs one
-        model.set_logger(configure_logger(None, []))
+        model.set_logger(quiet_logger())
     actor_optimizer, ent_optimizer = model.actor.optimizer, model.ent_coef_optimizer
     model.actor.optimizer = _Held(model.actor.parameters())
     if ent_optimizer is not None and model.log_ent_coef is not None:

@@ -32,6 +32,7 @@ from sharp_mj.option_policy import (
     TORCH_THREADS,
     evaluate,
     load_model,
+    quiet_logger,
     save_model,
     settle,
     zero_correction,
@@ -224,6 +225,7 @@ def train_option_prior(
         follower = evaluate_on(Follower(dim), held_out, settings.eval_episodes, settings.seed)
         history.append({"steps": 0, "time_s": time.monotonic() - start, **follower})
         progress(f"guide follower alone: held-out success {follower['success_rate']:.0%}")
+    model.set_logger(quiet_logger())
     _warm_up(model, env, settings.warmup_steps, np.random.default_rng(settings.seed + done))
     settle(model, settings.batch_size, settings.settle_steps)
     trained = [h for h in history if h["steps"] > 0]

@@ -121,6 +121,31 @@ def test_walled_off_goal_gives_no_solution_within_the_time_limit() -> None:
     assert result.validity_checks > 1000
 
 
+def test_a_check_budget_ends_an_unsolvable_query_the_same_way_under_any_load() -> None:
+    walls = MAZE_WALLS + BOX_AROUND_GOAL
+    budget = 3000
+
+    def query(slow: bool) -> tuple[PlanStatus, int, int]:
+        grid = GridChecker(walls, MARGIN)
+
+        def valid(q: NDArray[np.float64]) -> bool:
+            if slow:  # a loaded machine: every check takes longer
+                time.sleep(1e-5)
+            return grid(q)
+
+        result = plan_path(
+            R2, valid, [1.0, 1.0], [9.0, 9.0], seed=3, time_limit_s=30.0,
+            validity_resolution=RESOLUTION, max_checks=budget,
+        )  # fmt: skip
+        return result.status, result.validity_checks, grid.calls
+
+    fast, slow = query(slow=False), query(slow=True)
+    assert fast == slow  # stopped by the budget, not by the time
+    status, checks, _ = fast
+    assert status is PlanStatus.NO_SOLUTION
+    assert budget <= checks < budget + 200  # the iteration under way ends
+
+
 def test_accept_approximate_returns_the_closest_path() -> None:
     walls = MAZE_WALLS + BOX_AROUND_GOAL
     result = plan_path(
@@ -267,7 +292,8 @@ def test_status_has_no_truth_value() -> None:
 @pytest.mark.parametrize(
     "kwargs",
     [{"start": [1.0, 1.0, 0.0]}, {"goal": [np.nan, 1.0]}, {"time_limit_s": 0.0}, {"seed": -1},
-     {"max_step": -0.1}, {"validity_resolution": 0.0}, {"goal_tolerance": math.inf}],
+     {"max_step": -0.1}, {"validity_resolution": 0.0}, {"goal_tolerance": math.inf},
+     {"max_checks": 0}, {"max_checks": 2.5}, {"max_checks": True}],
 )  # fmt: skip
 def test_bad_arguments_raise_planning_error(kwargs: dict[str, object]) -> None:
     args: dict[str, object] = {"start": [1.0, 1.0], "goal": [2.0, 2.0], "seed": 0, **kwargs}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tempfile
 import time
 from pathlib import Path
 
@@ -53,42 +54,59 @@ def _ready(pool: EvaluationPool) -> EvaluationPool:
     return pool
 
 
+@pytest.fixture(scope="module")
+def pool(option_setup):
+    """Two evaluation workers, shared by the tests of this module (each starts in seconds)."""
+    base, abstraction, _ = option_setup
+    with _ready(EvaluationPool(base, abstraction, workers=2)) as shared:
+        yield shared
+
+
+def _counts(pool: EvaluationPool) -> tuple[int, int]:
+    return pool.episodes_here, pool.episodes_on_workers
+
+
 @pytest.mark.timeout(300)
-def test_an_evaluation_on_workers_equals_the_evaluation_in_one_process(option_setup) -> None:
+def test_an_evaluation_on_workers_equals_the_evaluation_in_one_process(
+    option_setup, pool: EvaluationPool
+) -> None:
     base, abstraction, reward = option_setup
     prior = load_prior(prior_path("point"))
     models = {"prior": prior, "follower": Follower(base.physics.robot.dim)}
-    with _ready(EvaluationPool(base, abstraction, workers=2)) as pool:
-        for name, model in models.items():
-            here, split = (
-                make_option_environment(
-                    base, abstraction, reward, seed=3, residual=True, observation="local"
-                )
-                for _ in range(2)
+    here_before, workers_before = _counts(pool)
+    for name, model in models.items():
+        here, split = (
+            make_option_environment(
+                base, abstraction, reward, seed=3, residual=True, observation="local"
             )
-            for _ in range(2):  # the second evaluation goes on with the next episodes
-                alone, shared = evaluate(model, here, 7), pool(model, split, 7)
-                assert alone.identical(shared), name
-                assert alone.success_rate > 0.0  # episodes that reach hand over their states
-                assert split.task.next_episode == here.task.next_episode
-        assert here.task.next_episode == 14
-        assert pool.episodes_here + pool.episodes_on_workers == 28
-        assert pool.episodes_on_workers >= 14  # two of every three episodes, once both started
+            for _ in range(2)
+        )
+        for _ in range(2):  # the second evaluation goes on with the next episodes
+            alone, shared = evaluate(model, here, 7), pool(model, split, 7)
+            assert alone.identical(shared), name
+            assert alone.success_rate > 0.0  # episodes that reach hand over their states
+            assert split.task.next_episode == here.task.next_episode
+    assert here.task.next_episode == 14
+    here_after, workers_after = _counts(pool)
+    assert here_after - here_before == 12  # episodes 0, 3 and 6 of each evaluation
+    assert workers_after - workers_before == 16  # two of every three episodes
 
 
 @pytest.mark.timeout(300)
-def test_episodes_run_on_workers_are_recorded_here_in_full(option_setup) -> None:
+def test_episodes_run_on_workers_are_recorded_here_in_full(
+    option_setup, pool: EvaluationPool
+) -> None:
     base, abstraction, reward = option_setup
     model = Follower(base.physics.robot.dim)
     sinks = []
-    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
-        for run in (evaluate, pool):
-            sink = ListSink()
-            env = make_option_environment(base, abstraction, reward, seed=5, residual=True)
-            env.set_recorder(Recorder([sink]), kind="evaluation", option_id=reward.option.id)
-            run(model, env, 4)
-            sinks.append(sink)
-        assert pool.episodes_on_workers == 2
+    _, workers_before = _counts(pool)
+    for run in (evaluate, pool):
+        sink = ListSink()
+        env = make_option_environment(base, abstraction, reward, seed=5, residual=True)
+        env.set_recorder(Recorder([sink]), kind="evaluation", option_id=reward.option.id)
+        run(model, env, 4)
+        sinks.append(sink)
+    assert _counts(pool)[1] - workers_before == 2  # episodes 1 and 2
     alone, shared = sinks
     for sink in sinks:
         started = [e for e in sink.events if isinstance(e, EpisodeStarted)]
@@ -130,7 +148,7 @@ def test_eval_workers_takes_a_count_or_auto() -> None:
 
 
 def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
-    option_setup, tmp_path: Path
+    option_setup, pool: EvaluationPool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from sharp_mj.option_learning import learn_planned_option
 
@@ -139,12 +157,16 @@ def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
         "fast-direct", eval_episodes=4, eval_every=150, max_steps=300, warmup_steps=100,
         threshold=1.01,
     )  # fmt: skip
-    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
-        results = [
-            learn_planned_option(base, abstraction, reward, prof=prof, seed=4, evaluator=e)
-            for e in (evaluate, pool)
-        ]
-        assert pool.episodes_on_workers == 4  # half of each of the two evaluations
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    _, workers_before = _counts(pool)
+    results = [
+        learn_planned_option(base, abstraction, reward, prof=prof, seed=4, evaluator=e)
+        for e in (evaluate, pool)
+    ]
+    assert _counts(pool)[1] - workers_before == 4  # episodes 1 and 2 of the two evaluations
+    assert list(scratch.iterdir()) == []  # SB3 left no log directory behind
     alone, shared = results
     assert alone.evaluations == shared.evaluations
     assert alone.steps == shared.steps == 300

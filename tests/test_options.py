@@ -79,7 +79,7 @@ def test_guides_stay_in_their_states_and_respect_spacing(abstraction, kind: str)
 def test_an_option_without_a_guide_is_infeasible(abstraction) -> None:
     from dataclasses import replace
 
-    planner = PlanarGuidePlanner(abstraction, get_robot("point"), epsilon=0.5, time_limit_s=0.2)
+    planner = PlanarGuidePlanner(abstraction, get_robot("point"), epsilon=0.5, max_checks=2_000)
     option = centroid_options(abstraction, 0.5)[0]
     # 0.2 m radius + 0.5 m exceeds the doors' 0.6 m half-width: the planner falls back to less
     # clearance and still finds a guide.
