@@ -142,16 +142,8 @@ class PlanarGuidePlanner:
         self.state_margin = float(state_margin)
         self.max_checks = int(max_checks)
         self.time_limit_s = float(time_limit_s)
-        xmin, xmax, ymin, ymax = occ.bounds
-        self._space = PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
         self._world = world if world is not None and "yaw" in robot.dof_names else None
         self._robot = robot
-        if robot.turning_radius > 0:
-            self._lifted_space = PlanningSpace.reeds_shepp(
-                xmin, xmax, ymin, ymax, turning_radius=robot.turning_radius
-            )
-        else:
-            self._lifted_space = PlanningSpace.se2(xmin, xmax, ymin, ymax)
         self._checkers: dict[float, CollisionChecker] = {}
 
     def clearance_at(self, xy: NDArray[np.float64]) -> float:
@@ -215,10 +207,32 @@ class PlanarGuidePlanner:
             set(option.allowed), self._inside_distance(option.allowed), self.abstraction
         )
         step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
-        guide = self._plan_positions(option, in_states, seed=seed, step=step)
+        bounds = self.allowed_bounds(option.allowed)
+        guide = self._plan_positions(option, in_states, bounds, seed=seed, step=step)
         if guide is None or self._world is None:
             return guide
-        return self._lift(option, guide, in_states, seed=seed, step=step)
+        return self._lift(option, guide, in_states, bounds, seed=seed, step=step)
+
+    def allowed_bounds(self, allowed: tuple[int, ...]) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` [m] of the cells of the abstract states ``allowed``, one
+        cell wider on each side (within the map): the planning spaces of the option's guide.
+        Every valid guide point lies in those states, so the bounds lose no guide, and the
+        planner samples where a guide can be (two rooms of a 75 m building, not all of it)."""
+        occ = self.abstraction.occupancy
+        rows, cols = np.nonzero(np.isin(self.abstraction.labels, allowed))
+        if rows.size == 0:
+            return occ.bounds
+        xmin, xmax, ymin, ymax = occ.bounds
+        (x0, y0), (x1, y1) = occ.center_of(
+            np.array([[rows.min() - 1, cols.min() - 1], [rows.max() + 1, cols.max() + 1]])
+        )
+        half = occ.resolution / 2
+        return (
+            max(xmin, x0 - half),
+            min(xmax, x1 + half),
+            max(ymin, y0 - half),
+            min(ymax, y1 + half),
+        )
 
     def _solve(
         self,
@@ -252,10 +266,21 @@ class PlanarGuidePlanner:
         return self._checkers[margin]
 
     def _lift(
-        self, option: Option, guide: Guide, in_states: _StateTest, *, seed: int, step: float
+        self,
+        option: Option,
+        guide: Guide,
+        in_states: _StateTest,
+        bounds: tuple[float, float, float, float],
+        *,
+        seed: int,
+        step: float,
     ) -> Guide | None:
         """Plan ``guide`` again in configuration space with the real footprint (module docs);
         ``None`` when there is no such plan."""
+        if self._robot.turning_radius > 0:
+            space = PlanningSpace.reeds_shepp(*bounds, turning_radius=self._robot.turning_radius)
+        else:
+            space = PlanningSpace.se2(*bounds)
         pts = guide.points
         first = _direction(pts[0], pts[min(3, len(pts) - 1)])
         last = _direction(pts[max(0, len(pts) - 4)], pts[-1])
@@ -273,9 +298,7 @@ class PlanarGuidePlanner:
             goals = _headings(pts[-1], last, valid)
             pairs = [(a, b) for a in starts for b in goals]
             for start, goal in pairs if fraction == FALLBACKS[-1] else pairs[:1]:
-                q, seconds = self._solve(
-                    self._lifted_space, valid, start, goal, seed=seed, step=step
-                )
+                q, seconds = self._solve(space, valid, start, goal, seed=seed, step=step)
                 spent += seconds
                 if q is not None:
                     if self._robot.turning_radius == 0.0:
@@ -288,9 +311,17 @@ class PlanarGuidePlanner:
         return None
 
     def _plan_positions(
-        self, option: Option, in_states: _StateTest, *, seed: int, step: float
+        self,
+        option: Option,
+        in_states: _StateTest,
+        bounds: tuple[float, float, float, float],
+        *,
+        seed: int,
+        step: float,
     ) -> Guide | None:
         """The position guide: planned in the plane, centred (module docs)."""
+        xmin, xmax, ymin, ymax = bounds
+        space = PlanningSpace.real_vector([xmin, ymin], [xmax, ymax])
         start = np.asarray(option.initiation.center, dtype=float)
         goal = np.asarray(option.termination.center, dtype=float)
         spent = 0.0
@@ -301,7 +332,7 @@ class PlanarGuidePlanner:
             def valid(p: NDArray[np.float64], need: float = need, margin: float = margin) -> bool:
                 return self.clearance_at(p) >= need and in_states(p, margin)
 
-            path, seconds = self._solve(self._space, valid, start, goal, seed=seed, step=step)
+            path, seconds = self._solve(space, valid, start, goal, seed=seed, step=step)
             spent += seconds
             if path is not None:
                 t0 = time.perf_counter()
@@ -340,12 +371,17 @@ def _headings(
     """Up to ``keep`` valid configurations at ``position``, headings nearest ``direction``.
 
     Candidates are the 16 headings ``direction + k pi / 8``, ranked by their angle to the line
-    of ``direction`` (forwards or backwards, as the wheeled bases drive both ways).
+    of ``direction`` (forwards or backwards, as the wheeled bases drive both ways); where fewer
+    of them are valid (a base in a tight spot, free in a narrow range of headings only), the 48
+    headings between them, ranked the same way.
     """
-    ranked = sorted(range(16), key=lambda k: min(k % 8, 8 - k % 8) + 0.1 * (k >= 8))
+
+    def rank(k: int) -> float:  # k in 64ths of a turn
+        return min(k % 32, 32 - k % 32) + 0.1 * (k >= 32) + 100 * (k % 4 != 0)
+
     found = []
-    for k in ranked:
-        q = np.array([*position, _wrap(direction + k * np.pi / 8)])
+    for k in sorted(range(64), key=rank):
+        q = np.array([*position, _wrap(direction + k * np.pi / 32)])
         if valid(q):
             found.append(q)
             if len(found) == keep:

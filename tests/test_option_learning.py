@@ -35,7 +35,14 @@ SMALL = profile(
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize(
-    ("backend", "from_prior"), [("local", False), ("ray", False), ("ray", True)]
+    ("backend", "from_prior"),
+    [
+        ("local", False),
+        # SAC learned on Ray: [local-False] covers learning in another process, [ray-True] the
+        # transport of the prior and the policy to and from a Ray worker.
+        pytest.param("ray", False, marks=pytest.mark.slow),
+        ("ray", True),
+    ],
 )
 def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
     tmp_path: Path, backend: str, from_prior: bool
