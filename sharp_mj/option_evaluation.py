@@ -22,6 +22,8 @@ import math
 import multiprocessing
 import os
 import pickle
+import threading
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
@@ -240,9 +242,27 @@ def _replay_events(recorder: Recorder, events: Sequence[Event]) -> None:
 _WORKER: dict[str, Any] = {}
 
 
+def exit_with_parent(poll_s: float = 1.0) -> None:
+    """End this worker process once the process that started it has ended.
+
+    A pool's workers wait for work until told to stop; a solve that is killed (``SIGKILL``, or a
+    signal it does not handle) never tells them, and they would wait for ever. A daemon thread
+    watches the parent process id, which changes when the parent ends and the worker is adopted.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _start_worker(description: dict[str, Any], abstraction: StateAbstraction) -> None:
     from sharp_mj import tasks
 
+    exit_with_parent()
     torch.set_num_threads(1)
     _WORKER["base"] = tasks.load(
         description["robot"], description["env"], task_kwargs=description.get("task_kwargs") or {}

@@ -33,9 +33,14 @@ plan is found the option is infeasible for the base, as when no position guide e
 follower on such a position guide reached the termination set in 7 % of noisy episodes, mean of
 the six such Husky options of S1 and S2 (four of them at 0 %, see docs/option_learning.md).
 
-Each RRT-Connect attempt stops after ``max_checks`` validity checks (about a second on this CPU),
-not after a time: an attempt that finds nothing then fails on every machine and under any load,
-so the same seed gives the same guide (the time limit is a backstop, ten times as long).
+The planning spaces of a guide span the bounding box of the option's allowed states (one cell
+wider), not the whole map: no valid point lies outside it, and on a 75 m map RRT-Connect then
+samples two rooms rather than the building. Each RRT-Connect attempt stops after ``max_checks``
+validity checks (about a second on this CPU), not after a time: an attempt that finds nothing then
+fails on every machine and under any load, so the same seed gives the same guide (the time limit
+is a backstop, ten times as long). The end headings of a lift are the 16 headings relative to the
+position guide's direction there, and where fewer than two of those are valid (a base in a tight
+spot), the 48 between them.
 """
 
 from __future__ import annotations

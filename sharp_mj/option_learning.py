@@ -30,7 +30,7 @@ import torch
 
 from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.option_evaluation import Evaluator, evaluate
+from sharp_mj.option_evaluation import Evaluator, evaluate, exit_with_parent
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import (
     Evaluation,
@@ -143,6 +143,11 @@ class WorkerSetup:
 _WORKER: dict[str, Any] = {}
 
 
+def _start_local_worker(setup: WorkerSetup) -> None:
+    exit_with_parent()  # (Ray ends its own workers)
+    _start_worker(setup)
+
+
 def _start_worker(setup: WorkerSetup) -> None:
     from sharp_mj import tasks
 
@@ -238,7 +243,7 @@ def learn_concurrently(
     with ProcessPoolExecutor(
         max_workers=min(workers, len(jobs)),
         mp_context=context,
-        initializer=_start_worker,
+        initializer=_start_local_worker,
         initargs=(setup,),
     ) as pool:
         futures = {pool.submit(_run_job, job): k for k, job in enumerate(jobs)}

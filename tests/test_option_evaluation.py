@@ -196,3 +196,58 @@ def test_a_worker_that_dies_leaves_its_episodes_to_this_process(option_setup) ->
         assert evaluate(model, here, 6).identical(shared)
         assert pool.ready_workers() == 0 and pool.episodes_here == 6
         assert evaluate(model, here, 4).identical(pool(model, split, 4))  # in this process now
+
+
+_HOLD_A_POOL = """
+import sys, time
+from tests.test_option_evaluation import _ready
+from sharp_mj import tasks
+from sharp_mj.maps import save_map
+from sharp_mj.option_evaluation import EvaluationPool
+from tests.planner_maps import three_room_abstraction, three_room_map
+
+if __name__ == "__main__":
+    path = save_map(three_room_map(), sys.argv[1])
+    base = tasks.load("point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0)})
+    pool = _ready(EvaluationPool(base, three_room_abstraction(), workers=1))
+    print(*pool._pool._processes, flush=True)  # the worker's pid
+    time.sleep(300)
+"""
+
+
+@pytest.mark.timeout(300)
+def test_the_workers_of_a_killed_solve_end_with_it(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    script = tmp_path / "hold.py"
+    script.write_text(_HOLD_A_POOL)
+    root = str(Path(__file__).parent.parent)
+    holder = subprocess.Popen(
+        [sys.executable, str(script), str(tmp_path / "three.yaml")],
+        stdout=subprocess.PIPE, text=True, cwd=root, env={**os.environ, "PYTHONPATH": root},
+    )  # fmt: skip
+    try:
+        assert holder.stdout is not None
+        (pid,) = (int(p) for p in holder.stdout.readline().split())
+        os.kill(pid, 0)  # the worker runs
+        holder.kill()  # SIGKILL: the pool is never shut down
+        holder.wait()
+        deadline = time.monotonic() + 30
+        while _alive(pid):
+            assert time.monotonic() < deadline, "the worker outlived the killed process"
+            time.sleep(0.2)
+    finally:
+        if holder.poll() is None:
+            holder.send_signal(signal.SIGKILL)
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -76,6 +76,24 @@ def test_guides_stay_in_their_states_and_respect_spacing(abstraction, kind: str)
         assert clearance.min() >= get_robot("point").footprint.inscribed_radius
 
 
+def test_guides_are_planned_in_the_box_of_their_states_the_same_for_a_seed(abstraction) -> None:
+    planner = PlanarGuidePlanner(abstraction, get_robot("point"), epsilon=0.1)
+    occ = abstraction.occupancy
+    rows, cols = np.indices(abstraction.labels.shape)
+    xy = occ.center_of(np.stack([rows, cols], axis=-1))
+    for option in centroid_options(abstraction, 0.5):
+        xmin, xmax, ymin, ymax = planner.allowed_bounds(option.allowed)
+        mine = np.isin(abstraction.labels, option.allowed)
+        inside = (
+            (xy[..., 0] > xmin) & (xy[..., 0] < xmax) & (xy[..., 1] > ymin) & (xy[..., 1] < ymax)
+        )
+        assert inside[mine].all()  # every cell of the option's states
+        assert not inside[abstraction.labels >= 0].all()  # not the whole map: a third room
+        guide = planner.plan(option, seed=5)
+        assert guide is not None
+        np.testing.assert_array_equal(guide.points, planner.plan(option, seed=5).points)
+
+
 def test_an_option_without_a_guide_is_infeasible(abstraction) -> None:
     from dataclasses import replace
 
