@@ -36,6 +36,8 @@ TORCH_THREADS = (
     1  # small networks: a second thread gains little and loses a lot when cores are shared
 )
 
+SETTLE_CRITIC_STEPS = 1000  # critic updates before fine-tuning a policy (see :func:`settle`)
+
 
 @dataclass(frozen=True)
 class LearningProfile:
@@ -79,6 +81,8 @@ class LearningProfile:
             every measured run SAC took none of the Husky's options that started below 25 %
             even to 50 % within 4k steps (docs/option_learning.md), which a solve then plans
             around anyway.
+        settle_steps: Critic updates that fit a starting policy's critics to its warm-up
+            transitions before SAC goes on from it (:func:`settle`).
     """
 
     name: str
@@ -102,6 +106,7 @@ class LearningProfile:
     give_up_after: int | None = None
     give_up_below: float = 0.5
     hopeless_below: float | None = None
+    settle_steps: int = SETTLE_CRITIC_STEPS
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -323,7 +328,7 @@ def _learn(
     if prof.warmup == "guided" and learning:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     if initial_model is not None and learning:
-        settle(model, prof.batch_size)
+        settle(model, prof.batch_size, prof.settle_steps)
     history: list[tuple[int, float, float]] = []
     steps = 0
     stopped: Literal["criterion", "step_cap", "deadline", "no_progress"] = "step_cap"
@@ -391,7 +396,6 @@ def zero_correction(model: SAC) -> SAC:
 # SAC step, or one learned elsewhere) first fits the critics to the warm-up data with the actor
 # held, and starts from a narrow exploration: the untrained critics' gradients and SAC's initial
 # entropy bonus (exploration noise of the whole action range) otherwise undo the policy first.
-SETTLE_CRITIC_STEPS = 1000
 SETTLE_LOG_STD = -1.5  # initial log standard deviation of the exploration (before the tanh)
 SETTLE_ENT_COEF = 0.05  # initial entropy coefficient (SAC's automatic tuning goes on from it)
 

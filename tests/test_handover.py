@@ -144,8 +144,9 @@ def test_a_successor_below_the_criterion_is_fine_tuned_from_the_arrivals(tmp_pat
         )  # fmt: skip
 
     prof = profile(
-        "fast", eval_episodes=3, eval_every=100, max_steps=200, warmup_steps=50, threshold=1.01
-    )
+        "fast", eval_episodes=3, eval_every=100, max_steps=200, warmup_steps=50, threshold=1.01,
+        settle_steps=100,
+    )  # fmt: skip
     check = check_handover(
         first.option.id,
         second.option.id,

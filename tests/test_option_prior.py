@@ -166,7 +166,9 @@ def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) ->
 
     # Where the prior falls short of the criterion (here one no policy meets), the option is
     # fine-tuned from it by SAC with the profile's stopping rule.
-    prof = profile("prior", threshold=1.01, eval_every=200, max_steps=400, warmup_steps=200)
+    prof = profile(
+        "prior", threshold=1.01, eval_every=200, max_steps=400, warmup_steps=200, settle_steps=100
+    )
     prior = load_prior(follower)
     before = {k: v.clone() for k, v in prior.policy.state_dict().items()}
     tuned = learn_planned_option(env, abstraction, reward, prof=prof, seed=3, initial_model=prior)
@@ -285,7 +287,7 @@ def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path)
 
     small = dict(
         eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01,
-        hopeless_below=None,
+        hopeless_below=None, settle_steps=100,
     )  # fmt: skip
     given_up = learn_option(
         train, evaluation, profile("fast", give_up_after=100, **small), seed=0,
@@ -305,7 +307,10 @@ def test_no_sac_runs_from_a_start_below_the_hopeless_bar(tmp_path: Path) -> None
 
     # The stuck start evaluates at 0 %: below the fast profile's 25 % no SAC step runs (nor
     # the warm-up); without the bar SAC starts from it.
-    small = dict(eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01)
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01,
+        settle_steps=100,
+    )  # fmt: skip
     assert profile("fast").hopeless_below == 0.25
     hopeless = learn_option(train, evaluation, profile("fast", **small), seed=0,
                             initial_model=model(-3.0))  # fmt: skip
@@ -325,7 +330,10 @@ def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path
 
     # The follower reaches the set in every noiseless episode: no evaluation can beat it, and
     # with the bar out of reach (threshold above 1) learning stops at the give-up step.
-    small = dict(eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01)
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, threshold=1.01,
+        settle_steps=100,
+    )  # fmt: skip
     prof = profile("fast", give_up_after=100, give_up_below=0.0, **small)
     given_up = learn_option(train, evaluation, prof, seed=0, initial_model=model(0.0))
     assert given_up.evaluations[0][1] == 1.0
