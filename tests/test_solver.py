@@ -207,3 +207,45 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     assert not paper._replan_after(
         option, SolveResult("running", options_learned=[option.id]), set()
     )
+
+
+def test_an_option_short_of_the_criterion_is_planned_again_before_it_is_fine_tuned(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With a criterion of 1.01 no start passes: each inner option is first used as it
+    evaluated and the task planned again with its measured cost; a plan that keeps it then has
+    it fine-tuned (the three-room chain has no other way). The first and last legs, which every
+    plan uses, are fine-tuned at once."""
+    from dataclasses import replace
+
+    from sharp_mj.option_library import OptionLibrary
+    from sharp_mj.option_policy import PROFILES
+
+    small = replace(
+        PROFILES["fast"], eval_episodes=4, eval_every=100, max_steps=100, warmup_steps=50,
+        threshold=1.01, settle_steps=50, give_up_after=None,
+    )  # fmt: skip
+    monkeypatch.setitem(PROFILES, "fast", small)
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (10.5, 2.5)})
+    settings = SolveSettings(
+        library_dir=tmp_path / "library", executions=2, handover=False, min_success=0.5
+    )
+    messages: list[str] = []
+    solver = Solver(env, settings, abstraction=three_room_abstraction(), progress=messages.append)
+    result = solver.solve()
+    assert result.status == "solved", result.reason
+    inner = [o for o in result.options_in_plan if o.startswith("c")]
+    assert len(inner) == 2
+    for option_id in inner:
+        assert any(
+            m.startswith(f"  {option_id}: ") and "before fine-tuning it" in m for m in messages
+        )
+        assert result.learning[option_id]["steps"] == 100  # fine-tuned once the plan kept it
+    assert len(result.options_learned) == len(set(result.options_learned))
+    plans = [m for m in messages if m.startswith("plan: ")]
+    assert len(plans) == 3  # the first plan, and once after each inner option's evaluation
+    library = OptionLibrary(
+        next((tmp_path / "library").iterdir()), solver._setting(solver.abstraction)
+    )
+    assert not any(library[k].fine_tune_pending for k in result.options_learned)
