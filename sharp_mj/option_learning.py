@@ -61,13 +61,11 @@ def learn_planned_option(
     recorder: Recorder = NULL_RECORDER,
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
     evaluator: Evaluator = evaluate,
-    defer_from: float | None = None,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
     ``initial_model``, e.g. the option prior, or the first of it and ``alternatives`` that meets
     the criterion, else the best evaluated, when one is given); the profile sets the policy's
-    action (direct or residual) and observation; ``evaluator`` runs the evaluations;
-    ``defer_from`` as in :func:`~sharp_mj.option_policy.learn_option`."""
+    action (direct or residual) and observation; ``evaluator`` runs the evaluations."""
     environments = [
         make_option_environment(
             base,
@@ -94,7 +92,6 @@ def learn_planned_option(
         alternatives=alternatives,
         on_evaluation=on_evaluation,
         evaluator=evaluator,
-        defer_from=defer_from,
     )
 
 

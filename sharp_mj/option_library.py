@@ -50,8 +50,6 @@ class LibraryEntry:
         handovers: Per preceding option, how this option fares from the states that option
             hands over (:mod:`sharp_mj.handover`): ``success_rate``, ``mean_steps``, and, where
             a fine-tuned copy takes over from it, ``policy_file`` and ``policy_sha256``.
-        fine_tune_pending: The policy falls short of the learning criterion and has not been
-            fine-tuned yet: that waits until a plan made with its measured cost uses it.
     """
 
     option_id: str
@@ -67,7 +65,6 @@ class LibraryEntry:
     policy_sha256: str = ""
     origin: str = "learned"
     handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
-    fine_tune_pending: bool = False
 
 
 def file_sha256(path: Path) -> str:

@@ -135,28 +135,14 @@ class OptionRefiner:
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
-        self,
-        option: Option,
-        start_q: np.ndarray | None,
-        result: SolveResult,
-        *,
-        defer: bool = False,
+        self, option: Option, start_q: np.ndarray | None, result: SolveResult
     ) -> Stage | None:
-        """The option's stage: from the library, or learned now. With ``defer``, an option
-        whose best start falls short of the criterion (but not of ``min_success``) is not
-        fine-tuned yet: it is recorded with ``fine_tune_pending`` and used as it is, and the
-        caller plans again with its measured cost; an option still pending is fine-tuned when
-        it is used without ``defer``."""
         entry = self.library.get(option.id)
         if entry is not None and (
             entry.status == "infeasible" or entry.success_rate < self.settings.min_success
         ):
             return None  # known from an earlier attempt: no guide, or no reliable policy
-        if (
-            entry is not None
-            and entry.status == "learned"
-            and not (entry.fine_tune_pending and not defer)
-        ):
+        if entry is not None and entry.status == "learned":
             guide = Guide(
                 option.id,
                 np.asarray(entry.guide),
@@ -181,9 +167,7 @@ class OptionRefiner:
         if planned is None:
             return None
         reward = PseudoReward(option, planned, **self.reward_kwargs)
-        learned = self._learn(
-            option, reward, start_q, defer_from=self.settings.min_success if defer else None
-        )
+        learned = self._learn(option, reward, start_q)
         path = save_model(learned.model, self.library.policy_path(option.id))
         self._record_learned(
             option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
@@ -273,18 +257,13 @@ class OptionRefiner:
                 policy_file=str(path.relative_to(self.library.root)),
                 policy_sha256=file_sha256(path),
                 origin=how,
-                fine_tune_pending=stopped == "deferred",
             )
         )
         self._arrivals[option.id] = list(ev.arrivals)
-        earlier = result.learning.get(option.id, {})  # its evaluation before a deferral
-        if option.id in result.options_reused:  # a pending option of an earlier solve
-            result.options_reused.remove(option.id)
-        if option.id not in result.options_learned:
-            result.options_learned.append(option.id)
+        result.options_learned.append(option.id)
         result.learning[option.id] = {
             "steps": steps,
-            "time_s": wall_time_s + earlier.get("time_s", 0.0),
+            "time_s": wall_time_s,
             "success_rate": ev.success_rate,
             "mean_steps": ev.mean_steps,
             "stopped": stopped,
@@ -386,12 +365,7 @@ class OptionRefiner:
         return record
 
     def _learn(
-        self,
-        option: Option,
-        reward: PseudoReward,
-        start_q: np.ndarray | None,
-        *,
-        defer_from: float | None = None,
+        self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
     ) -> LearningResult:
         t = time.monotonic()
 
@@ -416,7 +390,6 @@ class OptionRefiner:
                 recorder=self.recorder,
                 on_evaluation=report,
                 evaluator=self.evaluator,
-                defer_from=defer_from,
             )
         finally:
             self.clock.timed("learning", t)

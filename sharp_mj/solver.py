@@ -308,8 +308,7 @@ class Solver:
             if e.status == "infeasible" or e.success_rate < self.settings.min_success
         }
         step = ARM_EE_STEP if self.robot.kind == "arm" else float(self.robot.step_bound[0])
-        replanned: set[str] = set()  # options learned below RELIABLE_SUCCESS, planned again
-        deferred: set[str] = set()  # options whose fine-tuning waited for a new plan
+        replanned: set[str] = set()
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
             self.clock.check()
@@ -350,17 +349,9 @@ class Solver:
             stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
-                defer = self._may_defer(option, deferred)
                 stage = self.refiner.stage(
-                    option, start_q if option.kind == "initial" else None, result, defer=defer
+                    option, start_q if option.kind == "initial" else None, result
                 )
-                if stage is not None and defer and self.library[option.id].fine_tune_pending:
-                    deferred.add(option.id)
-                    self.progress(
-                        f"  {option.id}: {self.library[option.id].success_rate:.0%}, short of the "
-                        "criterion; planning again with its measured cost before fine-tuning it"
-                    )
-                    break
                 if stage is not None and stages and self.settings.handover:
                     stage = self.refiner.handover(stages[-1], stage, start_q, result)
                 if stage is not None and self._replan_after(option, result, replanned):
@@ -388,16 +379,6 @@ class Solver:
         """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
         success = max(self._reliability(entry), MIN_SUCCESS_FOR_COST)
         return entry.cost - self.settings.failure_cost * math.log(success)
-
-    def _may_defer(self, option: Option, deferred: set[str]) -> bool:
-        """Whether fine-tuning ``option`` may wait for a new plan made with its measured cost
-        (the failure cost makes that plan avoid it if another way is cheaper): once per option,
-        not for the task's own first and last legs, which every plan uses."""
-        return (
-            self.settings.failure_cost > 0
-            and option.kind not in ("initial", "final")
-            and option.id not in deferred
-        )
 
     def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:
         """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,

@@ -339,31 +339,3 @@ def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path
     assert given_up.evaluations[0][1] == 1.0
     assert given_up.stopped == "no_progress" and given_up.steps == 100
     assert given_up.evaluation.success_rate == 1.0  # the start, kept
-
-
-def test_a_start_short_of_the_criterion_is_returned_unlearned_when_deferred(
-    tmp_path: Path,
-) -> None:
-    _, _, _, train, evaluation, model = _probe(tmp_path)
-    # The follower reaches the set in every noiseless episode, short of a criterion of 1.01.
-    small = dict(
-        eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01,
-        settle_steps=50,
-    )  # fmt: skip
-    follower = model(0.0)
-    deferred = learn_option(
-        train, evaluation, profile("fast", **small), seed=0, initial_model=follower, defer_from=0.5
-    )
-    assert deferred.stopped == "deferred" and deferred.steps == 0
-    assert deferred.model is follower and deferred.evaluation.success_rate == 1.0
-    # Below ``defer_from`` SAC goes on as without it; below the hopeless bar nothing runs.
-    learned = learn_option(
-        train, evaluation, profile("fast", **small), seed=0, initial_model=model(0.0),
-        defer_from=1.01,
-    )  # fmt: skip
-    assert learned.stopped == "step_cap" and learned.steps == 100
-    hopeless = learn_option(
-        train, evaluation, profile("fast", **small), seed=0, initial_model=model(-3.0),
-        defer_from=0.0,
-    )  # fmt: skip
-    assert hopeless.stopped == "no_progress" and hopeless.steps == 0
