@@ -17,10 +17,10 @@ creates any OMPL object, so planners that stop at their first exact solution (``
 ``rrt``, the KPIECE family, ``fmt``) give the same path for the same seed within one process and
 across processes, provided the query ends the same way: a solve that the time limit stops depends
 on how far the planner got, so it depends on the machine and its load. ``max_checks`` stops a solve
-after a number of validity checks instead, which does not. Anytime planners (``rrt_star``, ``informed_rrt_star``, ``bit_star``,
-``prm_star``) refine until the time limit, so their result depends on how many iterations fit; PRM
-grows its roadmap in a second thread and is not reproducible either. Because the seed is global,
-do not plan from two threads at once.
+after a number of validity checks instead, which does not. Anytime planners (``rrt_star``,
+``informed_rrt_star``, ``bit_star``, ``prm_star``) refine until the time limit, so their result
+depends on how many iterations fit; PRM grows its roadmap in a second thread and is not
+reproducible either. Because the seed is global, do not plan from two threads at once.
 
 Importing this module sets OMPL's log level to ``LOG_NONE`` (OMPL otherwise prints on every solve).
 """
