@@ -352,6 +352,11 @@ class Solver:
                 stage = self.refiner.stage(
                     option, start_q if option.kind == "initial" else None, result
                 )
+                # An option learned below the reliability calls for a new plan before its
+                # handover is checked: the handover's fine-tuning is wasted where the new plan
+                # goes around the option (L1 task 0: 180 s for `c149-84 -> c84-7`).
+                if stage is not None and self._replan_after(option, result, replanned):
+                    break
                 if stage is not None and stages and self.settings.handover:
                     stage = self.refiner.handover(stages[-1], stage, start_q, result)
                 if stage is not None and self._replan_after(option, result, replanned):
