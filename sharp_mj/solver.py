@@ -349,17 +349,8 @@ class Solver:
             stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
-                stage = self.refiner.stage(
-                    option, start_q if option.kind == "initial" else None, result
-                )
-                # An option learned below the reliability calls for a new plan before its
-                # handover is checked: the handover's fine-tuning is wasted where the new plan
-                # goes around the option (L1 task 0: 180 s for `c149-84 -> c84-7`).
-                if stage is not None and self._replan_after(option, result, replanned):
-                    break
-                if stage is not None and stages and self.settings.handover:
-                    stage = self.refiner.handover(stages[-1], stage, start_q, result)
-                if stage is not None and self._replan_after(option, result, replanned):
+                stage, replan = self._take(option, stages, start_q, result, replanned)
+                if replan:
                     break
                 if stage is None:
                     if not self._leave_out(option, plan, excluded, result):
@@ -370,6 +361,31 @@ class Solver:
                 result.options_in_plan = [o.id for o in chain]
                 settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
+
+    def _take(
+        self,
+        option: Option,
+        stages: list[Stage],
+        start_q: np.ndarray,
+        result: SolveResult,
+        replanned: set[str],
+    ) -> tuple[Stage | None, bool]:
+        """The stage of ``option`` after ``stages`` (``None``: it cannot be refined), and
+        whether its measured reliability calls for a new plan first.
+
+        An option learned below :data:`RELIABLE_SUCCESS` calls for the new plan before its
+        handover is checked: fine-tuning the pair is wasted where the new plan goes around the
+        option (L1 task 0: 180 s on `c149-84 -> c84-7`, then planned around). Where the new plan
+        keeps the option, the handover is checked then.
+        """
+        stage = self.refiner.stage(option, start_q if option.kind == "initial" else None, result)
+        if stage is None:
+            return None, False
+        if self._replan_after(option, result, replanned):
+            return stage, True
+        if stages and self.settings.handover:
+            stage = self.refiner.handover(stages[-1], stage, start_q, result)
+        return stage, stage is not None and self._replan_after(option, result, replanned)
 
     @staticmethod
     def _reliability(entry: LibraryEntry) -> float:

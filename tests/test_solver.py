@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sharp_mj import tasks
@@ -207,3 +208,45 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     assert not paper._replan_after(
         option, SolveResult("running", options_learned=[option.id]), set()
     )
+
+
+def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_path: Path) -> None:
+    """An option just learned below 90 % calls for a new plan before any handover fine-tuning;
+    where the next plan keeps it, its handover is checked then, and no second plan is asked."""
+    from types import SimpleNamespace
+
+    from sharp_mj.composed_policy import Stage
+    from sharp_mj.option_library import LibraryEntry
+    from sharp_mj.options import centroid_options
+    from sharp_mj.solve_result import SolveResult
+
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    abstraction = three_room_abstraction()
+    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
+    first, option = centroid_options(abstraction, 0.5)[:2]
+    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
+    solver.library._entries[option.id] = LibraryEntry(
+        option.id, "learned", cost=50.0, success_rate=0.85
+    )
+    previous = Stage(first, None, None)  # type: ignore[arg-type]
+    this = Stage(option, None, None)  # type: ignore[arg-type]
+    checked: list[str] = []
+
+    def handover(before: Stage, stage: Stage, *_: object) -> Stage:
+        checked.append(f"{before.option.id} -> {stage.option.id}")
+        return stage
+
+    solver.refiner = SimpleNamespace(stage=lambda *_: this, handover=handover)  # type: ignore[assignment]
+    result, replanned = SolveResult("running", options_learned=[option.id]), set[str]()
+    start = np.zeros(2)
+    assert solver._take(option, [previous], start, result, replanned) == (this, True)
+    assert checked == []  # no handover fine-tuning for an option the next plan may go around
+    assert solver._take(option, [previous], start, result, replanned) == (this, False)
+    assert checked == [f"{first.id} -> {option.id}"]
+    # A reliable option has its handover checked at once and asks for no new plan.
+    solver.library._entries[option.id] = LibraryEntry(
+        option.id, "learned", cost=50.0, success_rate=0.95
+    )
+    assert solver._take(option, [previous], start, result, set()) == (this, False)
+    assert len(checked) == 2
