@@ -64,7 +64,7 @@ from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.workspace_abstraction import WorkspaceAbstraction, build_workspace_abstraction
 
 Progress = Callable[[str], None]
-RELIABLE_SUCCESS = 0.9  # below this an option pays a failure cost and triggers a new plan
+RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
 MIN_SUCCESS_FOR_COST = 0.01
 
 
@@ -94,14 +94,10 @@ class SolveSettings:
             and fine-tune it where it falls short (:mod:`sharp_mj.handover`).
         workers: Processes that learn the options of a plan concurrently (1: one after the
             other, in this process, with progress for every evaluation and recorded training).
-        failure_cost: A* charges a learned option below :data:`RELIABLE_SUCCESS` (the
-            learning criterion, 90 %) ``failure_cost * -ln(success)`` steps on top of its mean
-            steps (success: the lowest of its evaluation and those from its predecessors'
-            handovers), and such an option, just learned, triggers a new plan with that cost,
-            so that a route through reliable options wins over a slightly shorter one through
-            an unreliable option. Options that met the criterion cost their mean steps, like
-            the estimated steps of options not learned yet, which are expected to meet it
-            (0: the paper's costs, mean steps only).
+        failure_cost: A* charges a learned option ``failure_cost * -ln(success)`` steps on top
+            of its mean steps (success: the lowest of its evaluation and those from its
+            predecessors' handovers), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
+            shorter one through an unreliable option (0: the paper's costs, mean steps only).
         prior: The option prior for a profile that starts options from one (``None``: the
             robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
         evaluation_workers: Worker processes that run part of each evaluation's episodes
@@ -401,19 +397,8 @@ class Solver:
         return min([entry.success_rate, *handed])
 
     def _planning_cost(self, entry: LibraryEntry) -> float:
-        """A* cost of a learned option: mean steps, plus the failure cost of its reliability
-        where that fell short of :data:`RELIABLE_SUCCESS`.
-
-        An option that met the criterion costs its steps alone, as an option not learned yet
-        does (its estimated steps; learning stops at the criterion): charging it for, say,
-        18 successes of 20 made every unlearned alternative look cheaper than it. On L1 task 0,
-        with a plan's 20 options learned (eight of them at 90 or 95 %, +51 to +105 steps each),
-        the plan made after its one option at 85 % went a new way through 20 options nobody
-        had learned instead of around that one option.
-        """
+        """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
         success = max(self._reliability(entry), MIN_SUCCESS_FOR_COST)
-        if success >= RELIABLE_SUCCESS:
-            return entry.cost
         return entry.cost - self.settings.failure_cost * math.log(success)
 
     def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:

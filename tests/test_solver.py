@@ -186,11 +186,8 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", failure_cost=0.0))
     weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85)
     sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0)
-    passed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.9)
     assert solver._planning_cost(weak) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
     assert solver._planning_cost(sure) == paper._planning_cost(weak) == 50.0
-    # An option that met the 90 % criterion costs its steps, as one not learned yet does.
-    assert solver._planning_cost(passed) == 50.0
 
     option = centroid_options(abstraction, 0.5)[0]
     solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
