@@ -81,8 +81,7 @@ def register(subparsers: Any) -> None:
         "--failure-cost",
         type=float,
         default=1000.0,
-        help="A* charges a learned option below 90 %% success this times -ln(its success) steps "
-        "(0: mean steps only)",
+        help="A* charges a learned option this times -ln(its success) steps (0: mean steps only)",
     )
     p.add_argument(
         "--workers",
