@@ -9,6 +9,14 @@ and the interfaces around the goal's state link to a goal node (the task-specifi
 Euclidean distance between its set centres divided by the robot's step length; after, the mean
 number of steps of its successful evaluation rollouts. The heuristic is the Euclidean distance
 from a node to the goal, in the same unit. Infeasible options are left out of the graph.
+
+An estimate is a lower bound that learned costs exceed by a factor (about 2 for the Husky: it
+turns and slows down near walls), so once some options are learned a route through unlearned
+ones looks cheaper than it is. ``estimate_scale`` multiplies the estimates (not the heuristic,
+which stays a lower bound); :func:`estimate_scale` measures it from the learned options.
+``estimate_offset`` adds steps to every estimate: the expected failure cost of an option not
+learned yet, where learned options carry theirs (:class:`~sharp_mj.solver.SolveSettings`,
+``failure_cost``).
 """
 
 from __future__ import annotations
@@ -20,9 +28,11 @@ import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sharp_mj.exceptions import PlanningError
 from sharp_mj.options import Option
 
 _START, _GOAL = "start", "goal"
+MIN_LEARNED_FOR_SCALE = 3  # learned options below which estimates are used as they are
 
 
 @dataclass(frozen=True)
@@ -59,6 +69,8 @@ def plan_options(
     excluded: Collection[str] = (),
     step_length: float,
     interfaces: Mapping[tuple[int, int], tuple[float, ...]] | None = None,
+    estimate_scale: float = 1.0,
+    estimate_offset: float = 0.0,
 ) -> HighLevelPlan | None:
     """The cheapest sequence of options from ``start_state`` to ``goal_state``, or ``None``.
 
@@ -66,11 +78,19 @@ def plan_options(
     estimate). ``excluded`` options (infeasible) are not used. For interface options,
     ``interfaces`` (pair ``(i, j)``, ``i < j``, to its border point) adds the interface nodes of
     every neighbouring pair, so a start and goal in neighbouring states are joined even when no
-    interface option touches their border.
+    interface option touches their border. Estimates are multiplied by ``estimate_scale``
+    (at least 1), and options' estimates get ``estimate_offset`` steps more (at least 0).
     """
+    if not (np.isfinite(estimate_scale) and estimate_scale >= 1.0):
+        raise PlanningError(f"estimate_scale must be a number >= 1, got {estimate_scale!r}")
+    if not (np.isfinite(estimate_offset) and estimate_offset >= 0.0):
+        raise PlanningError(f"estimate_offset must be a number >= 0, got {estimate_offset!r}")
     usable = [o for o in options if o.id not in excluded]
+    estimate = _Estimate(step_length / estimate_scale, estimate_offset)
     if all(o.kind == "centroid" for o in usable) and interfaces is None:
-        return _plan_centroid(usable, start_state, goal_state, goal_position, costs, step_length)
+        return _plan_centroid(
+            usable, start_state, goal_state, goal_position, costs, estimate, step_length
+        )
     return _plan_interface(
         usable,
         start_state,
@@ -78,15 +98,38 @@ def plan_options(
         start_position,
         goal_position,
         costs,
+        estimate,
         step_length,
         interfaces or {},
     )
 
 
-def _cost(option: Option, costs: Mapping[str, float], step_length: float) -> float:
+def estimate_scale(
+    options: Sequence[Option], costs: Mapping[str, float], step_length: float
+) -> float:
+    """The median ratio of learned cost to estimate over the ``options`` with a cost in
+    ``costs`` (mean steps), at least 1; 1 with fewer than :data:`MIN_LEARNED_FOR_SCALE` of
+    them. Husky L1 task 0, 20 options learned: median 1.99, 1.74-2.50 but for one at 8.7."""
+    ratios = [
+        costs[o.id] * step_length / o.euclidean_cost
+        for o in options
+        if o.id in costs and np.isfinite(costs[o.id]) and o.euclidean_cost > 0
+    ]
+    if len(ratios) < MIN_LEARNED_FOR_SCALE:
+        return 1.0
+    return max(1.0, float(np.median(ratios)))
+
+
+@dataclass(frozen=True)
+class _Estimate:
+    step: float  # the step length estimates are made with [m]
+    offset: float  # steps added to an option's estimate
+
+
+def _cost(option: Option, costs: Mapping[str, float], estimate: _Estimate) -> float:
     value = costs.get(option.id)
     if value is None or not np.isfinite(value):
-        return option.euclidean_cost / step_length
+        return option.euclidean_cost / estimate.step + estimate.offset
     return float(value)
 
 
@@ -96,6 +139,7 @@ def _plan_centroid(
     goal: int,
     goal_position: ArrayLike,
     costs: Mapping[str, float],
+    estimate: _Estimate,
     step_length: float,
 ) -> HighLevelPlan | None:
     if start == goal:
@@ -103,7 +147,7 @@ def _plan_centroid(
     graph = nx.DiGraph()
     centre = {}
     for o in options:
-        graph.add_edge(o.states[0], o.states[1], weight=_cost(o, costs, step_length), option=o)
+        graph.add_edge(o.states[0], o.states[1], weight=_cost(o, costs, estimate), option=o)
         centre[o.states[0]] = o.initiation.center
         centre[o.states[1]] = o.termination.center
     if start not in graph or goal not in graph:
@@ -130,6 +174,7 @@ def _plan_interface(
     start_position: ArrayLike,
     goal_position: ArrayLike,
     costs: Mapping[str, float],
+    estimate: _Estimate,
     step_length: float,
     interfaces: Mapping[tuple[int, int], tuple[float, ...]],
 ) -> HighLevelPlan | None:
@@ -146,16 +191,18 @@ def _plan_interface(
         i, j, k = o.states
         a, b = (i, j), (j, k)
         point[a], point[b] = o.initiation.center, o.termination.center
-        graph.add_edge(a, b, weight=_cost(o, costs, step_length), option=o)
+        graph.add_edge(a, b, weight=_cost(o, costs, estimate), option=o)
     # Interface nodes are directed: (i, j) is "at the border of s_i and s_j, entering s_j".
     for node in list(point):
         if not isinstance(node, tuple) or len(node) != 2 or not isinstance(node[0], int):
             continue
         i, j = node
         if i == start:
-            graph.add_edge(_START, node, weight=_distance(point[_START], point[node]) / step_length)
+            graph.add_edge(
+                _START, node, weight=_distance(point[_START], point[node]) / estimate.step
+            )
         if j == goal:
-            graph.add_edge(node, _GOAL, weight=_distance(point[node], point[_GOAL]) / step_length)
+            graph.add_edge(node, _GOAL, weight=_distance(point[node], point[_GOAL]) / estimate.step)
     if _START not in graph or _GOAL not in graph:
         return None
 

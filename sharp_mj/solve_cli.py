@@ -78,6 +78,13 @@ def register(subparsers: Any) -> None:
         help="skip checking options from the states their predecessor hands over",
     )
     p.add_argument(
+        "--paper-estimates",
+        action="store_true",
+        help="A* estimates options not learned yet by distance alone, as the paper does "
+        "(default: calibrated by the map's learned options: their median cost / estimate "
+        "and mean failure cost)",
+    )
+    p.add_argument(
         "--failure-cost",
         type=float,
         default=1000.0,
@@ -171,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         executions=args.executions,
         min_success=args.min_success,
         handover=not args.no_handover,
+        calibrate_estimates=not args.paper_estimates,
         workers=args.workers,
         evaluation_workers=evaluation_workers,
         backend=args.backend,

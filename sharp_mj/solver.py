@@ -40,7 +40,12 @@ from sharp_mj.events import (
 )
 from sharp_mj.exceptions import TaskError
 from sharp_mj.handover_test import HandoverTest
-from sharp_mj.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.high_level_plan import (
+    MIN_LEARNED_FOR_SCALE,
+    HighLevelPlan,
+    estimate_scale,
+    plan_options,
+)
 from sharp_mj.option_evaluation import EvaluationPool, Evaluator, evaluate
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
@@ -98,6 +103,13 @@ class SolveSettings:
             of its mean steps (success: the lowest of its evaluation and those from its
             predecessors' handovers), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
+        calibrate_estimates: A* costs an option not learned yet like the map's learned ones:
+            its Euclidean estimate times their median ratio of mean steps to estimate
+            (:func:`~sharp_mj.high_level_plan.estimate_scale`), plus their mean failure cost
+            (``failure_cost * -ln(reliability)`` over the options a plan may use), once three
+            are learned. ``False``: the paper's estimates, which learned costs exceed about
+            twofold and which carry no failure cost, so that a new plan made with learned
+            costs goes through options nobody has learned.
         prior: The option prior for a profile that starts options from one (``None``: the
             robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
         evaluation_workers: Worker processes that run part of each evaluation's episodes
@@ -125,6 +137,7 @@ class SolveSettings:
     workers: int = 1
     evaluation_workers: int = 0
     failure_cost: float = 1000.0
+    calibrate_estimates: bool = True
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
@@ -313,9 +326,9 @@ class Solver:
         while True:
             self.clock.check()
             t = time.monotonic()
-            costs = {
-                k: self._planning_cost(e) for k, e in self.library.items() if e.status == "learned"
-            }
+            learned = {k: e for k, e in self.library.items() if e.status == "learned"}
+            costs = {k: self._planning_cost(e) for k, e in learned.items()}
+            scale, offset = self._unlearned_estimate(options, learned, step)
             plan = plan_options(
                 options,
                 start_state=s_i,
@@ -326,6 +339,8 @@ class Solver:
                 excluded=excluded,
                 step_length=step,
                 interfaces=interfaces,
+                estimate_scale=scale,
+                estimate_offset=offset,
             )
             self.clock.timed("planning", t)
             if plan is None:
@@ -336,8 +351,10 @@ class Solver:
                 return None
             self.recorder.emit(PlanComputed(tuple(o.id for o in plan.options), plan.cost))
             chain = self._chain(plan, start_q, start_p, s_i, goal_p, s_g)
+            scaled = f", estimates x{scale:.2f} + {offset:.0f}" if scale > 1.0 or offset else ""
             self.progress(
-                f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated)"
+                f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated"
+                f"{scaled})"
             )
             without_guide = self.refiner.plan_guides(chain, result)
             if without_guide:
@@ -386,6 +403,27 @@ class Solver:
         if stages and self.settings.handover:
             stage = self.refiner.handover(stages[-1], stage, start_q, result)
         return stage, stage is not None and self._replan_after(option, result, replanned)
+
+    def _unlearned_estimate(
+        self, options: list[Option], learned: dict[str, LibraryEntry], step: float
+    ) -> tuple[float, float]:
+        """``estimate_scale`` and ``estimate_offset`` of :func:`plan_options` from the learned
+        options (1 and 0 with fewer than :data:`MIN_LEARNED_FOR_SCALE` or without
+        ``calibrate_estimates``). On Husky L1 task 0, with the options of the first plan learned
+        and `c84-7` at 85 %, the paper's estimates sent the next plan through 20 unlearned
+        options, the scale alone (x2.03) through 16, scale and offset (+39 steps) through four:
+        around `c84-7`, and around `c106-191`, whose learned cost is 309 steps."""
+        if not self.settings.calibrate_estimates:
+            return 1.0, 0.0
+        scale = estimate_scale(options, {k: e.cost for k, e in learned.items()}, step)
+        usable = [
+            max(self._reliability(e), MIN_SUCCESS_FOR_COST)
+            for e in learned.values()
+            if e.success_rate >= self.settings.min_success
+        ]
+        if len(usable) < MIN_LEARNED_FOR_SCALE:
+            return scale, 0.0
+        return scale, -self.settings.failure_cost * float(np.mean(np.log(usable)))
 
     @staticmethod
     def _reliability(entry: LibraryEntry) -> float:

@@ -209,6 +209,44 @@ def test_astar_chooses_by_learned_cost() -> None:
     assert [o.id for o in via2.options] == ["c0-2", "c2-3"]
 
 
+def test_astar_calibrates_unlearned_options_by_the_learned_ones() -> None:
+    from sharp_mj.exceptions import PlanningError
+    from sharp_mj.high_level_plan import estimate_scale
+    from sharp_mj.options import Option, Region
+
+    centre = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.5, 1.3), 3: (3.0, 0.0), 4: (0.0, 2.0)}
+
+    def option(i: int, j: int) -> Option:
+        return Option(
+            f"c{i}-{j}", "centroid", (i, j),
+            Region(centre[i], 0.5, (i,)), Region(centre[j], 0.5, (j,)), (i, j),
+        )  # fmt: skip
+
+    options = [option(0, 1), option(1, 3), option(0, 2), option(2, 3), option(0, 4)]
+    # The learned options took twice their estimate (1, 2 and 2 steps of 1 m); the way
+    # through state 2 is unlearned, estimated at 3.97 steps against 6 learned ones.
+    costs = {"c0-1": 2.0, "c1-3": 4.0, "c0-4": 4.0}
+    assert estimate_scale(options, costs, 1.0) == pytest.approx(2.0)
+    assert estimate_scale(options, {"c0-1": 2.0, "c1-3": 4.0}, 1.0) == 1.0  # too few
+    assert estimate_scale(options, {k: v / 4 for k, v in costs.items()}, 1.0) == 1.0
+    kwargs = dict(
+        start_state=0, goal_state=3, start_position=[0, 0], goal_position=[3, 0], step_length=1.0
+    )
+    plain = plan_options(options, costs=costs, **kwargs)
+    assert [o.id for o in plain.options] == ["c0-2", "c2-3"]
+    assert plain.cost == pytest.approx(2 * np.hypot(1.5, 1.3))
+    scaled = plan_options(options, costs=costs, estimate_scale=2.0, **kwargs)
+    assert [o.id for o in scaled.options] == ["c0-1", "c1-3"] and scaled.cost == 6.0
+    # The offset is added to every unlearned option's estimate, never to learned costs.
+    offset = plan_options(options, costs=costs, estimate_offset=1.1, **kwargs)
+    assert [o.id for o in offset.options] == ["c0-1", "c1-3"]
+    fresh = plan_options(options, costs={}, estimate_offset=1.1, **kwargs)
+    assert fresh.cost == pytest.approx(3.0 + 2 * 1.1)
+    for bad in ({"estimate_scale": 0.5}, {"estimate_scale": float("nan")}, {"estimate_offset": -1}):
+        with pytest.raises(PlanningError, match="estimate_"):
+            plan_options(options, costs=costs, **kwargs, **bad)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("robot_name", ["husky", "limo"])
 def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp_path) -> None:
     from sharp_mj import tasks

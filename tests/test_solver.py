@@ -250,3 +250,31 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
     )
     assert solver._take(option, [previous], start, result, set()) == (this, False)
     assert len(checked) == 2
+
+
+def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -> None:
+    """Scale: the median ratio of learned mean steps to estimate; offset: the mean failure cost
+    of the learned options a plan may use (those at ``min_success`` or above)."""
+    import math
+
+    from sharp_mj.option_library import LibraryEntry
+    from sharp_mj.options import centroid_options
+
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    abstraction = three_room_abstraction()
+    options = centroid_options(abstraction, 0.5)
+    assert len(options) >= 4
+    step = float(env.physics.robot.step_bound[0])
+    learned = {
+        o.id: LibraryEntry(o.id, "learned", cost=2.0 * o.euclidean_cost / step, success_rate=p)
+        for o, p in zip(options, (1.0, 0.9, 0.81, 0.3), strict=False)
+    }
+    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"))
+    scale, offset = solver._unlearned_estimate(options, learned, step)
+    assert scale == pytest.approx(2.0)
+    assert offset == pytest.approx(-1000.0 * (math.log(0.9) + math.log(0.81)) / 3)
+    few = dict(list(learned.items())[:2])
+    assert solver._unlearned_estimate(options, few, step) == (1.0, 0.0)
+    paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", calibrate_estimates=False))
+    assert paper._unlearned_estimate(options, learned, step) == (1.0, 0.0)
