@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -141,6 +142,30 @@ class SolveSettings:
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
+
+
+def plan_avoiding(
+    astar: Callable[..., HighLevelPlan | None],
+    excluded: set[str],
+    avoided: set[str],
+    replanned: set[str],
+) -> HighLevelPlan | None:
+    """``astar(excluded=...)`` without the ``avoided`` options where a plan exists without
+    them, else with them; adds to ``avoided`` the options of ``replanned`` (options learned
+    below :data:`RELIABLE_SUCCESS` that called for a new plan) that the plan goes around.
+
+    An unreliable option that a plan went around so stays out of the task's later plans while
+    there is a way without it: as the detour's options are learned and charged their own
+    failure costs, the plan would otherwise go back to it (Husky L1 task 0, two processes:
+    back to `c84-7` at 85 % after its detour `c84-120 -> c120-7` was learned at 90 % and 90 %,
+    and 180 s of fine-tuning its handover).
+    """
+    plan = astar(excluded=excluded | avoided) if avoided else None
+    if plan is None:
+        plan = astar(excluded=excluded)
+    if plan is not None:
+        avoided |= replanned - {o.id for o in plan.options}
+    return plan
 
 
 class Solver:
@@ -321,7 +346,8 @@ class Solver:
             if e.status == "infeasible" or e.success_rate < self.settings.min_success
         }
         step = ARM_EE_STEP if self.robot.kind == "arm" else float(self.robot.step_bound[0])
-        replanned: set[str] = set()
+        replanned: set[str] = set()  # options that called for a new plan (_replan_after)
+        avoided: set[str] = set()  # those of them a plan went around
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
             self.clock.check()
@@ -329,19 +355,20 @@ class Solver:
             learned = {k: e for k, e in self.library.items() if e.status == "learned"}
             costs = {k: self._planning_cost(e) for k, e in learned.items()}
             scale, offset = self._unlearned_estimate(options, learned, step)
-            plan = plan_options(
+            astar = partial(
+                plan_options,
                 options,
                 start_state=s_i,
                 goal_state=s_g,
                 start_position=start_p,
                 goal_position=goal_p,
                 costs=costs,
-                excluded=excluded,
                 step_length=step,
                 interfaces=interfaces,
                 estimate_scale=scale,
                 estimate_offset=offset,
             )
+            plan = plan_avoiding(astar, excluded, avoided, replanned)
             self.clock.timed("planning", t)
             if plan is None:
                 result.status = "no_plan"

@@ -344,3 +344,38 @@ def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_tha
     assert reversible[0] > 0.05 and abs(reversible[2]) < 1e-9  # drives on, no turn
     strict = follow_path(husky, path, backwards)
     assert abs(strict[2]) == pytest.approx(husky.step_bound[2])  # turns round
+
+
+def test_an_option_planned_around_stays_out_while_there_is_a_way_without_it() -> None:
+    from functools import partial
+
+    from sharp_mj.options import Option, Region
+    from sharp_mj.solver import plan_avoiding
+
+    def option(i: int, j: int) -> Option:
+        return Option(
+            f"c{i}-{j}", "centroid", (i, j),
+            Region((float(i), 0.0), 0.5, (i,)), Region((float(j), 0.0), 0.5, (j,)), (i, j),
+        )  # fmt: skip
+
+    options = [option(0, 1), option(1, 3), option(0, 2), option(2, 3)]
+    kwargs = dict(
+        start_state=0, goal_state=3, start_position=[0, 0], goal_position=[3, 0], step_length=1.0
+    )
+    avoided: set[str] = set()
+    # c0-1 fell short and called for a new plan; it keeps the cheapest plan: kept, not avoided.
+    astar = partial(plan_options, options, costs={"c0-1": 2.0, "c0-2": 9.0}, **kwargs)
+    plan = plan_avoiding(astar, set(), avoided, {"c0-1"})
+    assert plan is not None and plan.options[0].id == "c0-1" and not avoided
+    # Its cost measured higher, the plan goes around it ...
+    astar = partial(plan_options, options, costs={"c0-1": 20.0, "c0-2": 9.0}, **kwargs)
+    plan = plan_avoiding(astar, set(), avoided, {"c0-1"})
+    assert plan is not None and plan.options[0].id == "c0-2" and avoided == {"c0-1"}
+    # ... and stays around it when the detour turns out dearer,
+    astar = partial(plan_options, options, costs={"c0-1": 20.0, "c0-2": 30.0}, **kwargs)
+    plan = plan_avoiding(astar, set(), avoided, {"c0-1"})
+    assert plan is not None and plan.options[0].id == "c0-2"
+    # unless there is no way without it.
+    plan = plan_avoiding(astar, {"c2-3"}, avoided, {"c0-1"})
+    assert plan is not None and [o.id for o in plan.options] == ["c0-1", "c1-3"]
+    assert plan_avoiding(astar, {"c2-3", "c1-3"}, avoided, {"c0-1"}) is None
