@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -41,11 +40,13 @@ from sharp_mj.events import (
 )
 from sharp_mj.exceptions import TaskError
 from sharp_mj.handover_test import HandoverTest
-from sharp_mj.high_level_plan import (
-    MIN_LEARNED_FOR_SCALE,
-    HighLevelPlan,
-    estimate_scale,
-    plan_options,
+from sharp_mj.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.option_costs import (
+    RELIABLE_SUCCESS,
+    plan_avoiding,
+    planning_cost,
+    reliability,
+    unlearned_estimate,
 )
 from sharp_mj.option_evaluation import EvaluationPool, Evaluator, evaluate
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
@@ -70,8 +71,6 @@ from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.workspace_abstraction import WorkspaceAbstraction, build_workspace_abstraction
 
 Progress = Callable[[str], None]
-RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
-MIN_SUCCESS_FOR_COST = 0.01
 
 
 @dataclass(frozen=True)
@@ -106,7 +105,7 @@ class SolveSettings:
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
         calibrate_estimates: A* costs an option not learned yet like the map's learned ones:
             its Euclidean estimate times their median ratio of mean steps to estimate
-            (:func:`~sharp_mj.high_level_plan.estimate_scale`), plus their mean failure cost
+            (:func:`~sharp_mj.option_costs.unlearned_estimate`), plus their mean failure cost
             (``failure_cost * -ln(reliability)`` over the options a plan may use), once three
             are learned. ``False``: the paper's estimates, which learned costs exceed about
             twofold and which carry no failure cost, so that a new plan made with learned
@@ -142,30 +141,6 @@ class SolveSettings:
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
-
-
-def plan_avoiding(
-    astar: Callable[..., HighLevelPlan | None],
-    excluded: set[str],
-    avoided: set[str],
-    replanned: set[str],
-) -> HighLevelPlan | None:
-    """``astar(excluded=...)`` without the ``avoided`` options where a plan exists without
-    them, else with them; adds to ``avoided`` the options of ``replanned`` (options learned
-    below :data:`RELIABLE_SUCCESS` that called for a new plan) that the plan goes around.
-
-    An unreliable option that a plan went around so stays out of the task's later plans while
-    there is a way without it: as the detour's options are learned and charged their own
-    failure costs, the plan would otherwise go back to it (Husky L1 task 0, two processes:
-    back to `c84-7` at 85 % after its detour `c84-120 -> c120-7` was learned at 90 % and 90 %,
-    and 180 s of fine-tuning its handover).
-    """
-    plan = astar(excluded=excluded | avoided) if avoided else None
-    if plan is None:
-        plan = astar(excluded=excluded)
-    if plan is not None:
-        avoided |= replanned - {o.id for o in plan.options}
-    return plan
 
 
 class Solver:
@@ -353,7 +328,7 @@ class Solver:
             self.clock.check()
             t = time.monotonic()
             learned = {k: e for k, e in self.library.items() if e.status == "learned"}
-            costs = {k: self._planning_cost(e) for k, e in learned.items()}
+            costs = {k: planning_cost(e, self.settings.failure_cost) for k, e in learned.items()}
             scale, offset = self._unlearned_estimate(options, learned, step)
             astar = partial(
                 plan_options,
@@ -434,37 +409,15 @@ class Solver:
     def _unlearned_estimate(
         self, options: list[Option], learned: dict[str, LibraryEntry], step: float
     ) -> tuple[float, float]:
-        """``estimate_scale`` and ``estimate_offset`` of :func:`plan_options` from the learned
-        options (1 and 0 with fewer than :data:`MIN_LEARNED_FOR_SCALE` or without
-        ``calibrate_estimates``). On Husky L1 task 0, with the options of the first plan learned
-        and `c84-7` at 85 %, the paper's estimates sent the next plan through 20 unlearned
-        options, the scale alone (x2.03) through 16, scale and offset (+39 steps) through four:
-        around `c84-7`, and around `c106-191`, whose learned cost is 309 steps."""
         if not self.settings.calibrate_estimates:
             return 1.0, 0.0
-        scale = estimate_scale(options, {k: e.cost for k, e in learned.items()}, step)
-        usable = [
-            max(self._reliability(e), MIN_SUCCESS_FOR_COST)
-            for e in learned.values()
-            if e.success_rate >= self.settings.min_success
-        ]
-        if len(usable) < MIN_LEARNED_FOR_SCALE:
-            return scale, 0.0
-        return scale, -self.settings.failure_cost * float(np.mean(np.log(usable)))
-
-    @staticmethod
-    def _reliability(entry: LibraryEntry) -> float:
-        """An option's measured success: the lowest of its own evaluation and its evaluations
-        from the states predecessors hand over. Not the highest: on Husky S2 task 4, `c10-4`
-        evaluated at 85 % on its own and at 100 % from its predecessor's arrivals, and failed
-        3 of 20 executions."""
-        handed = [float(h.get("success_rate", 1.0)) for h in entry.handovers.values()]
-        return min([entry.success_rate, *handed])
-
-    def _planning_cost(self, entry: LibraryEntry) -> float:
-        """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
-        success = max(self._reliability(entry), MIN_SUCCESS_FOR_COST)
-        return entry.cost - self.settings.failure_cost * math.log(success)
+        return unlearned_estimate(
+            options,
+            learned,
+            step,
+            failure_cost=self.settings.failure_cost,
+            min_success=self.settings.min_success,
+        )
 
     def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:
         """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,
@@ -475,12 +428,12 @@ class Solver:
             or option.kind in ("initial", "final")
             or option.id in replanned
             or option.id not in result.options_learned
-            or self._reliability(self.library[option.id]) >= RELIABLE_SUCCESS
+            or reliability(self.library[option.id]) >= RELIABLE_SUCCESS
         ):
             return False
         replanned.add(option.id)
         self.progress(
-            f"  {option.id}: {self._reliability(self.library[option.id]):.0%} reliable; "
+            f"  {option.id}: {reliability(self.library[option.id]):.0%} reliable; "
             "planning again with its measured cost"
         )
         return True

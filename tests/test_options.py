@@ -349,8 +349,8 @@ def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_tha
 def test_an_option_planned_around_stays_out_while_there_is_a_way_without_it() -> None:
     from functools import partial
 
+    from sharp_mj.option_costs import plan_avoiding
     from sharp_mj.options import Option, Region
-    from sharp_mj.solver import plan_avoiding
 
     def option(i: int, j: int) -> Option:
         return Option(

@@ -175,6 +175,7 @@ def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -
 def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) -> None:
     import math
 
+    from sharp_mj.option_costs import planning_cost
     from sharp_mj.option_library import LibraryEntry
     from sharp_mj.options import centroid_options
     from sharp_mj.solve_result import SolveResult
@@ -186,8 +187,8 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", failure_cost=0.0))
     weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85)
     sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0)
-    assert solver._planning_cost(weak) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
-    assert solver._planning_cost(sure) == paper._planning_cost(weak) == 50.0
+    assert planning_cost(weak, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
+    assert planning_cost(sure, 1000.0) == planning_cost(weak, 0.0) == 50.0
 
     option = centroid_options(abstraction, 0.5)[0]
     solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
@@ -200,7 +201,7 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     # A handover measured lower makes the option less reliable, one measured higher does not.
     handed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.95,
                           handovers={"a": {"success_rate": 1.0}, "b": {"success_rate": 0.8}})  # fmt: skip
-    assert solver._planning_cost(handed) == pytest.approx(50.0 - 1000.0 * math.log(0.8))
+    assert planning_cost(handed, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.8))
     solver.library._entries[option.id] = handed
     assert solver._replan_after(option, result, set())
     solver.library._entries[option.id] = weak
