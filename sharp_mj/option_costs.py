@@ -41,10 +41,14 @@ def reliability(entry: LibraryEntry) -> float:
     return min([entry.success_rate, *handed])
 
 
+def failure_penalty(entry: LibraryEntry, failure_cost: float) -> float:
+    """The failure cost of a learned option's reliability: ``failure_cost * -ln(success)``."""
+    return -failure_cost * math.log(max(reliability(entry), MIN_SUCCESS_FOR_COST))
+
+
 def planning_cost(entry: LibraryEntry, failure_cost: float) -> float:
     """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
-    success = max(reliability(entry), MIN_SUCCESS_FOR_COST)
-    return entry.cost - failure_cost * math.log(success)
+    return entry.cost + failure_penalty(entry, failure_cost)
 
 
 def unlearned_estimate(
@@ -68,13 +72,11 @@ def unlearned_estimate(
     """
     scale = estimate_scale(options, {k: e.cost for k, e in learned.items()}, step_length)
     usable = [
-        max(reliability(e), MIN_SUCCESS_FOR_COST)
-        for e in learned.values()
-        if e.success_rate >= min_success
+        failure_penalty(e, failure_cost) for e in learned.values() if e.success_rate >= min_success
     ]
     if len(usable) < MIN_LEARNED_FOR_SCALE:
         return scale, 0.0
-    return scale, -failure_cost * float(np.mean(np.log(usable)))
+    return scale, float(np.mean(usable))
 
 
 def plan_avoiding(

@@ -101,7 +101,8 @@ class SolveSettings:
             other, in this process, with progress for every evaluation and recorded training).
         failure_cost: A* charges a learned option ``failure_cost * -ln(success)`` steps on top
             of its mean steps (success: the lowest of its evaluation and those from its
-            predecessors' handovers), and an option learned below 90 % triggers a new plan with that cost, so that a route through reliable options wins over a slightly
+            predecessors' handovers), and an option learned below 90 % triggers a new plan
+            with that cost, so that a route through reliable options wins over a slightly
             shorter one through an unreliable option (0: the paper's costs, mean steps only).
         calibrate_estimates: A* costs an option not learned yet like the map's learned ones:
             its Euclidean estimate times their median ratio of mean steps to estimate
