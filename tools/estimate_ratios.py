@@ -21,6 +21,7 @@ import numpy as np
 
 from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
+from sharp_mj.exceptions import SharpError
 from sharp_mj.high_level_plan import plan_options
 from sharp_mj.option_costs import planning_cost, reliability, unlearned_estimate
 from sharp_mj.option_library import OptionLibrary
@@ -40,7 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--min-success", type=float, default=0.5)
     args = parser.parse_args(argv)
 
-    env = tasks.load(args.robot, args.env, task_kwargs={"task_id": args.task})
+    try:
+        env = tasks.load(args.robot, args.env, task_kwargs={"task_id": args.task})
+    except SharpError as e:
+        parser.error(str(e))
     settings = SolveSettings(profile=args.profile, library_dir=args.library)
     solver = Solver(env, settings)
     occupancy = env.physics.world.scene.occupancy
