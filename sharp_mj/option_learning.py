@@ -62,10 +62,10 @@ def learn_planned_option(
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
     evaluator: Evaluator = evaluate,
 ) -> LearningResult:
-    """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from
-    ``initial_model``, e.g. the option prior, or the first of it and ``alternatives`` that meets
-    the criterion, else the best evaluated, when one is given); the profile sets the policy's
-    action (direct or residual) and observation; ``evaluator`` runs the evaluations."""
+    """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from the best of
+    ``initial_model``, e.g. the option prior, and ``alternatives``, when one is given: see
+    :func:`~sharp_mj.option_policy.learn_option`); the profile sets the policy's action (direct
+    or residual) and observation; ``evaluator`` runs the evaluations."""
     environments = [
         make_option_environment(
             base,

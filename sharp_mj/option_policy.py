@@ -245,8 +245,11 @@ def learn_option(
             the policy is then evaluated once more).
         initial_model: Start from this model (fine-tuning) instead of a fresh one.
         alternatives: Further models to start from, evaluated in turn after ``initial_model``
-            until one meets the criterion (that one is used as it is); when none does,
-            learning goes on from the best evaluated one (``LearningResult.start`` says which).
+            (on the same episodes) until one succeeds in every episode; the best evaluated one
+            is used as it is where it meets the criterion, else learning goes on from it
+            (``LearningResult.start`` says which). A start that merely meets the criterion
+            does not end the search: on Husky L1 the prior passed `c191-172` at 90 % and
+            failed there in the composed policy, where the follower succeeds in every episode.
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
         evaluator: Runs the evaluations (:func:`~sharp_mj.option_evaluation.evaluate`, or an
             :class:`~sharp_mj.option_evaluation.EvaluationPool`: the same result, on more cores).
@@ -277,19 +280,17 @@ def _learn(
     chosen = 0
     evaluation = None
     if starts:
-        # The starting points are evaluated in turn on the same episodes: the first that meets
-        # the criterion is used as it is, and when none does, learning goes on from the best
-        # one (the first of equals).
+        # The starting points are evaluated in turn on the same episodes until one succeeds in
+        # every episode; the best of those evaluated (success, then return; the first of
+        # equals) is used as it is where it meets the criterion, else learning goes on from it.
         first = eval_env.task.next_episode
         evaluations: list[Evaluation] = []
         for m in starts:
             eval_env.task.set_next_episode(first)
             evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
-            if _met(prof, evaluations[-1]):
+            if evaluations[-1].success_rate >= 1.0:
                 break
         chosen = max(range(len(evaluations)), key=lambda k: _Best.key(evaluations[k]))
-        if _met(prof, evaluations[-1]):
-            chosen = len(evaluations) - 1
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         model = SAC(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import evaluate, learn_option, profile, save_model
 from sharp_mj.option_pool import OptionMixture, OptionSpec
 from sharp_mj.option_prior import load_prior
-from sharp_mj.option_task import intended_change, make_option_environment
+from sharp_mj.option_task import OptionTask, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robots_xml import get_robot
@@ -257,7 +258,7 @@ def _probe(tmp_path: Path):  # type: ignore[no-untyped-def]
     return env, abstraction, reward, train, evaluation, model
 
 
-def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path: Path) -> None:
+def test_learning_starts_from_a_flawless_start_else_the_best_one(tmp_path: Path) -> None:
     env, abstraction, reward, train, evaluation, model = _probe(tmp_path)
 
     # A correction of a full step against x stops the follower; a zero correction is the follower.
@@ -270,16 +271,41 @@ def test_learning_starts_from_the_first_start_that_passes_else_the_best(tmp_path
     probe = make_option_environment(env, abstraction, reward, seed=3, residual=True)
     assert evaluate(stuck, probe, 3).success_rate == 0.0
 
-    # A start that meets the criterion is used as it is: the ones after it are not evaluated.
+    # A start that succeeds in every episode is used as it is: the ones after it are not
+    # evaluated.
     class NeverEvaluated:
         def predict(self, *args: object, **kwargs: object) -> None:
-            raise AssertionError("evaluated a start after one that met the criterion")
+            raise AssertionError("evaluated a start after one that succeeded in every episode")
 
     first = learn_option(
         train, evaluation, profile("fast"), seed=0, initial_model=follower,
         alternatives=(NeverEvaluated(),),  # type: ignore[arg-type]
     )  # fmt: skip
     assert first.start == 0 and first.steps == 0 and first.model is follower
+    assert first.evaluation.success_rate == 1.0
+
+    # One that merely meets the criterion (19 of 20) does not end the search: the better
+    # alternative is used.
+    class FirstEpisodeStuck:
+        """The follower, except that it stands still for the whole first episode."""
+
+        def __init__(self, limit: int) -> None:
+            self.calls, self.limit = 0, limit
+
+        def predict(self, obs: Any, **kwargs: Any) -> Any:
+            self.calls += 1
+            return (stuck if self.calls <= self.limit else follower).predict(obs, **kwargs)
+
+    task = evaluation.task
+    assert isinstance(task, OptionTask)
+    almost = FirstEpisodeStuck(task.step_limit())
+    better = learn_option(
+        train, evaluation, profile("fast"), seed=0, initial_model=almost,  # type: ignore[arg-type]
+        alternatives=(follower,),
+    )  # fmt: skip
+    assert better.start == 1 and better.steps == 0 and better.model is follower
+    assert better.evaluation.success_rate == 1.0
+    assert almost.calls > task.step_limit()  # it was evaluated, past its first episode
 
 
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
