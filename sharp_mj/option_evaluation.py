@@ -52,6 +52,26 @@ class Evaluation:
     # The physics state at the end of each successful episode: where the policy hands over.
     arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
 
+    def pooled_with(self, other: Evaluation) -> Evaluation:
+        """This evaluation and ``other`` (more episodes of the same policy) as one."""
+        if not other.episodes or not self.episodes:
+            return self if self.episodes else other
+        episodes = self.episodes + other.episodes
+        successes = [round(e.success_rate * e.episodes) for e in (self, other)]
+        reached = sum(successes)
+        steps = [e.mean_steps * n for e, n in zip((self, other), successes, strict=True) if n]
+        statuses = dict(self.statuses)
+        for status, count in other.statuses.items():
+            statuses[status] = statuses.get(status, 0) + count
+        return Evaluation(
+            episodes,
+            reached / episodes,
+            (self.mean_return * self.episodes + other.mean_return * other.episodes) / episodes,
+            sum(steps) / reached if reached else math.nan,
+            statuses,
+            self.arrivals + other.arrivals,
+        )
+
     def identical(self, other: Evaluation) -> bool:
         """Equal to ``other`` in every field, the arrival states included, bit for bit."""
         return (

@@ -83,6 +83,13 @@ class LearningProfile:
             around anyway.
         settle_steps: Critic updates that fit a starting policy's critics to its warm-up
             transitions before SAC goes on from it (:func:`settle`).
+        confirm: An evaluation that meets the criterion after SAC steps is confirmed on
+            ``eval_episodes`` more (fresh) episodes, and learning stops only where the pooled
+            evaluation meets it too (else it goes on, the pooled evaluation in its history).
+            SAC is evaluated every ``eval_every`` steps and stops at the first evaluation that
+            passes, so that one tends to overstate the policy: on Husky S1 task 4 a pair
+            fine-tuned from 85 % passed at 90 % after 2k steps and then failed in 4 of 20
+            executions of the composed policy.
     """
 
     name: str
@@ -107,6 +114,7 @@ class LearningProfile:
     give_up_below: float = 0.5
     hopeless_below: float | None = None
     settle_steps: int = SETTLE_CRITIC_STEPS
+    confirm: bool = False
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -146,6 +154,7 @@ PROFILES: dict[str, LearningProfile] = {
         patience=5,
         give_up_after=4000,
         hopeless_below=0.25,
+        confirm=True,
     ),
 }
 # ``fast`` with the paper's direct actions: the comparison point for the residual policies
@@ -349,6 +358,8 @@ def _learn(
         model.learn(chunk, reset_num_timesteps=False, callback=_StopAt(deadline))
         steps += model.num_timesteps - before
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
+        if prof.confirm and _met(prof, evaluation):
+            evaluation = evaluation.pooled_with(evaluate(model, eval_env, prof.eval_episodes))
         history.append((steps, evaluation.success_rate, evaluation.mean_return))
         best.offer(model, evaluation)
         if on_evaluation is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from pathlib import Path
@@ -13,7 +14,7 @@ from sharp_mj import tasks
 from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
 from sharp_mj.exceptions import TaskError
 from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import EvaluationPool, evaluate
+from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_policy import profile
 from sharp_mj.option_pool import Follower
@@ -251,3 +252,19 @@ def _alive(pid: int) -> bool:
             return stat.read().split(")")[-1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_two_evaluations_pool_into_one_of_all_their_episodes() -> None:
+    arrival = np.zeros(3)
+    a = Evaluation(20, 0.9, 10.0, 100.0, {"reached_goal": 18, "collision": 2}, (arrival,) * 18)
+    b = Evaluation(10, 0.5, 4.0, 40.0, {"reached_goal": 5, "timeout": 5}, (arrival,) * 5)
+    pooled = a.pooled_with(b)
+    assert pooled.episodes == 30 and pooled.success_rate == pytest.approx(23 / 30)
+    assert pooled.mean_return == pytest.approx((200.0 + 40.0) / 30)
+    assert pooled.mean_steps == pytest.approx((18 * 100.0 + 5 * 40.0) / 23)
+    assert pooled.statuses == {"reached_goal": 23, "collision": 2, "timeout": 5}
+    assert len(pooled.arrivals) == 23
+    nothing = Evaluation(0, 0.0, float("nan"), float("nan"), {})
+    assert a.pooled_with(nothing) is a and nothing.pooled_with(a) is a
+    none_reached = Evaluation(5, 0.0, -1.0, float("nan"), {"collision": 5})
+    assert math.isnan(none_reached.pooled_with(none_reached).mean_steps)

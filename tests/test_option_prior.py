@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from sharp_mj.maps import OccupancyMap, save_map
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import evaluate, learn_option, profile, save_model
+from sharp_mj.option_policy import Evaluation, evaluate, learn_option, profile, save_model
 from sharp_mj.option_pool import OptionMixture, OptionSpec
 from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import OptionTask, intended_change, make_option_environment
@@ -306,6 +307,43 @@ def test_learning_starts_from_a_flawless_start_else_the_best_one(tmp_path: Path)
     assert better.start == 1 and better.steps == 0 and better.model is follower
     assert better.evaluation.success_rate == 1.0
     assert almost.calls > task.step_limit()  # it was evaluated, past its first episode
+
+
+def test_a_pass_after_sac_steps_is_confirmed_on_fresh_episodes(tmp_path: Path) -> None:
+    _, _, _, train, evaluation, model = _probe(tmp_path)
+
+    class Scripted:
+        """Real evaluations whose success rates follow a script (the confirmation of the
+        first pass after SAC steps falls short)."""
+
+        def __init__(self, rates: list[float]) -> None:
+            self.rates, self.episodes = list(rates), []
+
+        def __call__(self, m: Any, env: Any, episodes: int) -> Evaluation:
+            self.episodes.append(env.task.next_episode)
+            real = evaluate(m, env, episodes)
+            return replace(real, success_rate=self.rates.pop(0))
+
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, settle_steps=100,
+        hopeless_below=None, give_up_after=None,
+    )  # fmt: skip
+    scripted = Scripted([0.0, 1.0, 0.5, 1.0, 1.0])
+    confirmed = learn_option(
+        train, evaluation, profile("fast", **small), seed=0, initial_model=model(-3.0),
+        evaluator=scripted,
+    )  # fmt: skip
+    assert [(s, r) for s, r, _ in confirmed.evaluations] == [(0, 0.0), (100, 0.75), (200, 1.0)]
+    assert confirmed.stopped == "criterion" and confirmed.steps == 200
+    assert confirmed.evaluation.episodes == 4 and not scripted.rates
+    first, *later = scripted.episodes
+    assert later == sorted(set(later)) and later[0] > first  # each on episodes not run before
+
+    unconfirmed = learn_option(
+        train, evaluation, profile("fast", confirm=False, **small), seed=0,
+        initial_model=model(-3.0), evaluator=Scripted([0.0, 1.0]),
+    )  # fmt: skip
+    assert unconfirmed.steps == 100 and unconfirmed.evaluation.episodes == 2
 
 
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
