@@ -61,11 +61,13 @@ def learn_planned_option(
     recorder: Recorder = NULL_RECORDER,
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
     evaluator: Evaluator = evaluate,
+    defer_from: float | None = None,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from the best of
     ``initial_model``, e.g. the option prior, and ``alternatives``, when one is given: see
     :func:`~sharp_mj.option_policy.learn_option`); the profile sets the policy's action (direct
-    or residual) and observation; ``evaluator`` runs the evaluations."""
+    or residual) and observation; ``evaluator`` runs the evaluations; ``defer_from`` as in
+    :func:`~sharp_mj.option_policy.learn_option`."""
     environments = [
         make_option_environment(
             base,
@@ -92,6 +94,7 @@ def learn_planned_option(
         alternatives=alternatives,
         on_evaluation=on_evaluation,
         evaluator=evaluator,
+        defer_from=defer_from,
     )
 
 
@@ -105,6 +108,7 @@ class LearningJob:
         seed: Seed of its learning (as the sequential path derives it).
         policy_path: Where the policy is written.
         start_configuration: For the initial option, the task's start configuration.
+        defer_from: As in :func:`~sharp_mj.option_policy.learn_option`.
     """
 
     option: Option
@@ -112,6 +116,7 @@ class LearningJob:
     seed: int
     policy_path: Path
     start_configuration: tuple[float, ...] | None = None
+    defer_from: float | None = None
 
 
 @dataclass(frozen=True)
@@ -170,6 +175,7 @@ def _run_job(job: LearningJob) -> JobResult:
         start_configuration=start,
         **prior_starts(setup.prior),
         deadline=setup.deadline,
+        defer_from=job.defer_from,
     )
     save_model(learned.model, job.policy_path)
     return JobResult(

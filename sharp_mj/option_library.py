@@ -47,6 +47,8 @@ class LibraryEntry:
         policy_sha256: Digest of the policy file.
         origin: How the policy came about (``"learned"``; later kinds such as ``"zero_shot"`` or
             ``"fine_tuned"`` use the same field).
+        deferred: The policy is the best starting point (prior or follower), below the
+            criterion, and SAC was deferred: a plan that keeps the option learns it.
         handovers: Per preceding option, how this option fares from the states that option
             hands over (:mod:`sharp_mj.handover`): ``success_rate``, ``mean_steps``, and, where
             a fine-tuned copy takes over from it, ``policy_file`` and ``policy_sha256``.
@@ -64,6 +66,7 @@ class LibraryEntry:
     policy_file: str = ""
     policy_sha256: str = ""
     origin: str = "learned"
+    deferred: bool = False
     handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 

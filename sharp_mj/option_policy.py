@@ -182,7 +182,7 @@ class LearningResult:
     steps: int
     wall_time_s: float
     evaluations: tuple[tuple[int, float, float], ...]  # (steps, success rate, mean return)
-    stopped: Literal["criterion", "step_cap", "deadline", "no_progress"]
+    stopped: Literal["criterion", "step_cap", "deadline", "no_progress", "deferred"]
     start: int = 0  # which starting model learning went on from (see ``learn_option``)
 
 
@@ -242,6 +242,7 @@ def learn_option(
     alternatives: Sequence[SAC] = (),
     on_evaluation: Any = None,
     evaluator: Evaluator = evaluate,
+    defer_from: float | None = None,
 ) -> LearningResult:
     """Learn a policy for the option of ``train_env``.
 
@@ -262,13 +263,19 @@ def learn_option(
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
         evaluator: Runs the evaluations (:func:`~sharp_mj.option_evaluation.evaluate`, or an
             :class:`~sharp_mj.option_evaluation.EvaluationPool`: the same result, on more cores).
+        defer_from: Where the starting policy falls short of the criterion but succeeds at
+            least this often, return it without SAC (``stopped="deferred"``): a solve plans
+            again with its measured success first and learns it only where the new plan keeps
+            it. ``None``: learn at once.
     """
     torch.manual_seed(seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)
     try:
         starts = [] if initial_model is None else [initial_model, *alternatives]
-        return _learn(train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator)
+        return _learn(
+            train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator, defer_from
+        )
     finally:
         torch.set_num_threads(threads)
 
@@ -282,6 +289,7 @@ def _learn(
     starts: list[SAC],
     on_evaluation: Any,
     evaluate: Evaluator,
+    defer_from: float | None,
 ) -> LearningResult:
     gym_env = _gym(train_env)
     start = time.monotonic()
@@ -335,19 +343,26 @@ def _learn(
         and evaluation.success_rate < prof.hopeless_below
     )
     learning = not (met_already or hopeless)
+    deferred = (
+        learning
+        and evaluation is not None
+        and defer_from is not None
+        and evaluation.success_rate >= defer_from
+    )
+    learning = learning and not deferred
     if prof.warmup == "guided" and learning:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
     if initial_model is not None and learning:
         settle(model, prof.batch_size, prof.settle_steps)
     history: list[tuple[int, float, float]] = []
     steps = 0
-    stopped: Literal["criterion", "step_cap", "deadline", "no_progress"] = "step_cap"
+    stopped: Literal["criterion", "step_cap", "deadline", "no_progress", "deferred"] = "step_cap"
     if evaluation is not None:
         history.append((0, evaluation.success_rate, evaluation.mean_return))
         if on_evaluation is not None:
             on_evaluation(0, evaluation)
         if not learning:
-            stopped = "criterion" if met_already else "no_progress"
+            stopped = "criterion" if met_already else "deferred" if deferred else "no_progress"
             return LearningResult(
                 model, evaluation, 0, time.monotonic() - start, tuple(history), stopped, chosen
             )

@@ -135,13 +135,23 @@ class OptionRefiner:
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
-        self, option: Option, start_q: np.ndarray | None, result: SolveResult
+        self,
+        option: Option,
+        start_q: np.ndarray | None,
+        result: SolveResult,
+        *,
+        learn_deferred: bool = True,
     ) -> Stage | None:
+        """The option's stage: from the library, or guided and learned now (``None``: no
+        guide, or no policy that succeeds at least ``min_success``). An option whose SAC was
+        deferred (``LibraryEntry.deferred``) is learned from its stored policy when
+        ``learn_deferred``, else used as it is."""
         entry = self.library.get(option.id)
         if entry is not None and (
             entry.status == "infeasible" or entry.success_rate < self.settings.min_success
         ):
             return None  # known from an earlier attempt: no guide, or no reliable policy
+        initial_model = None
         if entry is not None and entry.status == "learned":
             guide = Guide(
                 option.id,
@@ -153,26 +163,34 @@ class OptionRefiner:
                 ),
             )
             reward = PseudoReward(option, guide, **self.reward_kwargs)
-            if option.id not in result.options_reused + result.options_learned:
-                result.options_reused.append(option.id)
-            return Stage(
-                option,
-                reward,
-                load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
-                residual=self._residual,
-                observation=self._observation,
+            model = load_model(self.library.root / entry.policy_file)
+            if not (entry.deferred and learn_deferred):
+                if option.id not in result.options_reused + result.options_learned:
+                    result.options_reused.append(option.id)
+                return Stage(
+                    option,
+                    reward,
+                    model,  # type: ignore[arg-type]
+                    residual=self._residual,
+                    observation=self._observation,
+                )
+            self.progress(
+                f"  {option.id}: kept by the plan at {entry.success_rate:.0%}; learning it"
             )
-        self.clock.check()
-        planned = self._guide(option, result)
-        if planned is None:
-            return None
-        reward = PseudoReward(option, planned, **self.reward_kwargs)
-        learned = self._learn(option, reward, start_q)
+            planned, initial_model = guide, model
+        else:
+            self.clock.check()
+            found = self._guide(option, result)
+            if found is None:
+                return None
+            planned = found
+            reward = PseudoReward(option, planned, **self.reward_kwargs)
+        learned = self._learn(option, reward, start_q, initial_model=initial_model)
         path = save_model(learned.model, self.library.policy_path(option.id))
+        how = origin(learned, from_prior=self.prior is not None, prof=self.profile)
         self._record_learned(
             option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
-            learned.stopped, result,
-            origin(learned, from_prior=self.prior is not None, prof=self.profile),
+            learned.stopped, result, how if entry is None or learned.steps else entry.origin,
         )  # fmt: skip
         if learned.stopped == "deadline":
             raise BudgetExceeded
@@ -257,11 +275,11 @@ class OptionRefiner:
                 policy_file=str(path.relative_to(self.library.root)),
                 policy_sha256=file_sha256(path),
                 origin=how,
+                deferred=stopped == "deferred",
             )
         )
         self._arrivals[option.id] = list(ev.arrivals)
-        result.options_learned.append(option.id)
-        result.learning[option.id] = {
+        record = {
             "steps": steps,
             "time_s": wall_time_s,
             "success_rate": ev.success_rate,
@@ -270,6 +288,14 @@ class OptionRefiner:
             "guide_length_m": guide.length,
             "origin": how,
         }
+        earlier = result.learning.get(option.id)
+        if earlier is not None:  # learned after its deferral in this solve
+            record["time_s"] += earlier["time_s"]
+            record["guide_length_m"] = earlier["guide_length_m"]
+            record["success_when_deferred"] = earlier["success_rate"]
+        if option.id not in result.options_learned:
+            result.options_learned.append(option.id)
+        result.learning[option.id] = record
         self.progress(
             f"  {option.id}: {how.replace('_', '-')} in {steps} SAC steps, {wall_time_s:.0f} s, "
             f"evaluation success {ev.success_rate:.0%} ({stopped})"
@@ -364,9 +390,27 @@ class OptionRefiner:
         self.library.add_handover(after, before, record)
         return record
 
+    def _defer_from(self, option: Option) -> float | None:
+        """From which start success the option's SAC waits for a new plan (``None``: never;
+        only an option whose result can call for one: ``Solver._replan_after``)."""
+        if (
+            not self.settings.defer_learning
+            or self.settings.failure_cost <= 0
+            or option.kind in ("initial", "final")
+        ):
+            return None
+        return self.settings.min_success
+
     def _learn(
-        self, option: Option, reward: PseudoReward, start_q: np.ndarray | None
+        self,
+        option: Option,
+        reward: PseudoReward,
+        start_q: np.ndarray | None,
+        *,
+        initial_model: Any = None,
     ) -> LearningResult:
+        """Learn the option: from its starting policies, or (a deferred option) from
+        ``initial_model``, at once."""
         t = time.monotonic()
 
         def report(steps: int, ev: Any) -> None:
@@ -385,11 +429,16 @@ class OptionRefiner:
                 prof=self.profile,
                 seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
                 start_configuration=start_q,
-                **prior_starts(self.prior),
+                **(
+                    prior_starts(self.prior)
+                    if initial_model is None
+                    else {"initial_model": initial_model}
+                ),
                 deadline=self.clock.deadline,
                 recorder=self.recorder,
                 on_evaluation=report,
                 evaluator=self.evaluator,
+                defer_from=None if initial_model is not None else self._defer_from(option),
             )
         finally:
             self.clock.timed("learning", t)
@@ -412,6 +461,7 @@ class OptionRefiner:
                     derive_seed(self.settings.seed, f"learn:{option.id}"),
                     self.library.policy_path(option.id),
                     tuple(start_q.tolist()) if option.kind == "initial" else None,
+                    self._defer_from(option),
                 )
             )
         if len(jobs) < 2:

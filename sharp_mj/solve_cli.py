@@ -85,6 +85,13 @@ def register(subparsers: Any) -> None:
         "and mean failure cost)",
     )
     p.add_argument(
+        "--learn-at-once",
+        action="store_true",
+        help="run SAC on a new option as soon as its starting policy falls short of the "
+        "criterion (default: plan again with its measured success first, and learn it where "
+        "the new plan keeps it)",
+    )
+    p.add_argument(
         "--failure-cost",
         type=float,
         default=1000.0,
@@ -179,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
         min_success=args.min_success,
         handover=not args.no_handover,
         calibrate_estimates=not args.paper_estimates,
+        defer_learning=not args.learn_at_once,
         workers=args.workers,
         evaluation_workers=evaluation_workers,
         backend=args.backend,

@@ -111,6 +111,11 @@ class SolveSettings:
             are learned. ``False``: the paper's estimates, which learned costs exceed about
             twofold and which carry no failure cost, so that a new plan made with learned
             costs goes through options nobody has learned.
+        defer_learning: A new option whose best starting policy (the follower, the prior)
+            falls short of the criterion but reaches ``min_success`` is not learned at once:
+            A* plans again with its measured success, and SAC runs only where the new plan
+            keeps it (with ``failure_cost`` > 0; not for the task's own first and last legs).
+            ``False``: SAC at once, then a new plan if it stays below 90 %.
         prior: The option prior for a profile that starts options from one (``None``: the
             robot's shipped prior, :func:`sharp_mj.option_prior.prior_path`).
         evaluation_workers: Worker processes that run part of each evaluation's episodes
@@ -139,6 +144,7 @@ class SolveSettings:
     evaluation_workers: int = 0
     failure_cost: float = 1000.0
     calibrate_estimates: bool = True
+    defer_learning: bool = True
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
@@ -398,7 +404,15 @@ class Solver:
         option (L1 task 0: 180 s on `c149-84 -> c84-7`, then planned around). Where the new plan
         keeps the option, the handover is checked then.
         """
-        stage = self.refiner.stage(option, start_q if option.kind == "initial" else None, result)
+        # A deferred option is learned once it has had its new plan, or when a plan made with
+        # its measured success (an earlier solve's) keeps it.
+        learn_deferred = option.id in replanned or option.id not in result.options_learned
+        stage = self.refiner.stage(
+            option,
+            start_q if option.kind == "initial" else None,
+            result,
+            learn_deferred=learn_deferred,
+        )
         if stage is None:
             return None, False
         if self._replan_after(option, result, replanned):

@@ -346,6 +346,25 @@ def test_a_pass_after_sac_steps_is_confirmed_on_fresh_episodes(tmp_path: Path) -
     assert unconfirmed.steps == 100 and unconfirmed.evaluation.episodes == 2
 
 
+def test_learning_from_a_start_below_the_criterion_can_wait_for_a_new_plan(
+    tmp_path: Path,
+) -> None:
+    _, _, _, train, evaluation, model = _probe(tmp_path)
+    unreachable = profile("fast", threshold=1.01, eval_episodes=4)
+    follower = model(0.0)
+    deferred = learn_option(
+        train, evaluation, unreachable, seed=0, initial_model=follower, defer_from=0.5
+    )
+    assert deferred.stopped == "deferred" and deferred.steps == 0 and deferred.model is follower
+    assert deferred.evaluation.success_rate == 1.0
+    assert follower.replay_buffer is not None and follower.replay_buffer.size() == 0  # no warm-up
+    # Below ``defer_from`` it is not deferred (hopeless here: no SAC either).
+    stuck = learn_option(
+        train, evaluation, unreachable, seed=0, initial_model=model(-3.0), defer_from=0.5
+    )
+    assert stuck.stopped == "no_progress" and stuck.evaluation.success_rate == 0.0
+
+
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
     _, _, _, train, evaluation, model = _probe(tmp_path)
 

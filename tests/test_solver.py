@@ -238,19 +238,30 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
         checked.append(f"{before.option.id} -> {stage.option.id}")
         return stage
 
-    solver.refiner = SimpleNamespace(stage=lambda *_: this, handover=handover)  # type: ignore[assignment]
+    learn_deferred: list[bool] = []
+
+    def stage(*_: object, **kwargs: bool) -> Stage:
+        learn_deferred.append(kwargs["learn_deferred"])
+        return this
+
+    solver.refiner = SimpleNamespace(stage=stage, handover=handover)  # type: ignore[assignment]
     result, replanned = SolveResult("running", options_learned=[option.id]), set[str]()
     start = np.zeros(2)
     assert solver._take(option, [previous], start, result, replanned) == (this, True)
     assert checked == []  # no handover fine-tuning for an option the next plan may go around
     assert solver._take(option, [previous], start, result, replanned) == (this, False)
     assert checked == [f"{first.id} -> {option.id}"]
+    # A deferred option is used as it is until it has had its new plan, then learned; one
+    # from an earlier solve is learned at once (the plan that keeps it knew its success).
+    assert learn_deferred == [False, True]
+    solver._take(option, [previous], start, SolveResult("running"), set())
+    assert learn_deferred[-1] is True
     # A reliable option has its handover checked at once and asks for no new plan.
     solver.library._entries[option.id] = LibraryEntry(
         option.id, "learned", cost=50.0, success_rate=0.95
     )
     assert solver._take(option, [previous], start, result, set()) == (this, False)
-    assert len(checked) == 2
+    assert len(checked) == 3  # (the option from an earlier solve had its handover checked)
 
 
 def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -> None:
