@@ -33,13 +33,17 @@ def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
     steps_text = "-" if steps is None or not math.isfinite(steps) else f"{steps:.0f}"
     learned = len(result.get("options_learned", []))
     reused = len(result.get("options_reused", []))
+    records = result.get("learning", {}).values()
+    # An option whose SAC waited for a new plan that went around it was evaluated, not used.
+    deferred = sum(r.get("stopped") == "deferred" for r in records)
     origins = [
         r.get("origin") or ("follower" if r.get("steps") == 0 else "learned")
-        for r in result.get("learning", {}).values()
+        for r in records
+        if r.get("stopped") != "deferred"
     ]
     how = "/".join(
         str(origins.count(k)) for k in ("zero_shot", "fine_tuned", "follower", "learned")
-    )
+    ) + (f" (+{deferred} deferred)" if deferred else "")
     times = result.get("stage_times_s", {})
     floor = sum(times.get(k, 0.0) for k in FLOOR_STAGES)
     ttp = result.get("time_to_policy_s", math.nan)
@@ -56,7 +60,7 @@ def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
 FLOOR_STAGES = ("abstraction", "options", "guides", "planning")
 HEADER = (
     "| task | status | success (20 noisy runs) | mean steps | time to policy [s] | "
-    "options in plan | learned | zero-shot/fine-tuned/follower/scratch | reused | "
+    "options in plan | learned | zero-shot/fine-tuned/follower/scratch (+ deferred) | reused | "
     "prediction+abstraction+guides+A* [s] | ratio | wall [s] |\n"
     "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
