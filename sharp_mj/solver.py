@@ -372,6 +372,13 @@ class Solver:
                 continue
             if self.settings.workers > 1:
                 self.refiner.learn_ahead(chain, start_q, result)
+                # What the workers measured decides the next plan before any option of this one
+                # is fine-tuned or checked from its predecessor (L1 task 0: 350 s on `c84-7` and
+                # its handover, then `c47-16`, learned at 20 % by then, made a plan around it).
+                if not self._usable_after_learning(chain, plan, excluded, result, replanned):
+                    if result.status == "no_plan":
+                        return None
+                    continue
             stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
@@ -420,6 +427,34 @@ class Solver:
         if stages and self.settings.handover:
             stage = self.refiner.handover(stages[-1], stage, start_q, result)
         return stage, stage is not None and self._replan_after(option, result, replanned)
+
+    def _usable_after_learning(
+        self,
+        chain: list[Option],
+        plan: HighLevelPlan,
+        excluded: set[str],
+        result: SolveResult,
+        replanned: set[str],
+    ) -> bool:
+        """Whether ``chain`` stands after its options were learned ahead: ``False`` where one of
+        them came out below ``min_success`` (left out) or below :data:`RELIABLE_SUCCESS` (a new
+        plan with its measured cost, as :meth:`_replan_after` asks for one learned in turn)."""
+        usable = True
+        for option in chain:
+            entry = self.library.get(option.id)
+            if entry is None or entry.status != "learned" or option.id in result.options_reused:
+                continue
+            if entry.success_rate < self.settings.min_success:
+                self.progress(
+                    f"  {option.id}: success below {self.settings.min_success:.0%}; "
+                    "replanning without it"
+                )
+                if not self._leave_out(option, plan, excluded, result):
+                    return False  # (result: no_plan)
+                usable = False
+            elif self._replan_after(option, result, replanned):
+                usable = False
+        return usable
 
     def _unlearned_estimate(
         self, options: list[Option], learned: dict[str, LibraryEntry], step: float

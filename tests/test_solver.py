@@ -124,6 +124,48 @@ def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path:
     assert refiner.plan_guides([into_room, into_wall], result) == []  # both known now
 
 
+def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path) -> None:
+    """An option whose start falls short of the criterion is recorded without SAC; a later
+    request that keeps it learns it from the stored policy, and the library and the result
+    then hold the learned one."""
+    from sharp_mj.events import NULL_RECORDER
+    from sharp_mj.option_guide import PlanarGuidePlanner
+    from sharp_mj.option_policy import profile
+    from sharp_mj.option_refinement import Clock, OptionRefiner
+    from sharp_mj.options import Option, Region
+    from sharp_mj.solve_result import SolveResult
+
+    abstraction = three_room_abstraction()
+    env = tasks.load(
+        "point", save_map(three_room_map(), tmp_path / "three.yaml"),
+        task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)},
+    )  # fmt: skip
+    library = OptionLibrary(tmp_path / "lib", {"test": 1})
+    unreachable = profile(
+        "fast", threshold=1.01, eval_episodes=2, eval_every=100, max_steps=200,
+        warmup_steps=50, settle_steps=50, patience=None, give_up_after=None,
+    )  # fmt: skip
+    refiner = OptionRefiner(
+        env=env, abstraction=abstraction, library=library,
+        guides=PlanarGuidePlanner(abstraction, env.physics.robot), settings=SolveSettings(),
+        prof=unreachable, clock=Clock(None), recorder=NULL_RECORDER, progress=print,
+    )  # fmt: skip
+    option = Option("a", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)),
+                    Region((6.0, 2.0), 0.5, (1,)), (0, 1))  # fmt: skip
+    result = SolveResult(status="running")
+    assert refiner.stage(option, None, result, learn_deferred=False) is not None
+    entry = library["a"]
+    assert entry.deferred and entry.training_steps == 0 and entry.success_rate >= 0.5
+    assert result.learning["a"]["stopped"] == "deferred"
+    assert refiner.stage(option, None, result, learn_deferred=False) is not None
+    assert library["a"] == entry  # used as it is
+    assert refiner.stage(option, None, result, learn_deferred=True) is not None
+    learned = library["a"]
+    assert not learned.deferred and learned.training_steps == 200
+    assert result.options_learned == ["a"] and result.learning["a"]["steps"] == 200
+    assert result.learning["a"]["success_when_deferred"] == entry.success_rate
+
+
 def _direct_solve(tmp_path: Path, goal: tuple[float, float]):  # type: ignore[no-untyped-def]
     """A point-robot solve on the three-room map from (1.5, 1.5) with the paper's direct actions
     (profile ``fast-direct``), 20 executions, no handover checks."""
@@ -262,6 +304,38 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
     )
     assert solver._take(option, [previous], start, result, set()) == (this, False)
     assert len(checked) == 3  # (the option from an earlier solve had its handover checked)
+
+
+def test_options_learned_ahead_decide_the_next_plan_before_any_is_refined(tmp_path: Path) -> None:
+    """After a plan's options are learned on workers, one below ``min_success`` is left out and
+    one below 90 % asks for a new plan at once; reliable ones and reused ones change nothing."""
+    from sharp_mj.high_level_plan import HighLevelPlan
+    from sharp_mj.option_library import LibraryEntry
+    from sharp_mj.options import centroid_options
+    from sharp_mj.solve_result import SolveResult
+
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
+    abstraction = three_room_abstraction()
+    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
+    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
+    options = centroid_options(abstraction, 0.5)[:3]
+    plan = HighLevelPlan(tuple(options), 0.0)
+    result = SolveResult("running", options_learned=[o.id for o in options])
+
+    def learned(*successes: float) -> None:
+        for o, p in zip(options, successes, strict=True):
+            solver.library._entries[o.id] = LibraryEntry(o.id, "learned", cost=9.0, success_rate=p)
+
+    learned(1.0, 0.95, 1.0)
+    excluded, replanned = set[str](), set[str]()
+    assert solver._usable_after_learning(options, plan, excluded, result, replanned)
+    learned(1.0, 0.3, 0.8)
+    assert not solver._usable_after_learning(options, plan, excluded, result, replanned)
+    assert excluded == {options[1].id} and replanned == {options[2].id}
+    # A reused option (an earlier solve's) was planned with its measured cost already.
+    reused = SolveResult("running", options_reused=[options[2].id])
+    assert solver._usable_after_learning(options[2:], plan, set(), reused, set())
 
 
 def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -> None:
