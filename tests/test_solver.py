@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -92,13 +93,12 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
     assert result.status == "no_plan" and "no abstract path" in result.reason
 
 
-def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path: Path) -> None:
+def _three_room_refiner(tmp_path: Path, prof: Any) -> tuple[Any, OptionLibrary]:
+    """An option refiner for the point robot on the three-room map (start (1.5, 1.5), goal
+    (6.5, 2.5)) with an empty library, and that library."""
     from sharp_mj.events import NULL_RECORDER
     from sharp_mj.option_guide import PlanarGuidePlanner
-    from sharp_mj.option_policy import profile
     from sharp_mj.option_refinement import Clock, OptionRefiner
-    from sharp_mj.options import Option, Region
-    from sharp_mj.solve_result import SolveResult
 
     abstraction = three_room_abstraction()
     env = tasks.load(
@@ -109,8 +109,17 @@ def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path:
     refiner = OptionRefiner(
         env=env, abstraction=abstraction, library=library,
         guides=PlanarGuidePlanner(abstraction, env.physics.robot), settings=SolveSettings(),
-        prof=profile("fast"), clock=Clock(None), recorder=NULL_RECORDER, progress=print,
+        prof=prof, clock=Clock(None), recorder=NULL_RECORDER, progress=print,
     )  # fmt: skip
+    return refiner, library
+
+
+def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path: Path) -> None:
+    from sharp_mj.option_policy import profile
+    from sharp_mj.options import Option, Region
+    from sharp_mj.solve_result import SolveResult
+
+    refiner, library = _three_room_refiner(tmp_path, profile("fast"))
     into_room = Option("a", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)),
                        Region((6.0, 2.0), 0.5, (1,)), (0, 1))  # fmt: skip
     into_wall = Option("b", "centroid", (1, 2), Region((6.0, 2.0), 0.5, (1,)),
@@ -128,28 +137,15 @@ def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path
     """An option whose start falls short of the criterion is recorded without SAC; a later
     request that keeps it learns it from the stored policy, and the library and the result
     then hold the learned one."""
-    from sharp_mj.events import NULL_RECORDER
-    from sharp_mj.option_guide import PlanarGuidePlanner
     from sharp_mj.option_policy import profile
-    from sharp_mj.option_refinement import Clock, OptionRefiner
     from sharp_mj.options import Option, Region
     from sharp_mj.solve_result import SolveResult
 
-    abstraction = three_room_abstraction()
-    env = tasks.load(
-        "point", save_map(three_room_map(), tmp_path / "three.yaml"),
-        task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)},
-    )  # fmt: skip
-    library = OptionLibrary(tmp_path / "lib", {"test": 1})
     unreachable = profile(
         "fast", threshold=1.01, eval_episodes=2, eval_every=100, max_steps=200,
         warmup_steps=50, settle_steps=50, patience=None, give_up_after=None,
     )  # fmt: skip
-    refiner = OptionRefiner(
-        env=env, abstraction=abstraction, library=library,
-        guides=PlanarGuidePlanner(abstraction, env.physics.robot), settings=SolveSettings(),
-        prof=unreachable, clock=Clock(None), recorder=NULL_RECORDER, progress=print,
-    )  # fmt: skip
+    refiner, library = _three_room_refiner(tmp_path, unreachable)
     option = Option("a", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)),
                     Region((6.0, 2.0), 0.5, (1,)), (0, 1))  # fmt: skip
     result = SolveResult(status="running")
