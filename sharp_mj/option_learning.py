@@ -173,7 +173,7 @@ def _run_job(job: LearningJob) -> JobResult:
         prof=setup.prof,
         seed=job.seed,
         start_configuration=start,
-        **prior_starts(setup.prior),
+        **prior_starts(setup.prior, prior_first=setup.prof.prior_first),
         deadline=setup.deadline,
         defer_from=job.defer_from,
     )
@@ -189,16 +189,18 @@ def _run_job(job: LearningJob) -> JobResult:
     )
 
 
-def prior_starts(path: Path | None) -> dict[str, Any]:
+def prior_starts(path: Path | None, *, prior_first: bool = True) -> dict[str, Any]:
     """The starting points of an option learned from the prior at ``path``, as keyword
-    arguments of :func:`learn_planned_option`: the prior, and the prior with a zero correction
-    (the guide follower, with the prior's critics); none without a prior."""
+    arguments of :func:`learn_planned_option`: the prior and the prior with a zero correction
+    (the guide follower, with the prior's critics), in that order or (``prior_first=False``)
+    the other; none without a prior."""
     if path is None:
         return {}
     from sharp_mj.option_prior import load_prior
 
-    follower = zero_correction(load_prior(path))
-    return {"initial_model": load_prior(path), "alternatives": (follower,)}
+    prior, follower = load_prior(path), zero_correction(load_prior(path))
+    first, second = (prior, follower) if prior_first else (follower, prior)
+    return {"initial_model": first, "alternatives": (second,)}
 
 
 def origin(learned: LearningResult, *, from_prior: bool, prof: LearningProfile) -> str:
@@ -209,7 +211,7 @@ def origin(learned: LearningResult, *, from_prior: bool, prof: LearningProfile) 
     if from_prior:
         if learned.steps > 0:
             return "fine_tuned"
-        return "zero_shot" if learned.start == 0 else "follower"
+        return "zero_shot" if (learned.start == 0) == prof.prior_first else "follower"
     return "follower" if learned.steps == 0 and prof.action == "residual" else "learned"
 
 

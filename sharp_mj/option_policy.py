@@ -69,6 +69,10 @@ class LearningProfile:
         prior: Start every option from the robot's option prior (:mod:`sharp_mj.option_prior`,
             ``"local"`` observation): used as it is where its evaluation meets the criterion,
             else fine-tuned with the same stopping rule.
+        prior_first: With ``prior``: the prior is evaluated before the guide follower (with
+            the prior's critics), so that it is used as it is wherever it is flawless. ``False``:
+            the follower first, the prior where the follower is not flawless. Either way the
+            best start is used or learned from (:func:`learn_option`).
         give_up_after: Stop once this many SAC steps have not brought any evaluation to
             ``give_up_below`` success, or above the success of the policy learning started from
             (``None``: never). A solve plans around an option below its ``min_success`` (0.5)
@@ -110,6 +114,7 @@ class LearningProfile:
     patience: int | None = None
     observation: Literal["paper", "local"] = "paper"
     prior: bool = False
+    prior_first: bool = True
     give_up_after: int | None = None
     give_up_below: float = 0.5
     hopeless_below: float | None = None
@@ -162,8 +167,13 @@ PROFILES: dict[str, LearningProfile] = {
 PROFILES["fast-direct"] = replace(
     PROFILES["fast"], name="fast-direct", action="direct", give_up_after=None, hopeless_below=None
 )
-# ``fast``, every option starting from the robot's option prior.
-PROFILES["prior"] = replace(PROFILES["fast"], name="prior", observation="local", prior=True)
+# ``fast``, every option starting from the guide follower or the robot's option prior, whichever
+# is better; the follower first, as it is the better start per option (docs/option_prior.md).
+PROFILES["prior"] = replace(
+    PROFILES["fast"], name="prior", observation="local", prior=True, prior_first=False
+)
+# The prior first, so that it is used as it is wherever it is flawless.
+PROFILES["prior-zero-shot"] = replace(PROFILES["prior"], name="prior-zero-shot", prior_first=True)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:

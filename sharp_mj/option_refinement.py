@@ -430,7 +430,7 @@ class OptionRefiner:
                 seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
                 start_configuration=start_q,
                 **(
-                    prior_starts(self.prior)
+                    prior_starts(self.prior, prior_first=self.profile.prior_first)
                     if initial_model is None
                     else {"initial_model": initial_model}
                 ),

@@ -46,7 +46,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--options", choices=("centroid", "interface"), default="centroid")
     p.add_argument(
         "--profile",
-        choices=("fast", "fast-direct", "paper", "prior"),
+        choices=("fast", "fast-direct", "paper", "prior", "prior-zero-shot"),
         default="fast",
         help="option learning profile (docs/option_learning.md)",
     )

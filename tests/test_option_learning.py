@@ -84,7 +84,7 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
             PseudoReward(job.option, job.guide),
             prof=prof,
             seed=job.seed,
-            **prior_starts(prior),
+            **prior_starts(prior, prior_first=prof.prior_first),
         )
         assert result.steps == here.steps == (0 if from_prior else prof.max_steps)
         a, b = result.evaluation, here.evaluation

@@ -153,18 +153,21 @@ def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) ->
     guide = Guide("probe", np.array([[1.5, 1.5], [4.0, 2.0], [6.0, 2.0]]), 0.1, 0.0)
     reward = PseudoReward(option, guide)
 
+    # A prior that is the follower itself, flawless here: the profile that evaluates the prior
+    # first uses it zero-shot, the one that evaluates the follower first uses the follower.
     follower = _prior(tmp_path, env, reward, abstraction, bias=0.0)
-    settings = SolveSettings(
-        library_dir=tmp_path / "zero", executions=5, profile="prior", prior=follower
-    )
-    result = Solver(env, settings, abstraction=abstraction).solve()
-    assert result.status == "solved", result.reason
-    assert result.success_rate == 1.0
-    learning = result.learning.values()
-    assert learning and all(r["origin"] == "zero_shot" and r["steps"] == 0 for r in learning)
-    setting = Solver(env, settings)._setting(abstraction)
-    library = OptionLibrary(next((tmp_path / "zero").iterdir()), setting)
-    assert {library[k].origin for k in result.options_learned} == {"zero_shot"}
+    for name, expected in (("prior-zero-shot", "zero_shot"), ("prior", "follower")):
+        settings = SolveSettings(
+            library_dir=tmp_path / name, executions=5, profile=name, prior=follower
+        )
+        result = Solver(env, settings, abstraction=abstraction).solve()
+        assert result.status == "solved", result.reason
+        assert result.success_rate == 1.0
+        learning = result.learning.values()
+        assert learning and all(r["origin"] == expected and r["steps"] == 0 for r in learning)
+        setting = Solver(env, settings)._setting(abstraction)
+        library = OptionLibrary(next((tmp_path / name).iterdir()), setting)
+        assert {library[k].origin for k in result.options_learned} == {expected}
 
     # Where the prior falls short of the criterion (here one no policy meets), the option is
     # fine-tuned from it by SAC with the profile's stopping rule.
