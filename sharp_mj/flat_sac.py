@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.option_policy import learn_option, profile
+from sharp_mj.policy_action import deterministic_action
 from sharp_mj.robot import Robot
 from sharp_mj.seeding import derive_seed
 from sharp_mj.solve_result import SolveResult, execute_controller, record_executions
@@ -104,7 +105,7 @@ class SACController:
 
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         obs = goal_observation(self.robot, q, self.env.physics.position(), self.goal)
-        normalised, _ = self.model.predict(obs, deterministic=True)
+        normalised = deterministic_action(self.model, obs)
         return np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
 
 

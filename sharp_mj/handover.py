@@ -31,6 +31,7 @@ from stable_baselines3 import SAC
 from sharp_mj.composed_policy import Policy
 from sharp_mj.option_evaluation import Evaluator, evaluate
 from sharp_mj.option_policy import LearningProfile, learn_option
+from sharp_mj.policy_action import deterministic_action
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -105,7 +106,7 @@ def arrival_states(
     for _ in range(episodes):
         ts = env.reset()
         while not ts.last():
-            action, _ = policy.predict(ts.observation["observation"], deterministic=True)
+            action = deterministic_action(policy, ts.observation["observation"])
             ts = env.step(np.asarray(action, dtype=float) * scale)
         if env.status is Status.REACHED_GOAL:
             states.append(env.physics.state())

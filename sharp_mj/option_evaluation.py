@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from sharp_mj.events import Event, EventSink, Recorder
 from sharp_mj.option_task import OptionTask, StateAbstraction, make_option_environment
+from sharp_mj.policy_action import deterministic_action
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -98,12 +99,12 @@ Evaluator = Callable[[Any, SharpEnvironment, int], Evaluation]
 
 
 def run_episode(model: Any, env: SharpEnvironment) -> EpisodeOutcome:
-    """One episode of the deterministic policy (``model.predict``, actions in [-1, 1])."""
+    """One episode of the deterministic policy (actions in [-1, 1])."""
     scale = env.physics.robot.step_bound
     ts = env.reset()
     total = 0.0
     while not ts.last():
-        action, _ = model.predict(ts.observation["observation"], deterministic=True)
+        action = deterministic_action(model, ts.observation["observation"])
         ts = env.step(np.asarray(action, dtype=float) * scale)
         total += float(ts.reward)
     reached = env.status is Status.REACHED_GOAL
