@@ -62,12 +62,13 @@ def learn_planned_option(
     on_evaluation: Callable[[int, Evaluation], None] | None = None,
     evaluator: Evaluator = evaluate,
     defer_from: float | None = None,
+    start_evaluation: Evaluation | None = None,
 ) -> LearningResult:
     """Learn the option of ``reward`` on ``base``'s robot, physics and noise (from the best of
     ``initial_model``, e.g. the option prior, and ``alternatives``, when one is given: see
     :func:`~sharp_mj.option_policy.learn_option`); the profile sets the policy's action (direct
-    or residual) and observation; ``evaluator`` runs the evaluations; ``defer_from`` as in
-    :func:`~sharp_mj.option_policy.learn_option`."""
+    or residual) and observation; ``evaluator`` runs the evaluations; ``defer_from`` and
+    ``start_evaluation`` as in :func:`~sharp_mj.option_policy.learn_option`."""
     environments = [
         make_option_environment(
             base,
@@ -95,6 +96,7 @@ def learn_planned_option(
         on_evaluation=on_evaluation,
         evaluator=evaluator,
         defer_from=defer_from,
+        start_evaluation=start_evaluation,
     )
 
 

@@ -253,6 +253,7 @@ def learn_option(
     on_evaluation: Any = None,
     evaluator: Evaluator = evaluate,
     defer_from: float | None = None,
+    start_evaluation: Evaluation | None = None,
 ) -> LearningResult:
     """Learn a policy for the option of ``train_env``.
 
@@ -277,14 +278,20 @@ def learn_option(
             least this often, return it without SAC (``stopped="deferred"``): a solve plans
             again with its measured success first and learns it only where the new plan keeps
             it. ``None``: learn at once.
+        start_evaluation: The evaluation of ``initial_model`` (without alternatives) on the
+            first ``eval_env`` episodes, where it is known (a deferred option's, measured before
+            its deferral): it is not evaluated again, and learning goes on as if it had been.
     """
+    if start_evaluation is not None and (initial_model is None or alternatives):
+        raise ValueError("start_evaluation is the evaluation of a single initial_model")
     torch.manual_seed(seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)
     try:
         starts = [] if initial_model is None else [initial_model, *alternatives]
         return _learn(
-            train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator, defer_from
+            train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator, defer_from,
+            start_evaluation,
         )
     finally:
         torch.set_num_threads(threads)
@@ -300,6 +307,7 @@ def _learn(
     on_evaluation: Any,
     evaluate: Evaluator,
     defer_from: float | None,
+    start_evaluation: Evaluation | None,
 ) -> LearningResult:
     gym_env = _gym(train_env)
     start = time.monotonic()
@@ -312,7 +320,10 @@ def _learn(
         # equals) is used as it is where it meets the criterion, else learning goes on from it.
         first = eval_env.task.next_episode
         evaluations: list[Evaluation] = []
-        for m in starts:
+        if start_evaluation is not None:
+            evaluations.append(start_evaluation)
+            eval_env.task.set_next_episode(first + start_evaluation.episodes)
+        for m in starts[len(evaluations) :]:
             eval_env.task.set_next_episode(first)
             evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
             if evaluations[-1].success_rate >= 1.0:

@@ -132,6 +132,9 @@ class OptionRefiner:
         # takes instead of running the policy again.
         self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
         self._guides: dict[str, Guide] = {}  # planned in this solve, not yet learned
+        # The evaluation of each option deferred in this solve: SAC starts from it once a plan
+        # keeps the option, without evaluating the same policy on the same episodes again.
+        self._deferred: dict[str, Evaluation] = {}
 
     # -- one option: reuse, or guide + learn ----------------------------------------------------
     def stage(
@@ -151,7 +154,7 @@ class OptionRefiner:
             entry.status == "infeasible" or entry.success_rate < self.settings.min_success
         ):
             return None  # known from an earlier attempt: no guide, or no reliable policy
-        initial_model = None
+        initial_model, start_evaluation = None, None
         if entry is not None and entry.status == "learned":
             guide = Guide(
                 option.id,
@@ -178,6 +181,7 @@ class OptionRefiner:
                 f"  {option.id}: kept by the plan at {entry.success_rate:.0%}; learning it"
             )
             planned, initial_model = guide, model
+            start_evaluation = self._deferred.pop(option.id, None)
         else:
             self.clock.check()
             found = self._guide(option, result)
@@ -185,7 +189,9 @@ class OptionRefiner:
                 return None
             planned = found
             reward = PseudoReward(option, planned, **self.reward_kwargs)
-        learned = self._learn(option, reward, start_q, initial_model=initial_model)
+        learned = self._learn(
+            option, reward, start_q, initial_model=initial_model, start_evaluation=start_evaluation
+        )
         path = save_model(learned.model, self.library.policy_path(option.id))
         how = origin(learned, from_prior=self.prior is not None, prof=self.profile)
         self._record_learned(
@@ -279,6 +285,8 @@ class OptionRefiner:
             )
         )
         self._arrivals[option.id] = list(ev.arrivals)
+        if stopped == "deferred":
+            self._deferred[option.id] = ev
         record = {
             "steps": steps,
             "time_s": wall_time_s,
@@ -408,9 +416,10 @@ class OptionRefiner:
         start_q: np.ndarray | None,
         *,
         initial_model: Any = None,
+        start_evaluation: Evaluation | None = None,
     ) -> LearningResult:
         """Learn the option: from its starting policies, or (a deferred option) from
-        ``initial_model``, at once."""
+        ``initial_model`` (its evaluation ``start_evaluation`` where known), at once."""
         t = time.monotonic()
 
         def report(steps: int, ev: Any) -> None:
@@ -439,6 +448,7 @@ class OptionRefiner:
                 on_evaluation=report,
                 evaluator=self.evaluator,
                 defer_from=None if initial_model is not None else self._defer_from(option),
+                start_evaluation=start_evaluation,
             )
         finally:
             self.clock.timed("learning", t)

@@ -368,6 +368,50 @@ def test_learning_from_a_start_below_the_criterion_can_wait_for_a_new_plan(
     assert stuck.stopped == "no_progress" and stuck.evaluation.success_rate == 0.0
 
 
+def test_sac_after_a_deferral_goes_on_from_the_evaluation_made_before_it(tmp_path: Path) -> None:
+    env, abstraction, reward, _, _, model = _probe(tmp_path)
+    prof = profile(
+        "fast", threshold=1.01, eval_episodes=2, eval_every=100, max_steps=200, warmup_steps=50,
+        settle_steps=50, hopeless_below=None, give_up_after=None,
+    )  # fmt: skip
+
+    def fresh() -> tuple[Any, Any]:
+        train, evaluation = (
+            make_option_environment(env, abstraction, reward, seed=s, residual=True)
+            for s in (1, 2)
+        )
+        return train, evaluation
+
+    deferred = learn_option(*fresh(), prof, seed=0, initial_model=model(0.0), defer_from=0.5)
+    assert deferred.stopped == "deferred"
+    runs = []
+    for known in (None, deferred.evaluation):
+        episodes: list[int] = []
+
+        def counted(m: Any, e: Any, n: int) -> Evaluation:
+            episodes.append(e.task.next_episode)
+            return evaluate(m, e, n)
+
+        learned = learn_option(
+            *fresh(), prof, seed=0, initial_model=model(0.0), evaluator=counted,
+            start_evaluation=known,
+        )  # fmt: skip
+        runs.append((learned, episodes))
+    (again, evaluated), (given, skipped) = runs
+    # The same learning, the start's evaluation (episodes 0 and 1) left out.
+    assert evaluated[0] == 0 and skipped == evaluated[1:] and skipped[0] == prof.eval_episodes
+    assert given.steps == again.steps == 200
+    assert given.evaluations == again.evaluations
+    assert given.evaluation.identical(again.evaluation)
+    tuned = again.model.policy.state_dict()
+    assert all(torch.equal(v, tuned[k]) for k, v in given.model.policy.state_dict().items())
+    with pytest.raises(ValueError, match="single"):
+        learn_option(
+            *fresh(), prof, seed=0, initial_model=model(0.0), alternatives=(model(0.0),),
+            start_evaluation=deferred.evaluation,
+        )  # fmt: skip
+
+
 def test_learning_gives_up_on_an_option_that_stays_below_the_bar(tmp_path: Path) -> None:
     _, _, _, train, evaluation, model = _probe(tmp_path)
 
