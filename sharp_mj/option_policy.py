@@ -290,7 +290,15 @@ def learn_option(
     try:
         starts = [] if initial_model is None else [initial_model, *alternatives]
         return _learn(
-            train_env, eval_env, prof, seed, deadline, starts, on_evaluation, evaluator, defer_from,
+            train_env,
+            eval_env,
+            prof,
+            seed,
+            deadline,
+            starts,
+            on_evaluation,
+            evaluator,
+            defer_from,
             start_evaluation,
         )
     finally:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -368,6 +369,12 @@ def test_learning_from_a_start_below_the_criterion_can_wait_for_a_new_plan(
     assert stuck.stopped == "no_progress" and stuck.evaluation.success_rate == 0.0
 
 
+def _counted_evaluation(episodes: list[int], m: Any, env: Any, n: int) -> Evaluation:
+    """:func:`evaluate`, noting in ``episodes`` the first episode of each evaluation."""
+    episodes.append(env.task.next_episode)
+    return evaluate(m, env, n)
+
+
 def test_sac_after_a_deferral_goes_on_from_the_evaluation_made_before_it(tmp_path: Path) -> None:
     env, abstraction, reward, _, _, model = _probe(tmp_path)
     prof = profile(
@@ -377,8 +384,7 @@ def test_sac_after_a_deferral_goes_on_from_the_evaluation_made_before_it(tmp_pat
 
     def fresh() -> tuple[Any, Any]:
         train, evaluation = (
-            make_option_environment(env, abstraction, reward, seed=s, residual=True)
-            for s in (1, 2)
+            make_option_environment(env, abstraction, reward, seed=s, residual=True) for s in (1, 2)
         )
         return train, evaluation
 
@@ -387,11 +393,7 @@ def test_sac_after_a_deferral_goes_on_from_the_evaluation_made_before_it(tmp_pat
     runs = []
     for known in (None, deferred.evaluation):
         episodes: list[int] = []
-
-        def counted(m: Any, e: Any, n: int) -> Evaluation:
-            episodes.append(e.task.next_episode)
-            return evaluate(m, e, n)
-
+        counted = partial(_counted_evaluation, episodes)
         learned = learn_option(
             *fresh(), prof, seed=0, initial_model=model(0.0), evaluator=counted,
             start_evaluation=known,
