@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from sharp_mj.option_task import StateAbstraction, intended_change, policy_observation
 from sharp_mj.options import Option, Region
-from sharp_mj.policy_action import deterministic_action
+from sharp_mj.policy_action import constant_action, deterministic_action
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
 from sharp_mj.solve_result import ExecutionResult
@@ -113,8 +113,12 @@ class ComposedPolicy:
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """The active option's action for configuration ``q`` (an intended change ``u``)."""
         stage = self.active
-        obs = policy_observation(self.robot, self.abstraction, stage.reward, q, stage.observation)
-        normalised = deterministic_action(stage.policy, obs)
+        normalised = constant_action(stage.policy)  # the guide follower needs no observation
+        if normalised is None:
+            obs = policy_observation(
+                self.robot, self.abstraction, stage.reward, q, stage.observation
+            )
+            normalised = deterministic_action(stage.policy, obs)
         u = np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
         if stage.residual or stage.observation != "paper":
             u = intended_change(

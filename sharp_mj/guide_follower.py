@@ -25,6 +25,12 @@ if TYPE_CHECKING:
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 
 
+# The last follower action asked for: an option task with the robot-frame observation asks for it
+# twice per control step at the same configuration (in the observation, and for the residual's
+# action). ``(robot, abstraction, reward, q bytes, action)``; the objects are compared by identity.
+_last: tuple[Robot, object, PseudoReward, bytes, NDArray[np.float64]] | None = None
+
+
 def guide_follower_action(
     robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -33,8 +39,29 @@ def guide_follower_action(
     On its own it is not an option policy (it ignores the noise and cuts corners). It seeds the
     replay buffer of a ``guided`` warm-up, and it is the prior that a ``residual`` option policy
     corrects: such a policy's action is this action plus the learned one (see
-    :class:`OptionTask`).
+    :class:`OptionTask`). The action depends on nothing but the arguments (robot, abstraction and
+    reward are immutable), so the last one is given again for the same arguments.
     """
+    global _last
+    q = np.asarray(q, dtype=float)
+    key = q.tobytes()
+    last = _last
+    if (
+        last is not None
+        and last[0] is robot
+        and last[1] is abstraction
+        and last[2] is reward
+        and last[3] == key
+    ):
+        return last[4].copy()
+    u = _follower_action(robot, abstraction, reward, q)
+    _last = (robot, abstraction, reward, key, u.copy())
+    return u
+
+
+def _follower_action(
+    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
     guide = reward.guide
     if guide.configurations is not None and robot.kind == "planar":
         # The final option ends at the task's goal, whose heading may count.

@@ -29,11 +29,9 @@ from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
 from sharp_mj.composed_policy import Policy
-from sharp_mj.option_evaluation import Evaluator, evaluate
+from sharp_mj.option_evaluation import Evaluator, evaluate, run_episode
 from sharp_mj.option_policy import LearningProfile, learn_option
-from sharp_mj.policy_action import deterministic_action
 from sharp_mj.tasks.environment import SharpEnvironment
-from sharp_mj.tasks.reach import Status
 
 ARRIVALS = 20  # arrival states collected per predecessor
 ARRIVAL_EPISODES = 40  # most predecessor episodes run to collect them
@@ -101,15 +99,11 @@ def arrival_states(
     Runs at most ``episodes`` episodes of the deterministic policy (under the task's noise) and
     keeps the state of each one that ends in the termination set, up to ``count``.
     """
-    scale = env.physics.robot.step_bound
     states: list[NDArray[np.float64]] = []
     for _ in range(episodes):
-        ts = env.reset()
-        while not ts.last():
-            action = deterministic_action(policy, ts.observation["observation"])
-            ts = env.step(np.asarray(action, dtype=float) * scale)
-        if env.status is Status.REACHED_GOAL:
-            states.append(env.physics.state())
+        arrival = run_episode(policy, env).arrival
+        if arrival is not None:
+            states.append(arrival)
             if len(states) >= count:
                 break
     return states

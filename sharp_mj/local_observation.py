@@ -25,7 +25,9 @@ its correction in the local frame too; :func:`to_map_frame` turns it back.
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +35,9 @@ from numpy.typing import NDArray
 from sharp_mj.maps import OccupancyMap
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
+
+if TYPE_CHECKING:
+    from sharp_mj.option_guide import Guide
 
 LOOKAHEAD = (0.0, 0.3, 0.6, 1.2)  # [m] of arc length beyond the nearest guide point
 GOAL_RANGE = 2.0  # [m]
@@ -56,6 +61,13 @@ def _at_arc(
 ) -> NDArray[np.float64]:
     """``values`` (per guide point) linearly interpolated at arc lengths ``s``."""
     return np.stack([np.interp(s, arc, values[:, k]) for k in range(values.shape[1])], axis=1)
+
+
+@functools.lru_cache(maxsize=256)
+def _unwrapped_yaw(guide: Guide, k: int) -> NDArray[np.float64]:
+    """Column ``k`` (the yaw) of ``guide``'s configurations, unwrapped; once per guide (guides
+    are immutable and hashed by identity)."""
+    return np.unwrap(np.asarray(guide.configurations)[:, k])
 
 
 def _yaw_index(robot: Robot) -> int | None:
@@ -127,7 +139,7 @@ def local_observation(
     heading_error = np.zeros((len(LOOKAHEAD), 2))
     k = _yaw_index(robot)
     if k is not None and guide.configurations is not None:
-        yaw = np.unwrap(guide.configurations[:, k])
+        yaw = _unwrapped_yaw(guide, k)
         error = np.interp(s, arc, yaw) - q[k]
         heading_error = np.stack([np.cos(error), np.sin(error)], axis=1)
     centre = (np.asarray(reward.option.termination.center) - p) @ to_local.T

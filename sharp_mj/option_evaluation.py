@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from sharp_mj.events import Event, EventSink, Recorder
 from sharp_mj.option_task import OptionTask, StateAbstraction, make_option_environment
-from sharp_mj.policy_action import deterministic_action
+from sharp_mj.policy_action import constant_action, deterministic_action
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -99,14 +99,27 @@ Evaluator = Callable[[Any, SharpEnvironment, int], Evaluation]
 
 
 def run_episode(model: Any, env: SharpEnvironment) -> EpisodeOutcome:
-    """One episode of the deterministic policy (actions in [-1, 1])."""
+    """One episode of the deterministic policy (actions in [-1, 1]). An option task does not
+    compute the observations of a policy that ignores them (the guide follower)."""
     scale = env.physics.robot.step_bound
-    ts = env.reset()
-    total = 0.0
-    while not ts.last():
-        action = deterministic_action(model, ts.observation["observation"])
-        ts = env.step(np.asarray(action, dtype=float) * scale)
-        total += float(ts.reward)
+    constant = constant_action(model)
+    task = env.task
+    blind = constant is not None and isinstance(task, OptionTask)
+    if blind:
+        task.observe = False
+    try:
+        ts = env.reset()
+        total = 0.0
+        while not ts.last():
+            if constant is None:
+                action = deterministic_action(model, ts.observation["observation"])
+            else:
+                action = constant
+            ts = env.step(np.asarray(action, dtype=float) * scale)
+            total += float(ts.reward)
+    finally:
+        if blind:
+            task.observe = True
     reached = env.status is Status.REACHED_GOAL
     return EpisodeOutcome(
         env.status.value, env.steps, total, env.physics.state() if reached else None

@@ -213,6 +213,9 @@ class OptionTask(ReachTask):
         self._potential = 0.0
         self._observation = observation
         self._obs_dim = len(policy_observation(robot, abstraction, reward, start, observation))
+        # Off while a policy that ignores its observation acts (the guide follower, see
+        # :func:`~sharp_mj.policy_action.constant_action`): observations are then zeros.
+        self.observe = True
         self._outcome_key: tuple[int, float, bytes] | None = None
         self._outcome_value: tuple[bool, float, RewardEvent] = (False, 0.0, RewardEvent.PROGRESS)
 
@@ -307,6 +310,8 @@ class OptionTask(ReachTask):
         )
 
     def get_observation(self, physics: RobotPhysics) -> collections.OrderedDict:
+        if not self.observe:
+            return collections.OrderedDict(observation=np.zeros(self._obs_dim))
         q = physics.configuration()
         obs = policy_observation(
             self._robot, self._abstraction, self._reward_fn, q, self._observation

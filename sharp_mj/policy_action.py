@@ -7,6 +7,12 @@ of the option policies that is more than the forward pass itself (measured on th
 ms a call against 0.45 ms). :func:`deterministic_action` gives the same action, bit for bit (the
 same float32 forward pass of the actor, the same unscaling), and switches the mode only when
 training left it on. Any other policy is asked through its ``predict``.
+
+An actor whose output layer has zero weights (a residual policy's zero correction: the guide
+follower, see :func:`~sharp_mj.option_policy.zero_correction`) gives the same action whatever
+it observes; :func:`constant_action` tells so, with that action, at the cost of a check of the
+layer (a policy being fine-tuned stops being constant with its first update), and a caller may
+then skip computing the observation.
 """
 
 from __future__ import annotations
@@ -19,11 +25,37 @@ from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
 
+def _fast(policy: Any) -> bool:
+    return (
+        isinstance(policy, SAC) and policy.policy.squash_output and not policy.policy.actor.use_sde
+    )
+
+
+def constant_action(policy: Any) -> NDArray[np.float64] | None:
+    """The deterministic action of ``policy`` if it does not depend on the observation (an SAC
+    actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
+    :func:`deterministic_action` gives for any (finite) observation."""
+    if not _fast(policy):
+        return None
+    mu = policy.policy.actor.mu
+    if not isinstance(mu, torch.nn.Linear):
+        return None
+    with torch.no_grad():
+        if mu.weight.any():
+            return None
+        mean = torch.zeros(mu.out_features) if mu.bias is None else mu.bias.detach().clone()
+        action = torch.tanh(mean).cpu().numpy()
+    return np.asarray(policy.policy.unscale_action(action.reshape(policy.action_space.shape)))
+
+
 def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArray[np.float64]:
     """``policy.predict(observation, deterministic=True)[0]`` for one (unbatched) observation."""
-    if not isinstance(policy, SAC) or not policy.policy.squash_output:
+    if not _fast(policy):
         action, _ = policy.predict(observation, deterministic=True)
         return np.asarray(action)
+    constant = constant_action(policy)
+    if constant is not None:
+        return constant
     net = policy.policy
     if net.training:
         net.set_training_mode(False)

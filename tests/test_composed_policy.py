@@ -105,19 +105,27 @@ def test_a_residual_stage_adds_the_learned_correction_to_the_guide_follower(tmp_
     left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
     option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
     outcomes = []
-    for residual in (False, True):
+    for residual in (False, True, "sac"):
         env = tasks.load("point", path, task_kwargs=task_kwargs)
         robot = env.physics.robot
         reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
-        if residual:
+        if residual == "sac":  # an SAC actor with a zeroed output layer, acting without a network
+            from stable_baselines3 import SAC
+
+            from sharp_mj.option_policy import _gym, zero_correction
+            from sharp_mj.option_task import make_option_environment
+
+            space = _gym(make_option_environment(env, abstraction, reward, seed=0, residual=True))
+            policy = zero_correction(SAC("MlpPolicy", space, seed=0, device="cpu"))
+        elif residual:
             policy = Zero()
         else:
             policy = GuideFollower(robot, abstraction, reward)
             policy.q = env.physics.configuration
-        stage = Stage(option, reward, policy, residual=residual)
+        stage = Stage(option, reward, policy, residual=bool(residual))
         outcomes.append(execute(ComposedPolicy([stage], abstraction, robot), env))
     # A zero correction is the follower itself: the same noisy episode, step for step.
-    assert outcomes[0] == outcomes[1]
+    assert outcomes[0] == outcomes[1] == outcomes[2]
     assert outcomes[0].steps > 10
 
 
@@ -212,3 +220,32 @@ def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
     # Two evaluations in a row did not raise the best success rate.
     assert len(result.evaluations) - 1 - first_best == 2
     assert result.steps < 3000
+
+
+def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tmp_path) -> None:
+    from sharp_mj.guide_follower import _follower_action
+
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    robot = tasks.load(
+        "point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0)}
+    ).physics.robot
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (left, middle))
+    guide = PlanarGuidePlanner(abstraction, robot).plan(option, seed=0)
+    rewards = PseudoReward(option, guide), PseudoReward(option, guide, variant="arc_length")
+    for q in ([1.0, 1.0], [1.0, 1.0], [1.5, 1.2], [1.0, 1.0]):
+        for reward in rewards:
+            u = guide_follower_action(robot, abstraction, reward, np.array(q))
+            np.testing.assert_array_equal(u, _follower_action(robot, abstraction, reward, q))
+            u += 5.0  # the caller's copy: the next answer is not changed by it
+    again = guide_follower_action(robot, abstraction, rewards[1], np.array([1.0, 1.0]))
+    np.testing.assert_array_equal(
+        again, _follower_action(robot, abstraction, rewards[1], [1.0, 1.0])
+    )
+    other = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
+    far = PseudoReward(other, PlanarGuidePlanner(abstraction, robot).plan(other, seed=0))
+    np.testing.assert_array_equal(
+        guide_follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
+        _follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
+    )

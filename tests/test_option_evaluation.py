@@ -268,3 +268,34 @@ def test_two_evaluations_pool_into_one_of_all_their_episodes() -> None:
     assert a.pooled_with(nothing) is a and nothing.pooled_with(a) is a
     none_reached = Evaluation(5, 0.0, -1.0, float("nan"), {"collision": 5})
     assert math.isnan(none_reached.pooled_with(none_reached).mean_steps)
+
+
+def test_the_guide_follower_is_evaluated_without_its_observations(
+    option_setup, monkeypatch
+) -> None:
+    import sharp_mj.option_task as option_task
+    from sharp_mj.option_policy import zero_correction
+
+    base, abstraction, reward = option_setup
+    zeroed = zero_correction(load_prior(prior_path("point")))  # an SAC actor, output layer zero
+    envs = [
+        make_option_environment(
+            base, abstraction, reward, seed=4, residual=True, observation="local"
+        )
+        for _ in range(2)
+    ]
+    observed = option_task.policy_observation
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return observed(*args, **kwargs)
+
+    monkeypatch.setattr(option_task, "policy_observation", counted)
+    blind = evaluate(zeroed, envs[0], 5)
+    assert not calls  # the zeroed actor's action needs no observation
+    assert envs[0].task.observe  # and the task observes again afterwards
+    seeing = evaluate(Follower(base.physics.robot.dim), envs[1], 5)
+    assert len(calls) > 5 * 10  # a policy with a predict is given every observation
+    assert blind.identical(seeing)  # the same episodes, step for step
+    assert blind.success_rate > 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import torch
 from sharp_mj import tasks
 from sharp_mj.exceptions import UnknownNameError
 from sharp_mj.maps import save_map
+from sharp_mj.option_evaluation import EvaluationPool
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_learning import (
     LearningJob,
@@ -107,8 +109,19 @@ def test_a_job_learned_in_a_worker_equals_the_same_job_learned_here(
     ("workers", "evaluation_workers"), [(2, 0), (1, 1)], ids=["learning", "evaluation"]
 )
 def test_the_solver_learns_a_plan_on_two_processes_as_on_one(
-    tmp_path: Path, workers: int, evaluation_workers: int
+    tmp_path: Path, workers: int, evaluation_workers: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # A solve does not wait for its evaluation workers (it evaluates here until they have
+    # started); this one does, so that its evaluations are split whatever the machine's load.
+    started = EvaluationPool.ready_workers
+
+    def ready_workers(pool: EvaluationPool) -> int:
+        deadline = time.monotonic() + 120
+        while started(pool) < pool.workers and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return started(pool)
+
+    monkeypatch.setattr(EvaluationPool, "ready_workers", ready_workers)
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     kwargs = {"start": (1.5, 1.5), "goal": (10.5, 2.5), "seed": 1}

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3 import SAC
 
-from sharp_mj.policy_action import deterministic_action
+from sharp_mj.option_policy import zero_correction
+from sharp_mj.policy_action import constant_action, deterministic_action
 
 
 def test_the_action_is_sb3s_deterministic_prediction_bit_for_bit() -> None:
@@ -33,3 +35,25 @@ def test_any_other_policy_is_asked_through_its_predict() -> None:
             return [0.25, -0.5], None
 
     assert np.array_equal(deterministic_action(Constant(), np.zeros(3)), [0.25, -0.5])
+    assert constant_action(Constant()) is None
+
+
+def test_a_zeroed_output_layer_gives_the_same_action_without_the_network() -> None:
+    env = gym.make("Pendulum-v1")
+    model = SAC("MlpPolicy", env, policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    assert constant_action(model) is None  # a fresh actor depends on what it observes
+    observations = np.random.default_rng(1).normal(size=(50, 3)) * 3.0
+    for bias in (0.0, 0.4):
+        with torch.no_grad():
+            model.actor.mu.weight.zero_()
+            model.actor.mu.bias.fill_(bias)
+        constant = constant_action(model)
+        assert constant is not None and constant.shape == (1,)
+        for o in observations:
+            expected, _ = model.predict(o, deterministic=True)
+            assert np.array_equal(constant, expected)
+            assert np.array_equal(deterministic_action(model, o), expected)
+    assert constant_action(zero_correction(model)) == 0.0  # the guide follower: no correction
+    with torch.no_grad():
+        model.actor.mu.weight[0, 0] = 1e-3  # one update later it observes again
+    assert constant_action(model) is None
