@@ -25,17 +25,11 @@ from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
 
-def _fast(policy: Any) -> bool:
-    return (
-        isinstance(policy, SAC) and policy.policy.squash_output and not policy.policy.actor.use_sde
-    )
-
-
 def constant_action(policy: Any) -> NDArray[np.float64] | None:
     """The deterministic action of ``policy`` if it does not depend on the observation (an SAC
     actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
     :func:`deterministic_action` gives for any (finite) observation."""
-    if not _fast(policy):
+    if not isinstance(policy, SAC) or not policy.policy.squash_output or policy.actor.use_sde:
         return None
     mu = policy.policy.actor.mu
     if not isinstance(mu, torch.nn.Linear):
@@ -50,12 +44,9 @@ def constant_action(policy: Any) -> NDArray[np.float64] | None:
 
 def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArray[np.float64]:
     """``policy.predict(observation, deterministic=True)[0]`` for one (unbatched) observation."""
-    if not _fast(policy):
+    if not isinstance(policy, SAC) or not policy.policy.squash_output:
         action, _ = policy.predict(observation, deterministic=True)
         return np.asarray(action)
-    constant = constant_action(policy)
-    if constant is not None:
-        return constant
     net = policy.policy
     if net.training:
         net.set_training_mode(False)
