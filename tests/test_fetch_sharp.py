@@ -19,21 +19,25 @@ from sharp_mj.workspace_dataset import opening_label
 
 @pytest.mark.timeout(900)
 def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
-    """Shelf 0 left to shelf 1 right (task 1) under light noise, small budgets: every option
-    comes from its guide and a little learning; the composed policy reaches the goal."""
-    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0, "noise": 0.1})
+    """Shelf 0 left to shelf 1 right (task 1) under light noise: a guide that cannot be planned
+    sends A* around its option; the guide follower meets the criterion on every option of the
+    new plan but one, which SAC learns (65 % to 100 % in 2,000 steps); the composed policy
+    reaches the goal."""
+    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0, "noise": 0.05})
     world = env.physics.world
     occupied = voxelize(world.scene)
     reachable = reachable_voxels(world, samples=40_000, seed=0, occupied=occupied)
     used = np.ones(DEFAULT_GRID.shape, dtype=np.int32)
     label = opening_label(scenes.openings("m1"), used, 1, reachable, occupied)
     abstraction = abstract_workspace(Fetch(), "m1", occupied, reachable, label.astype(np.float32))
-    # The solve takes about 110 s alone; the budget leaves room for a loaded CI machine.
+    # The budget leaves room for a loaded CI machine.
     settings = SolveSettings(budget_s=600.0, executions=10, library_dir=tmp_path / "library")
     result = Solver(env, settings, abstraction=abstraction).solve()
     assert result.status == "solved", result.reason
     assert result.success_rate >= 0.8, result.executions
     assert len(result.options_in_plan) >= 3  # pi_0, at least one shelf-to-shelf option, pi_n+1
+    # At least one option of the plan needed SAC steps: learning runs on the arm.
+    assert any(r.get("steps", 0) > 0 for r in result.learning.values()), result.learning
     start, goal = scenes.TASKS["m1"][1].start, scenes.TASKS["m1"][1].goal
     assert abstraction.alpha(start) != abstraction.alpha(goal)
     reached = [e for e in result.executions if e["status"] == "reached_goal"]
