@@ -36,7 +36,7 @@ def test_pairs_compare_episode_by_episode_and_plans_are_checked(
     b.write_text(json.dumps(_result([104, 112, 130, None], ["x", "z"])))
     assert tool.main([str(a), str(b), "--original", str(a), str(a)]) == 0
     out = capsys.readouterr().out
-    assert f"{b}: not the plan of {a}" in out and f"{a}: not the plan" not in out
+    assert f"{b}: not the policy of {a}" in out and f"{a}: not the policy" not in out
     # Episodes 0 and 1 completed by both: differences 4 and 2.
     assert "paired step difference +3.0 +- 1.0 (2)" in out
     assert "3/4" in out

@@ -8,8 +8,9 @@ completed (second minus first, with its standard error).
 
     python tools/compare_executions.py runs/x100/s2-fast/task1.json runs/x100/s2-prior/task1.json
 
-Several pairs: ``A1 B1 A2 B2 ...``. ``--original`` names, for each file, the solve whose plan it
-must repeat (the solve with 20 executions it extends); a differing plan is reported.
+Several pairs: ``A1 B1 A2 B2 ...``. ``--original`` names, for each file, the solve it extends (with fewer
+executions, from the library as it was then): a result whose plan or first executions differ
+from it is reported.
 """
 
 from __future__ import annotations
@@ -53,6 +54,15 @@ def paired(first: dict[str, Any], second: dict[str, Any]) -> str:
     return f"paired step difference {d.mean():+.1f} +- {d.std(ddof=1) / math.sqrt(len(d)):.1f} ({len(d)})"
 
 
+def same_policy(result: dict[str, Any], original: dict[str, Any]) -> bool:
+    """Whether ``result`` has ``original``'s plan and repeats its executions step for step (the
+    first ones: executions are the task's episodes 0, 1, ...)."""
+    n = len(original["executions"])
+    return result["options_in_plan"] == original["options_in_plan"] and [
+        (e["success"], e["steps"]) for e in result["executions"][:n]
+    ] == [(e["success"], e["steps"]) for e in original["executions"]]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path, nargs="+", help="pairs of sharp solve JSON files")
@@ -65,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     loaded = [json.loads(p.read_text()) for p in args.results]
     originals = [json.loads(p.read_text()) for p in args.original]
     for k, result in enumerate(loaded):
-        if originals and result["options_in_plan"] != originals[k]["options_in_plan"]:
-            print(f"{args.results[k]}: not the plan of {args.original[k]}")
+        if originals and not same_policy(result, originals[k]):
+            print(f"{args.results[k]}: not the policy of {args.original[k]}")
     for k in range(0, len(loaded), 2):
         first, second = loaded[k], loaded[k + 1]
         print(f"{args.results[k]} | {args.results[k + 1]}")
