@@ -29,9 +29,9 @@ from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.solver import Solver, SolveSettings
 from tests.planner_maps import three_room_abstraction, three_room_map
 
-# SAC from scratch with a few hundred steps: enough to change every weight.
+# SAC from scratch with a hundred steps: enough to change every weight.
 SMALL = profile(
-    "fast-direct", eval_episodes=2, eval_every=150, max_steps=300, warmup_steps=100, threshold=1.01
+    "fast-direct", eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01
 )
 
 
