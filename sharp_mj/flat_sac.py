@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.events import NULL_RECORDER, Recorder
-from sharp_mj.option_policy import learn_option, profile
+from sharp_mj.learning_profile import profile
+from sharp_mj.option_policy import learn_option
 from sharp_mj.policy_action import deterministic_action
 from sharp_mj.robot import Robot
 from sharp_mj.seeding import derive_seed

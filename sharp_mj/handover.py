@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
 from sharp_mj.composed_policy import Policy
+from sharp_mj.learning_profile import LearningProfile
 from sharp_mj.option_evaluation import Evaluator, evaluate, run_episode
-from sharp_mj.option_policy import LearningProfile, learn_option
+from sharp_mj.option_policy import learn_option
 from sharp_mj.tasks.environment import SharpEnvironment
 
 ARRIVALS = 20  # arrival states collected per predecessor

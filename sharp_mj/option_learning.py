@@ -30,11 +30,11 @@ import torch
 
 from sharp_mj.events import NULL_RECORDER, Recorder
 from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.learning_profile import LearningProfile
 from sharp_mj.option_evaluation import Evaluator, evaluate, exit_with_parent
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import (
     Evaluation,
-    LearningProfile,
     LearningResult,
     learn_option,
     save_model,

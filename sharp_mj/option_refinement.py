@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from sharp_mj.composed_policy import Stage
 from sharp_mj.events import GuideComputed, Recorder
 from sharp_mj.handover import ARRIVALS, arrival_states, check_handover
+from sharp_mj.learning_profile import LearningProfile
 from sharp_mj.option_evaluation import Evaluator, evaluate
 from sharp_mj.option_guide import Guide, GuidePlanner
 from sharp_mj.option_learning import (
@@ -34,13 +35,7 @@ from sharp_mj.option_learning import (
     prior_starts,
 )
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import (
-    Evaluation,
-    LearningProfile,
-    LearningResult,
-    load_model,
-    save_model,
-)
+from sharp_mj.option_policy import Evaluation, LearningResult, load_model, save_model
 from sharp_mj.option_pool import PRIOR_DRIFT_PENALTY, PRIOR_TERMINATION_REWARD
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import Option

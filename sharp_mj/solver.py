@@ -41,6 +41,7 @@ from sharp_mj.events import (
 from sharp_mj.exceptions import TaskError
 from sharp_mj.handover_test import HandoverTest
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.learning_profile import profile
 from sharp_mj.option_costs import (
     RELIABLE_SUCCESS,
     plan_avoiding,
@@ -51,7 +52,6 @@ from sharp_mj.option_costs import (
 from sharp_mj.option_evaluation import EvaluationPool, Evaluator, evaluate
 from sharp_mj.option_guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import profile
 from sharp_mj.option_pool import PRIOR_REWARD
 from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_refinement import BudgetExceeded, Clock, OptionRefiner

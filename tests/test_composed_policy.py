@@ -174,7 +174,8 @@ def _option_environments(tmp_path, noise: float):
 
 
 def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(tmp_path) -> None:
-    from sharp_mj.option_policy import learn_option, profile
+    from sharp_mj.learning_profile import profile
+    from sharp_mj.option_policy import learn_option
 
     train, evaluation = _option_environments(tmp_path, noise=0.0)
     result = learn_option(train, evaluation, profile("fast", eval_episodes=5), seed=0)
@@ -184,7 +185,8 @@ def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(t
 
 
 def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -> None:
-    from sharp_mj.option_policy import learn_option, profile
+    from sharp_mj.learning_profile import profile
+    from sharp_mj.option_policy import learn_option
 
     train, evaluation = _option_environments(tmp_path, noise=1.0)
     prof = profile(
@@ -201,7 +203,8 @@ def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -
 
 
 def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
-    from sharp_mj.option_policy import learn_option, profile
+    from sharp_mj.learning_profile import profile
+    from sharp_mj.option_policy import learn_option
 
     train, evaluation = _option_environments(tmp_path, noise=1.0)
     prof = profile(

@@ -9,10 +9,11 @@ import pytest
 
 from sharp_mj import tasks
 from sharp_mj.handover import arrival_states, check_handover
+from sharp_mj.learning_profile import profile
 from sharp_mj.maps import save_map
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import evaluate, learn_option, profile
+from sharp_mj.option_policy import evaluate, learn_option
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward

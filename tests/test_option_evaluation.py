@@ -13,10 +13,10 @@ import pytest
 from sharp_mj import tasks
 from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
 from sharp_mj.exceptions import TaskError
+from sharp_mj.learning_profile import profile
 from sharp_mj.maps import save_map
 from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate
 from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_policy import profile
 from sharp_mj.option_pool import Follower
 from sharp_mj.option_prior import load_prior, prior_path
 from sharp_mj.option_task import make_option_environment

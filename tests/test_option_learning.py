@@ -11,6 +11,7 @@ import torch
 
 from sharp_mj import tasks
 from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.learning_profile import profile
 from sharp_mj.maps import save_map
 from sharp_mj.option_evaluation import EvaluationPool
 from sharp_mj.option_guide import PlanarGuidePlanner
@@ -22,7 +23,7 @@ from sharp_mj.option_learning import (
     prior_starts,
 )
 from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import load_model, profile
+from sharp_mj.option_policy import load_model
 from sharp_mj.option_prior import prior_path
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward

@@ -17,12 +17,13 @@ from stable_baselines3 import SAC
 from sharp_mj import tasks
 from sharp_mj.exceptions import SharpError
 from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.learning_profile import profile
 from sharp_mj.local_observation import local_observation, local_observation_size
 from sharp_mj.maps import OccupancyMap, save_map
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import Evaluation, evaluate, learn_option, profile, save_model
+from sharp_mj.option_policy import Evaluation, evaluate, learn_option, save_model
 from sharp_mj.option_pool import OptionMixture, OptionSpec
 from sharp_mj.option_prior import load_prior
 from sharp_mj.option_task import OptionTask, intended_change, make_option_environment

@@ -115,7 +115,7 @@ def _three_room_refiner(tmp_path: Path, prof: Any) -> tuple[Any, OptionLibrary]:
 
 
 def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path: Path) -> None:
-    from sharp_mj.option_policy import profile
+    from sharp_mj.learning_profile import profile
     from sharp_mj.options import Option, Region
     from sharp_mj.solve_result import SolveResult
 
@@ -137,7 +137,7 @@ def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path
     """An option whose start falls short of the criterion is recorded without SAC; a later
     request that keeps it learns it from the stored policy, and the library and the result
     then hold the learned one."""
-    from sharp_mj.option_policy import profile
+    from sharp_mj.learning_profile import profile
     from sharp_mj.options import Option, Region
     from sharp_mj.solve_result import SolveResult
 

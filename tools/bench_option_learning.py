@@ -21,8 +21,9 @@ from stable_baselines3 import SAC
 
 from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
+from sharp_mj.learning_profile import profile
 from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_policy import learn_option, profile
+from sharp_mj.option_policy import learn_option
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
