@@ -40,5 +40,8 @@ def test_pairs_compare_episode_by_episode_and_plans_are_checked(
     # Episodes 0 and 1 completed by both: differences 4 and 2.
     assert "paired step difference +3.0 +- 1.0 (2)" in out
     assert "3/4" in out
+    b.write_text(json.dumps({"executions": [], "options_in_plan": [], "status": "timeout"}))
+    assert tool.main([str(a), str(b)]) == 0
+    assert "no executions (timeout)" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         tool.main([str(a)])

@@ -39,6 +39,8 @@ def _steps(result: dict[str, Any]) -> dict[int, int]:
 
 def summary(result: dict[str, Any]) -> str:
     n = len(result["executions"])
+    if n == 0:
+        return f"no executions ({result.get('status', 'unknown')})"
     steps = np.array(list(_steps(result).values()), dtype=float)
     low, high = wilson(len(steps), n)
     mean = f"{steps.mean():.0f} +- {steps.std(ddof=1) / math.sqrt(len(steps)):.1f}"
