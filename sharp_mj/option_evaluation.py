@@ -9,6 +9,11 @@ episode order, so the :class:`Evaluation` equals the one :func:`evaluate` gives 
 included. Learning an option is mostly evaluations (20 episodes per candidate policy and per
 handover), and a solve learns in one process, so a second core otherwise sits idle.
 
+An evaluation may give up (``give_up_after``): it stops at that many failed episodes, where only
+a better evaluation than one already made matters (a later starting policy of an option). The
+pool then runs the episodes in rounds, each as long as the failures still to come before giving
+up, and cuts them at the failure that gives up, as :func:`evaluate` alone does.
+
 Workers rebuild the base task from its description (as :func:`sharp_mj.tasks.load` takes it) and
 an option task from :meth:`~sharp_mj.option_task.OptionTask.environment_kwargs`, run one torch
 thread each, and are used once they have started (until then this process runs every episode).
@@ -25,10 +30,10 @@ import pickle
 import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -52,6 +57,13 @@ class Evaluation:
     statuses: dict[str, int]
     # The physics state at the end of each successful episode: where the policy hands over.
     arrivals: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
+    # Stopped at its ``give_up_after``-th failed episode, before the episodes asked for.
+    given_up: bool = False
+
+    @property
+    def failures(self) -> int:
+        """Episodes that did not reach the termination set."""
+        return self.episodes - round(self.success_rate * self.episodes)
 
     def pooled_with(self, other: Evaluation) -> Evaluation:
         """This evaluation and ``other`` (more episodes of the same policy) as one."""
@@ -94,8 +106,18 @@ class EpisodeOutcome:
     arrival: NDArray[np.float64] | None = field(default=None, repr=False)
 
 
-# What learning calls to evaluate a policy: ``evaluator(model, env, episodes)``.
-Evaluator = Callable[[Any, SharpEnvironment, int], Evaluation]
+class Evaluator(Protocol):
+    """What learning calls to evaluate a policy: ``evaluator(model, env, episodes)``, with
+    ``give_up_after`` where only a better evaluation than one already made matters."""
+
+    def __call__(
+        self,
+        model: Any,
+        env: SharpEnvironment,
+        episodes: int,
+        *,
+        give_up_after: int | None = None,
+    ) -> Evaluation: ...
 
 
 def run_episode(model: Any, env: SharpEnvironment) -> EpisodeOutcome:
@@ -126,7 +148,7 @@ def run_episode(model: Any, env: SharpEnvironment) -> EpisodeOutcome:
     )
 
 
-def summarize(outcomes: Sequence[EpisodeOutcome]) -> Evaluation:
+def summarize(outcomes: Sequence[EpisodeOutcome], *, given_up: bool = False) -> Evaluation:
     """The :class:`Evaluation` of ``outcomes``, in episode order."""
     statuses: dict[str, int] = {}
     for o in outcomes:
@@ -139,12 +161,39 @@ def summarize(outcomes: Sequence[EpisodeOutcome]) -> Evaluation:
         float(np.mean([o.steps for o in reached])) if reached else math.nan,
         statuses,
         tuple(o.arrival for o in reached if o.arrival is not None),
+        given_up,
     )
 
 
-def evaluate(model: Any, env: SharpEnvironment, episodes: int) -> Evaluation:
-    """Run ``episodes`` episodes of the deterministic policy (actions in [-1, 1])."""
-    return summarize([run_episode(model, env) for _ in range(episodes)])
+def _give_up_at(outcomes: Sequence[EpisodeOutcome], give_up_after: int | None) -> int | None:
+    """How many of ``outcomes`` an evaluation that gives up after ``give_up_after`` failures
+    runs (``None``: all of them)."""
+    if give_up_after is None:
+        return None
+    failed = 0
+    for k, o in enumerate(outcomes):
+        failed += o.status != Status.REACHED_GOAL.value
+        if failed >= give_up_after:
+            return k + 1
+    return None
+
+
+def evaluate(
+    model: Any, env: SharpEnvironment, episodes: int, *, give_up_after: int | None = None
+) -> Evaluation:
+    """Run ``episodes`` episodes of the deterministic policy (actions in [-1, 1]).
+
+    ``give_up_after``: stop at that many failed episodes (the evaluation then holds the episodes
+    run, ``given_up``), where all that matters is whether the policy does better than that.
+    """
+    outcomes: list[EpisodeOutcome] = []
+    failed = 0
+    for k in range(episodes):
+        outcomes.append(run_episode(model, env))
+        failed += outcomes[-1].status != Status.REACHED_GOAL.value
+        if give_up_after is not None and failed >= give_up_after and k + 1 < episodes:
+            return summarize(outcomes, given_up=True)
+    return summarize(outcomes)
 
 
 class EvaluationPool:
@@ -155,7 +204,7 @@ class EvaluationPool:
         abstraction: The abstraction of its option tasks.
         workers: Worker processes (at least 1).
 
-    Use it as an :data:`Evaluator` (``pool(model, env, episodes)``); close it, or use it as a
+    Use it as an :class:`Evaluator` (``pool(model, env, episodes)``); close it, or use it as a
     context manager. Environments that are not option tasks are evaluated here.
     """
 
@@ -185,15 +234,48 @@ class EvaluationPool:
             return 0
         return sum(f.done() and f.exception() is None for f in self._ready)
 
-    def __call__(self, model: Any, env: SharpEnvironment, episodes: int) -> Evaluation:
+    def __call__(
+        self,
+        model: Any,
+        env: SharpEnvironment,
+        episodes: int,
+        *,
+        give_up_after: int | None = None,
+    ) -> Evaluation:
         helpers = self.ready_workers()
         task = env.task
         if helpers == 0 or episodes < 2 or not isinstance(task, OptionTask):
             self.episodes_here += episodes
-            return evaluate(model, env, episodes)
+            return evaluate(model, env, episodes, give_up_after=give_up_after)
         first = task.next_episode
+        if give_up_after is None:
+            return summarize(self._run(model, env, list(range(first, first + episodes))))
+        # In rounds, each as long as the failures still to come before giving up (no fewer
+        # than the processes), cut at the failure that gives up: as ``evaluate`` alone.
+        outcomes: list[EpisodeOutcome] = []
+        while len(outcomes) < episodes:
+            failed = sum(o.status != Status.REACHED_GOAL.value for o in outcomes)
+            n = min(max(give_up_after - failed, helpers + 1), episodes - len(outcomes))
+            start = first + len(outcomes)
+            outcomes += self._run(model, env, list(range(start, start + n)))
+            stop = _give_up_at(outcomes, give_up_after)
+            if stop is not None and stop < episodes:
+                task.set_next_episode(first + stop)
+                return summarize(outcomes[:stop], given_up=True)
+        return summarize(outcomes)
+
+    def _run(self, model: Any, env: SharpEnvironment, indices: list[int]) -> list[EpisodeOutcome]:
+        """The outcomes of episodes ``indices`` (consecutive), split between this process and
+        the workers; the task's next episode is the one after them."""
+        task = env.task
+        assert isinstance(task, OptionTask)
+        helpers = self.ready_workers()
+        first, episodes = indices[0], len(indices)
+        if helpers == 0 or episodes < 2:
+            self.episodes_here += episodes
+            task.set_next_episode(first)
+            return [run_episode(model, env) for _ in indices]
         shares = min(helpers + 1, episodes)
-        indices = list(range(first, first + episodes))
         recording = env.recorder.active
         request = pickle.dumps(
             (
@@ -239,7 +321,7 @@ class EvaluationPool:
         task.set_next_episode(first + episodes)
         self.episodes_on_workers += ran_elsewhere
         self.episodes_here += episodes - ran_elsewhere
-        return summarize([outcomes[k] for k in indices])
+        return [outcomes[k] for k in indices]
 
     def close(self) -> None:
         """Stop the workers."""

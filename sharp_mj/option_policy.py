@@ -177,17 +177,31 @@ def _learn(
         # The starting points are evaluated in turn on the same episodes until one succeeds in
         # every episode; the best of those evaluated (success, then return; the first of
         # equals) is used as it is where it meets the criterion, else learning goes on from it.
+        # A later start's evaluation gives up once its success can only end below the best one
+        # so far (more failed episodes, in as many episodes): it can no longer be chosen.
         first = eval_env.task.next_episode
         evaluations: list[Evaluation] = []
+        end = first
         if start_evaluation is not None:
             evaluations.append(start_evaluation)
-            eval_env.task.set_next_episode(first + start_evaluation.episodes)
+            end = first + start_evaluation.episodes
         for m in starts[len(evaluations) :]:
             eval_env.task.set_next_episode(first)
-            evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
+            end = first + prof.eval_episodes
+            if evaluations:
+                top = max(evaluations, key=lambda e: e.success_rate)
+                give_up_after = top.failures * prof.eval_episodes // top.episodes + 1
+                evaluations.append(
+                    evaluate(m, eval_env, prof.eval_episodes, give_up_after=give_up_after)
+                )
+            else:
+                evaluations.append(evaluate(m, eval_env, prof.eval_episodes))
             if evaluations[-1].success_rate >= 1.0:
                 break
-        chosen = max(range(len(evaluations)), key=lambda k: _Best.key(evaluations[k]))
+        # Later evaluations run on the episodes after the starts' (whichever gave up).
+        eval_env.task.set_next_episode(end)
+        candidates = [k for k, e in enumerate(evaluations) if not e.given_up]
+        chosen = max(candidates, key=lambda k: _Best.key(evaluations[k]))
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         model = SAC(

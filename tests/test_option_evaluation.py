@@ -15,7 +15,7 @@ from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Reco
 from sharp_mj.exceptions import TaskError
 from sharp_mj.learning_profile import profile
 from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate
+from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate, run_episode, summarize
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_pool import Follower
 from sharp_mj.option_prior import load_prior, prior_path
@@ -299,3 +299,42 @@ def test_the_guide_follower_is_evaluated_without_its_observations(
     assert len(calls) > 5 * 10  # a policy with a predict is given every observation
     assert blind.identical(seeing)  # the same episodes, step for step
     assert blind.success_rate > 0.0
+
+
+@pytest.mark.timeout(300)
+def test_an_evaluation_gives_up_at_its_failure_alike_here_and_on_workers(tmp_path: Path) -> None:
+    """``give_up_after=k`` stops at the k-th failed episode: the first episodes of the full
+    evaluation, the task's next episode right after them, the same split over a worker."""
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    kwargs = {"start": (1.0, 1.0), "goal": (11.0, 3.0), "noise": 5.0}  # the prior fails some
+    base = tasks.load("point", path, task_kwargs=kwargs)
+    abstraction = three_room_abstraction()
+    option = centroid_options(abstraction, 0.5)[0]
+    guide = PlanarGuidePlanner(abstraction, base.physics.robot).plan(option, seed=0)
+    assert guide is not None
+    reward = PseudoReward(option, guide, variant="potential")
+    model = load_prior(prior_path("point"))
+
+    def env():
+        return make_option_environment(
+            base, abstraction, reward, seed=3, residual=True, observation="local"
+        )
+
+    probe = env()
+    outcomes = [run_episode(model, probe) for _ in range(12)]
+    failed = [k for k, o in enumerate(outcomes) if o.status != "reached_goal"]
+    assert 3 <= len(failed) < 12 and failed[2] < 11, failed  # successes and failures
+    stop = failed[2] + 1
+    with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
+        here, split = env(), env()
+        alone = evaluate(model, here, 12, give_up_after=3)
+        shared = pool(model, split, 12, give_up_after=3)
+        assert alone.identical(summarize(outcomes[:stop], given_up=True))
+        assert alone.identical(shared) and shared.given_up
+        assert alone.episodes == stop and alone.failures == 3
+        assert here.task.next_episode == split.task.next_episode == stop
+        # Never given up: the whole evaluation.
+        whole = evaluate(model, env(), 12, give_up_after=len(failed) + 1)
+        assert whole.identical(summarize(outcomes)) and not whole.given_up
+        assert pool(model, env(), 12, give_up_after=len(failed) + 1).identical(whole)
+        assert pool.episodes_on_workers > 0

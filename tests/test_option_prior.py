@@ -313,6 +313,34 @@ def test_learning_starts_from_a_flawless_start_else_the_best_one(tmp_path: Path)
     assert better.evaluation.success_rate == 1.0
     assert almost.calls > task.step_limit()  # it was evaluated, past its first episode
 
+    # A later start gives up once it can no longer do better than the best so far: after 19
+    # of 20, the stuck start stops at its second failed episode; later evaluations go on after
+    # the starts' 20 episodes.
+    class Counted:
+        def __init__(self, policy: Any) -> None:
+            self.policy, self.calls = policy, 0
+
+        def predict(self, obs: Any, **kwargs: Any) -> Any:
+            self.calls += 1
+            return self.policy.predict(obs, **kwargs)
+
+    class Almost(FirstEpisodeStuck):
+        """As above, and otherwise the follower's model (kept, it is used as it is)."""
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(follower, name)
+
+    late = Counted(stuck)
+    before = task.next_episode
+    kept = learn_option(
+        train, evaluation, profile("fast"), seed=0,
+        initial_model=Almost(task.step_limit()),  # type: ignore[arg-type]
+        alternatives=(late,),  # type: ignore[arg-type]
+    )  # fmt: skip
+    assert kept.start == 0 and kept.steps == 0 and kept.evaluation.success_rate == 0.95
+    assert late.calls == 2 * task.step_limit()
+    assert task.next_episode == before + 20
+
 
 def test_a_pass_after_sac_steps_is_confirmed_on_fresh_episodes(tmp_path: Path) -> None:
     _, _, _, train, evaluation, model = _probe(tmp_path)
