@@ -105,6 +105,11 @@ class EpisodeOutcome:
     total_reward: float
     arrival: NDArray[np.float64] | None = field(default=None, repr=False)
 
+    @property
+    def reached(self) -> bool:
+        """Whether the episode reached the termination set."""
+        return self.status == Status.REACHED_GOAL.value
+
 
 class Evaluator(Protocol):
     """What learning calls to evaluate a policy: ``evaluator(model, env, episodes)``, with
@@ -153,7 +158,7 @@ def summarize(outcomes: Sequence[EpisodeOutcome], *, given_up: bool = False) -> 
     statuses: dict[str, int] = {}
     for o in outcomes:
         statuses[o.status] = statuses.get(o.status, 0) + 1
-    reached = [o for o in outcomes if o.status == Status.REACHED_GOAL.value]
+    reached = [o for o in outcomes if o.reached]
     return Evaluation(
         len(outcomes),
         len(reached) / len(outcomes) if outcomes else 0.0,
@@ -172,7 +177,7 @@ def _give_up_at(outcomes: Sequence[EpisodeOutcome], give_up_after: int | None) -
         return None
     failed = 0
     for k, o in enumerate(outcomes):
-        failed += o.status != Status.REACHED_GOAL.value
+        failed += not o.reached
         if failed >= give_up_after:
             return k + 1
     return None
@@ -190,7 +195,7 @@ def evaluate(
     failed = 0
     for k in range(episodes):
         outcomes.append(run_episode(model, env))
-        failed += outcomes[-1].status != Status.REACHED_GOAL.value
+        failed += not outcomes[-1].reached
         if give_up_after is not None and failed >= give_up_after and k + 1 < episodes:
             return summarize(outcomes, given_up=True)
     return summarize(outcomes)
@@ -254,7 +259,7 @@ class EvaluationPool:
         # than the processes), cut at the failure that gives up: as ``evaluate`` alone.
         outcomes: list[EpisodeOutcome] = []
         while len(outcomes) < episodes:
-            failed = sum(o.status != Status.REACHED_GOAL.value for o in outcomes)
+            failed = sum(not o.reached for o in outcomes)
             n = min(max(give_up_after - failed, helpers + 1), episodes - len(outcomes))
             start = first + len(outcomes)
             outcomes += self._run(model, env, list(range(start, start + n)))
