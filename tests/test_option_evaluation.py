@@ -167,7 +167,9 @@ def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
         for e in (evaluate, pool)
     ]
     assert _counts(pool)[1] - workers_before == 4  # episodes 1 and 2 of the two evaluations
-    assert list(scratch.iterdir()) == []  # SB3 left no log directory behind
+    # SB3 left no log directory behind (torch may put its compile cache there on first use).
+    left = [p for p in scratch.iterdir() if not p.name.startswith("torchinductor_")]
+    assert left == []
     alone, shared = results
     assert alone.evaluations == shared.evaluations
     assert alone.steps == shared.steps == 300
