@@ -1,9 +1,10 @@
 """The options an option prior learns from: generated maps' options as one environment.
 
-:func:`option_pool` turns generated floor plans into option tasks, as ``sharp solve`` would set
-them up (shipped predictor, RBVD, centroid options, guides; the robot's physics and control
-noise), with the robot-frame observation and residual actions of an option prior; guides are
-kept on disk. :class:`OptionMixture` is one gymnasium environment over such a pool, one option
+:func:`option_pool` turns generated floor plans (an arm: generated scenes of
+:mod:`sharp_mj.scenegen`) into option tasks, as ``sharp solve`` would set them up (shipped
+predictor, RBVD or workspace abstraction, centroid options, guides; the robot's physics and
+control noise), with the robot-frame observation and residual actions of an option prior; guides
+are kept on disk. :class:`OptionMixture` is one gymnasium environment over such a pool, one option
 per episode; :func:`evaluate_on` measures a policy on a list of them.
 """
 
@@ -19,6 +20,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from sharp_mj.arm_options import ARM_RADIUS
 from sharp_mj.exceptions import SharpError
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import Evaluation, evaluate
@@ -99,25 +101,18 @@ def option_pool(
     r_p: float = PRIOR_DRIFT_PENALTY,
     progress: Callable[[str], None] = print,
 ) -> list[OptionSpec]:
-    """Centroid options, with guides, of the generated floor plans of ``seeds``."""
-    from sharp_mj.abstraction import build_abstraction
-    from sharp_mj.floorgen import generate_floorplan
-    from sharp_mj.floorplan import rasterize
-    from sharp_mj.maps import save_map
-    from sharp_mj.option_guide import PlanarGuidePlanner
+    """Centroid options, with guides, of the generated floor plans of ``seeds`` (for an arm, of
+    the generated scenes of :mod:`sharp_mj.scenegen`)."""
+    from sharp_mj import tasks
     from sharp_mj.options import synthesize_options
     from sharp_mj.pseudo_reward import PseudoReward
 
+    arm = tasks.get_robot(robot).kind == "arm"
     specs: list[OptionSpec] = []
     for seed in seeds:
-        name = f"prior_{seed}"
-        yaml_path = data_dir / "maps" / f"{name}.yaml"
-        if not yaml_path.is_file():
-            save_map(rasterize(generate_floorplan(int(seed), name=name)), yaml_path)
-        abstraction = build_abstraction(robot=robot, env=yaml_path)
-        base = _base_environment(robot, yaml_path, abstraction.centroids)
-        planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
-        options = synthesize_options(abstraction, "centroid")
+        name = f"{'scene' if arm else 'prior'}_{seed}"
+        base, abstraction, planner = (_scene if arm else _floor_plan)(robot, int(seed), data_dir)
+        options = synthesize_options(abstraction, "centroid", *([ARM_RADIUS] if arm else []))
         t = time.monotonic()
         guides = _GuideCache(data_dir / "guides" / f"{name}_{robot}.npz")
         for option in options:
@@ -146,6 +141,53 @@ def option_pool(
             f"{sum(s.map_name == name for s in specs)} with guides ({time.monotonic() - t:.0f} s)"
         )
     return specs
+
+
+def _floor_plan(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any, Any]:
+    """A generated floor plan's environment, abstraction and guide planner."""
+    from sharp_mj.abstraction import build_abstraction
+    from sharp_mj.floorgen import generate_floorplan
+    from sharp_mj.floorplan import rasterize
+    from sharp_mj.maps import save_map
+    from sharp_mj.option_guide import PlanarGuidePlanner
+
+    name = f"prior_{seed}"
+    yaml_path = data_dir / "maps" / f"{name}.yaml"
+    if not yaml_path.is_file():
+        save_map(rasterize(generate_floorplan(seed, name=name)), yaml_path)
+    abstraction = build_abstraction(robot=robot, env=yaml_path)
+    base = _base_environment(robot, yaml_path, abstraction.centroids)
+    planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
+    return base, abstraction, planner
+
+
+def _scene(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any, Any]:
+    """A generated scene's environment (the arm at its nominal pose), abstraction and guide
+    planner, with the handover test holding the planner's configuration targets (as in a
+    solve)."""
+    from sharp_mj import tasks
+    from sharp_mj.arm_options import ArmGuidePlanner
+    from sharp_mj.handover_test import HandoverTest
+    from sharp_mj.robots_xml.fetch import NOMINAL_Q
+    from sharp_mj.scenegen import generate_scene
+    from sharp_mj.tasks.registry import EnvironmentSpec
+    from sharp_mj.tasks.suite import build_environment
+    from sharp_mj.workspace_abstraction import build_workspace_abstraction
+
+    scene = generate_scene(seed)
+    arm = tasks.get_robot(robot)
+    abstraction = build_workspace_abstraction(robot=arm, scene=scene)
+    spec = EnvironmentSpec(
+        name=scene.name,
+        kind="manipulation",
+        robots=(robot,),
+        scene_factory=lambda: scene,
+        tasks_factory=tuple,
+    )
+    base = build_environment(arm, spec, task_kwargs={"start": NOMINAL_Q, "goal": NOMINAL_Q})
+    planner = ArmGuidePlanner(abstraction, base.physics.world)
+    HandoverTest.of(base.physics.world).set_arm_targets(planner.target)
+    return base, abstraction, planner
 
 
 class _GuideCache:

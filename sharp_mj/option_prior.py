@@ -47,10 +47,15 @@ from sharp_mj.option_pool import (
     evaluate_on,
     option_pool,
 )
+from sharp_mj.robots_xml import get_robot
+from sharp_mj.scenegen import training_seeds
 from sharp_mj.seeding import derive_seed
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
-PRIOR_ROBOTS = ("point", "husky", "limo")
+PRIOR_ROBOTS = ("point", "husky", "limo", "fetch")
+# The generated scenes of an arm's prior: training set 7 of :func:`sharp_mj.scenegen.training_seeds`
+# (the workspace predictor is trained on set 0).
+PRIOR_SCENE_SET = 7
 
 
 def prior_path(robot: str) -> Path:
@@ -171,10 +176,7 @@ def train_option_prior(
     torch.set_num_threads(TORCH_THREADS)
     torch.manual_seed(settings.seed)
     start = time.monotonic()
-    maps = np.random.SeedSequence([settings.seed, 7]).generate_state(
-        settings.train_maps + settings.held_out_maps
-    )
-    map_seeds = [int(s) for s in maps]
+    map_seeds, prefix = _map_seeds(settings)
     train, held_out_all = (
         option_pool(
             settings.robot,
@@ -253,8 +255,8 @@ def train_option_prior(
         "settings": _jsonable(settings),
         "observation": "local",
         "action": "residual",
-        "train_maps": [f"prior_{s}" for s in map_seeds[: settings.train_maps]],
-        "held_out_maps": [f"prior_{s}" for s in map_seeds[settings.train_maps :]],
+        "train_maps": [f"{prefix}_{s}" for s in map_seeds[: settings.train_maps]],
+        "held_out_maps": [f"{prefix}_{s}" for s in map_seeds[settings.train_maps :]],
         "train_options": len(train),
         "train_options_follower_fails": int(sum(w > min(weights) for w in weights)),
         "held_out_options": len(held_out),
@@ -269,6 +271,16 @@ def train_option_prior(
     }
     _write_json(out.with_suffix(".json"), card)
     return card
+
+
+def _map_seeds(settings: PriorSettings) -> tuple[list[int], str]:
+    """Seeds of the training and held-out maps (floor plans, or an arm's scenes), and the prefix
+    of their names."""
+    n = settings.train_maps + settings.held_out_maps
+    if get_robot(settings.robot).kind == "arm":
+        return training_seeds(n, seed=PRIOR_SCENE_SET + settings.seed), "scene"
+    maps = np.random.SeedSequence([settings.seed, 7]).generate_state(n)
+    return [int(s) for s in maps], "prior"
 
 
 def _warm_up(model: SAC, env: OptionMixture, steps: int, rng: np.random.Generator) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
 
+from sharp_mj.arm_observation import arm_local_observation
 from sharp_mj.arm_options import ARM_RESIDUAL_SCALE, sample_arm_start
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.exceptions import UnknownNameError
@@ -72,17 +73,21 @@ def policy_observation(
     kind: str = "paper",
 ) -> NDArray[np.float64]:
     """The option policy's observation at ``q``: the paper's (:func:`option_observation`) or the
-    robot-frame one of :mod:`sharp_mj.local_observation` (``"local"``, planar robots)."""
+    robot-frame one of an option prior (``"local"``: :mod:`sharp_mj.local_observation` for a
+    planar robot, :mod:`sharp_mj.arm_observation` for an arm)."""
     if kind == "paper":
         return option_observation(robot, abstraction, reward, q)
     if kind != "local":
         raise UnknownNameError("option observation", kind, OBSERVATIONS)
+    follower = guide_follower_action(robot, abstraction, reward, q)
+    if robot.kind == "arm" and hasattr(abstraction, "occupied"):
+        return arm_local_observation(robot, abstraction, reward, q, follower)  # type: ignore[arg-type]
     occupancy = getattr(abstraction, "occupancy", None)
     if robot.kind != "planar" or occupancy is None:
         raise ValueError(
-            f"the local option observation needs a planar robot on a map, not {robot.name!r}"
+            f"the local option observation needs a planar robot on a map or an arm on a "
+            f"workspace abstraction, not {robot.name!r} on {type(abstraction).__name__}"
         )
-    follower = guide_follower_action(robot, abstraction, reward, q)
     return local_observation(robot, occupancy, reward, q, follower)
 
 
@@ -98,7 +103,7 @@ def intended_change(
 ) -> NDArray[np.float64]:
     """The intended change for a policy action ``u`` (in physical units) at ``q``.
 
-    A ``"local"`` policy gives ``u`` in the robot's frame; a residual one a correction of the
+    A planar ``"local"`` policy gives ``u`` in the robot's frame; a residual one a correction of the
     guide follower's action, a local residual one a correction of at most
     ``LOCAL_RESIDUAL_SCALE`` of the step bound (residual policy learning keeps the correction
     small, so that neither exploration nor an early policy undoes the follower); an arm's residual
@@ -106,12 +111,13 @@ def intended_change(
     steps took M1's options from 70 % to 0 %).
     """
     u = np.asarray(u, dtype=float)
-    if kind == "local":
+    if robot.kind == "arm":  # joint changes, the same in the shoulder frame as in the world's
+        if residual:
+            u = u * ARM_RESIDUAL_SCALE
+    elif kind == "local":
         u = to_map_frame(u, frame_heading(robot, reward, q))
         if residual:
             u = u * LOCAL_RESIDUAL_SCALE
-    elif residual and robot.kind == "arm":
-        u = u * ARM_RESIDUAL_SCALE
     if residual:
         prior = guide_follower_action(robot, abstraction, reward, q)
         if u.shape == prior.shape:  # a bad shape fails later, with the robot's message

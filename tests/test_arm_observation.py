@@ -1,0 +1,127 @@
+"""The arm's option-prior observation: invariant to turning scene, option and arm together."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from sharp_mj.arm_observation import (
+    ARM_CLEARANCE_RANGE,
+    arm_local_observation,
+    arm_observation_size,
+    clearance,
+)
+from sharp_mj.arm_options import ARM_RESIDUAL_SCALE
+from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.option_guide import Guide
+from sharp_mj.option_task import intended_change
+from sharp_mj.options import Option, Region
+from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.robots_xml import get_robot
+from sharp_mj.robots_xml.fetch import NOMINAL_Q
+from sharp_mj.scenegen import SHOULDER_X
+from sharp_mj.workspace import VoxelGrid
+
+ROBOT = get_robot("fetch")
+PAN = ROBOT.dof_names.index("shoulder_pan")
+# A square grid centred on the shoulder-pan axis: a quarter turn about the axis maps voxels onto
+# voxels (np.rot90 of the occupancy).
+GRID = VoxelGrid((SHOULDER_X - 1.0, -1.0, 0.0), 0.05, (40, 40, 42))
+
+
+class _Voxels:
+    """The part of a workspace abstraction the observation needs: occupancy and the end
+    effector's position (the Fetch's forward kinematics)."""
+
+    def __init__(self, occupied: np.ndarray) -> None:
+        self.grid = GRID
+        self.occupied = occupied
+        self._model = mujoco.MjModel.from_xml_path(str(ROBOT.xml_path()))
+        self._data = mujoco.MjData(self._model)
+        self._binding = ROBOT.bind(self._model)
+
+    def position(self, q):
+        self._binding.set_configuration(self._data, q)
+        mujoco.mj_kinematics(self._model, self._data)
+        return self._binding.end_effector_position(self._data)
+
+    def alpha(self, q):
+        return 0
+
+
+def _option(voxels: _Voxels, turn: float):
+    """A bending guide from the nominal pose, its option, and a configuration beside the guide;
+    ``turn`` adds that angle to every shoulder-pan angle."""
+    q0 = np.array(NOMINAL_Q)
+    knee = q0 + np.array([0.05, 0.3, -0.2, 0.1, -0.4, 0.0, 0.2, 0.1])
+    end = knee + np.array([0.0, 0.2, 0.3, 0.0, 0.1, 0.2, -0.1, 0.0])
+    path = np.concatenate([np.linspace(q0, knee, 12), np.linspace(knee, end, 10)[1:]])
+    path[:, PAN] += turn
+    points = np.array([voxels.position(q) for q in path])
+    start, end_region = Region(tuple(points[0]), 0.1, (0,)), Region(tuple(points[-1]), 0.1, (0,))
+    option = Option("c0-1", "centroid", (0, 1), start, end_region, (0,))
+    guide = Guide("c0-1", points, 0.05, 0.0, configurations=path)
+    q = q0 + np.array([0.01, 0.05, -0.04, 0.02, -0.03, 0.01, 0.02, 0.0])
+    q[PAN] += turn
+    return PseudoReward(option, guide, variant="potential"), q
+
+
+def _occupied(ee: np.ndarray) -> np.ndarray:
+    occupied = np.zeros(GRID.shape, dtype=bool)
+    cell = GRID.cell_of(ee.reshape(1, 3))[0]
+    occupied[cell[0] + 2, cell[1] + 1, cell[2] - 1] = True  # one voxel beside the end effector
+    return occupied
+
+
+def test_the_arm_observation_is_invariant_to_turning_scene_option_and_arm_together() -> None:
+    plain = _Voxels(np.zeros(GRID.shape, dtype=bool))
+    reward, q = _option(plain, 0.0)
+    occupied = _occupied(plain.position(q))
+    observations = []
+    for quarter in (0, 1):
+        voxels = _Voxels(np.rot90(occupied, k=quarter, axes=(0, 1)).copy())
+        reward, q = _option(voxels, quarter * math.pi / 2)
+        follower = guide_follower_action(ROBOT, voxels, reward, q)
+        observations.append(arm_local_observation(ROBOT, voxels, reward, q, follower))
+    assert observations[0].shape == (arm_observation_size(ROBOT),)
+    np.testing.assert_allclose(observations[0], observations[1], atol=1e-9)
+    # Not blind: the clearance sees the voxel, and moving the arm changes the observation.
+    distance = observations[0][-12]
+    assert 0.0 < distance < ARM_CLEARANCE_RANGE
+    voxels = _Voxels(occupied)
+    reward, q = _option(voxels, 0.0)
+    moved = q + 0.1
+    follower = guide_follower_action(ROBOT, voxels, reward, moved)
+    assert not np.allclose(
+        arm_local_observation(ROBOT, voxels, reward, moved, follower), observations[0]
+    )
+
+
+def test_clearance_is_the_distance_to_the_nearest_occupied_voxel() -> None:
+    occupied = np.zeros(GRID.shape, dtype=bool)
+    point = np.array([0.4, 0.1, 0.8])
+    distance, away = clearance(GRID, occupied, point)  # nothing occupied
+    assert distance == ARM_CLEARANCE_RANGE and not away.any()
+    cell = GRID.cell_of(point.reshape(1, 3))[0]
+    occupied = np.zeros(GRID.shape, dtype=bool)  # the first one is read-only now
+    occupied[cell[0] + 3, cell[1], cell[2]] = True
+    obstacle = GRID.center_of((cell + [3, 0, 0]).reshape(1, 3))[0]
+    distance, away = clearance(GRID, occupied, point)
+    expected = np.linalg.norm(point - obstacle)
+    assert math.isclose(distance, expected - 0.025, abs_tol=1e-12)
+    np.testing.assert_allclose(away, (point - obstacle) / expected)
+    distance, away = clearance(GRID, occupied, point - [0.5, 0.0, 0.0])
+    assert distance == ARM_CLEARANCE_RANGE and not away.any()
+
+
+def test_an_arm_residual_correction_is_a_joint_change_for_either_observation() -> None:
+    voxels = _Voxels(np.zeros(GRID.shape, dtype=bool))
+    reward, q = _option(voxels, 0.3)
+    u = 0.5 * ROBOT.step_bound
+    follower = guide_follower_action(ROBOT, voxels, reward, q)
+    expected = ROBOT.clip_action(follower + ARM_RESIDUAL_SCALE * u)
+    for kind in ("paper", "local"):
+        change = intended_change(ROBOT, voxels, reward, q, u, residual=True, kind=kind)
+        np.testing.assert_allclose(change, expected)
