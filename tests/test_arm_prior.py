@@ -1,11 +1,14 @@
-"""The arm's option-prior observation: invariant to turning scene, option and arm together."""
+"""The arm's option prior: its observation (invariant to turning scene, option and arm together)
+and its pool of generated scenes' options."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
+import pytest
 
 from sharp_mj.arm_observation import (
     ARM_CLEARANCE_RANGE,
@@ -16,12 +19,15 @@ from sharp_mj.arm_observation import (
 from sharp_mj.arm_options import ARM_RESIDUAL_SCALE
 from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.option_guide import Guide
+from sharp_mj.option_policy import evaluate
+from sharp_mj.option_pool import Follower, option_pool
+from sharp_mj.option_prior import PRIOR_SCENE_SET
 from sharp_mj.option_task import intended_change
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.robots_xml.fetch import NOMINAL_Q
-from sharp_mj.scenegen import SHOULDER_X
+from sharp_mj.scenegen import SHOULDER_X, training_seeds
 from sharp_mj.workspace import VoxelGrid
 
 ROBOT = get_robot("fetch")
@@ -125,3 +131,25 @@ def test_an_arm_residual_correction_is_a_joint_change_for_either_observation() -
     for kind in ("paper", "local"):
         change = intended_change(ROBOT, voxels, reward, q, u, residual=True, kind=kind)
         np.testing.assert_allclose(change, expected)
+
+
+@pytest.mark.timeout(300)
+def test_an_arm_pool_holds_generated_scenes_options_with_the_arm_observation(
+    tmp_path: Path,
+) -> None:
+    seed = training_seeds(1, seed=PRIOR_SCENE_SET)[0]
+    specs = option_pool("fetch", [seed], data_dir=tmp_path, progress=lambda message: None)
+    assert specs and all(s.map_name == f"scene_{seed}" for s in specs)
+    env = specs[0].make(0)
+    assert env.task.observation == "local" and env.task.residual
+    ts = env.reset()
+    assert ts.observation["observation"].shape == (arm_observation_size(ROBOT),)
+    follower = evaluate(Follower(ROBOT.dim), env, 3)
+    assert follower.episodes == 3
+    # The guides are kept: a second pool plans none and gives the same guides.
+    again = option_pool("fetch", [seed], data_dir=tmp_path, progress=lambda message: None)
+    assert [s.option_id for s in again] == [s.option_id for s in specs]
+    np.testing.assert_array_equal(
+        again[0].make(0).task.pseudo_reward.guide.configurations,
+        env.task.pseudo_reward.guide.configurations,
+    )
