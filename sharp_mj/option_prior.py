@@ -2,9 +2,11 @@
 
 SHARP learns every option from scratch; on this CPU that dominates its time to policy. The
 prior is learned once per robot, like the critical-region predictor, on options of generated
-floor plans (:mod:`sharp_mj.floorgen`, seeds apart from every test map): their abstraction
-(shipped predictor, RBVD), centroid options, guides, and option tasks with the real robot and
-control noise. It acts on the robot-frame observation of :mod:`sharp_mj.local_observation`, as
+floor plans (:mod:`sharp_mj.floorgen`, seeds apart from every test map; an arm: generated scenes
+of :mod:`sharp_mj.scenegen`, a training set apart from the workspace predictor's): their
+abstraction (shipped predictor, RBVD or workspace cells), centroid options, guides, and option
+tasks with the real robot and control noise. It acts on the robot-frame observation of
+:mod:`sharp_mj.local_observation` (an arm: the shoulder frame of :mod:`sharp_mj.arm_observation`), as
 a residual correction of the guide follower (so it starts as the follower), and each training
 episode draws one option from the pool. A new option then starts from the prior (see
 :class:`~sharp_mj.option_refinement.OptionRefiner`): used as it is where its evaluation already

@@ -1,4 +1,5 @@
-"""``sharp train-option-prior``: train a robot's option prior on generated maps' options.
+"""``sharp train-option-prior``: train a robot's option prior on generated maps' options (an
+arm's: generated scenes').
 
 The generated maps, their guides and a checkpoint after every evaluation go to ``--data``;
 running the same command again resumes an interrupted run. The best prior (by success on the
@@ -25,8 +26,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--robot", choices=PRIOR_ROBOTS, required=True)
     p.add_argument("--out", type=Path, default=None, help="weights file (default: the shipped one)")
     p.add_argument("--data", type=Path, default=DEFAULT_DATA, help="maps, guides, checkpoints")
-    p.add_argument("--train-maps", type=int, default=defaults.train_maps)
-    p.add_argument("--held-out-maps", type=int, default=defaults.held_out_maps)
+    p.add_argument(
+        "--train-maps", type=int, default=defaults.train_maps, help="maps (an arm: scenes)"
+    )
+    p.add_argument(
+        "--held-out-maps", type=int, default=defaults.held_out_maps, help="for model selection"
+    )
     p.add_argument("--steps", type=int, default=defaults.steps, help="SAC steps")
     p.add_argument("--eval-every", type=int, default=defaults.eval_every)
     p.add_argument("--seed", type=int, default=defaults.seed)
