@@ -1,12 +1,13 @@
-"""Zero-shot success of a robot's option prior on the options of the test buildings.
+"""Zero-shot success of a robot's option prior on the options of the test buildings (or scenes).
 
-For every map, the options ``sharp solve`` would use (shipped predictor, RBVD, centroid options,
-guides with the same seeds) are evaluated in ``--episodes`` noisy episodes each, started as the
+For every map, the options ``sharp solve`` would use (shipped predictor, RBVD or an arm's
+workspace cells, centroid options, guides with the same seeds) are evaluated in ``--episodes`` noisy episodes each, started as the
 option tasks start them, once with the guide follower alone and once with the prior. Prints (and
 writes with ``--out``) a markdown table: mean success, and the share of options at or above the
 success threshold (the options a solve uses without a SAC step).
 
     python tools/eval_option_prior.py --robot husky --envs s1 s2 l1 --options 40
+    python tools/eval_option_prior.py --robot fetch --envs m1 m2
 """
 
 from __future__ import annotations
@@ -16,11 +17,14 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
+from sharp_mj.arm_options import ARM_RADIUS, ArmGuidePlanner
+from sharp_mj.handover_test import HandoverTest
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_policy import evaluate
 from sharp_mj.option_pool import Follower
@@ -29,6 +33,7 @@ from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import synthesize_options
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.seeding import derive_seed
+from sharp_mj.workspace_abstraction import build_workspace_abstraction
 
 THRESHOLD = 0.9
 
@@ -50,9 +55,18 @@ def main(argv: list[str] | None = None) -> int:
         t = time.monotonic()
         base = tasks.load(args.robot, env_name, task_kwargs={"task_id": 0, "seed": args.seed})
         robot = base.physics.robot
-        abstraction = build_abstraction(robot=robot, env=base.physics.world.scene.occupancy)
-        planner = PlanarGuidePlanner(abstraction, robot, world=base.physics.world)
-        options = synthesize_options(abstraction, "centroid")
+        world = base.physics.world
+        abstraction: Any
+        planner: Any
+        if robot.kind == "arm":
+            abstraction = build_workspace_abstraction(robot=robot, scene=world.scene)
+            planner = ArmGuidePlanner(abstraction, world)
+            HandoverTest.of(world).set_arm_targets(planner.target)  # as in a solve
+            options = synthesize_options(abstraction, "centroid", ARM_RADIUS)
+        else:
+            abstraction = build_abstraction(robot=robot, env=world.scene.occupancy)
+            planner = PlanarGuidePlanner(abstraction, robot, world=world)
+            options = synthesize_options(abstraction, "centroid")
         rng = np.random.default_rng(args.seed)
         picked = [options[k] for k in sorted(rng.permutation(len(options))[: args.options])]
         results = []
