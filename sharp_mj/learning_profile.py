@@ -65,7 +65,9 @@ class LearningProfile:
             pair's successor) that evaluates below this success (``None``: always learn): in
             every measured run SAC took none of the Husky's options that started below 25 %
             even to 50 % within 4k steps (docs/option_learning.md), which a solve then plans
-            around anyway.
+            around anyway. Mobile bases only: an arm's SAC does lift such options (M1's `c3-4`
+            from the follower's 0 % to 75 % in 2k steps), and without them no plan of M1's
+            tasks 1-4 is left.
         settle_steps: Critic updates that fit a starting policy's critics to its warm-up
             transitions before SAC goes on from it (:func:`~sharp_mj.option_policy.settle`).
         confirm: An evaluation that meets the criterion after SAC steps is confirmed on

@@ -230,11 +230,12 @@ def _learn(
     if evaluation is None and prof.action == "residual":
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
     met_already = evaluation is not None and _met(prof, evaluation)
+    hopeless_below = prof.hopeless_below if train_env.physics.robot.kind == "planar" else None
     hopeless = (
         evaluation is not None
         and not met_already
-        and prof.hopeless_below is not None
-        and evaluation.success_rate < prof.hopeless_below
+        and hopeless_below is not None
+        and evaluation.success_rate < hopeless_below
     )
     learning = not (met_already or hopeless)
     deferred = (

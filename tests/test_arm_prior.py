@@ -18,8 +18,9 @@ from sharp_mj.arm_observation import (
 )
 from sharp_mj.arm_options import ARM_RESIDUAL_SCALE
 from sharp_mj.guide_follower import guide_follower_action
+from sharp_mj.learning_profile import profile
 from sharp_mj.option_guide import Guide
-from sharp_mj.option_policy import evaluate
+from sharp_mj.option_policy import evaluate, learn_option
 from sharp_mj.option_pool import Follower, option_pool
 from sharp_mj.option_prior import PRIOR_SCENE_SET
 from sharp_mj.option_task import intended_change
@@ -146,6 +147,14 @@ def test_an_arm_pool_holds_generated_scenes_options_with_the_arm_observation(
     assert ts.observation["observation"].shape == (arm_observation_size(ROBOT),)
     follower = evaluate(Follower(ROBOT.dim), env, 3)
     assert follower.episodes == 3
+    # An arm's SAC runs from any start: the hopeless bar (here above every success) is the
+    # mobile bases' (M1's options start at 0 % and are learned).
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01,
+        settle_steps=20, hopeless_below=1.01,
+    )  # fmt: skip
+    learned = learn_option(specs[0].make(1), env, profile("fast", **small), seed=0)
+    assert learned.steps == 100
     # The guides are kept: a second pool plans none and gives the same guides.
     again = option_pool("fetch", [seed], data_dir=tmp_path, progress=lambda message: None)
     assert [s.option_id for s in again] == [s.option_id for s in specs]

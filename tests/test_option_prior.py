@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from functools import partial
@@ -15,6 +16,7 @@ from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 
 from sharp_mj import tasks
+from sharp_mj.arm_observation import arm_observation_size
 from sharp_mj.exceptions import SharpError
 from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.learning_profile import profile
@@ -25,7 +27,7 @@ from sharp_mj.option_learning import learn_planned_option, origin
 from sharp_mj.option_library import OptionLibrary
 from sharp_mj.option_policy import Evaluation, evaluate, learn_option, save_model
 from sharp_mj.option_pool import OptionMixture, OptionSpec
-from sharp_mj.option_prior import load_prior
+from sharp_mj.option_prior import PRIOR_ROBOTS, load_prior, prior_path
 from sharp_mj.option_task import OptionTask, intended_change, make_option_environment
 from sharp_mj.options import Option, Region
 from sharp_mj.pseudo_reward import PseudoReward
@@ -194,6 +196,17 @@ def test_a_missing_or_damaged_prior_is_a_clear_error(tmp_path: Path) -> None:
     bad.write_bytes(b"not a zip")
     with pytest.raises(SharpError, match="not a readable option prior"):
         Solver(env, SolveSettings(profile="prior", prior=bad))
+
+
+@pytest.mark.parametrize("robot_name", PRIOR_ROBOTS)
+def test_every_shipped_prior_fits_its_robots_observation_and_action(robot_name: str) -> None:
+    robot = get_robot(robot_name)
+    model = load_prior(prior_path(robot_name))
+    size = arm_observation_size(robot) if robot.kind == "arm" else local_observation_size(robot)
+    assert model.observation_space.shape == (size,)
+    assert model.action_space.shape == (robot.dim,)
+    card = json.loads(prior_path(robot_name).with_suffix(".json").read_text())
+    assert card["robot"] == robot_name and card["observation"] == "local"
 
 
 def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) -> None:
