@@ -42,6 +42,10 @@ ARM_EPSILON = 0.05  # [m], wanted clearance of an arm guide
 ARM_RADIUS = 0.1  # [m], threshold distance t of an arm's initiation and termination sets
 ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first cost estimates
 ARM_GUIDE_CHECKS = 25_000  # validity checks per RRT-Connect attempt (about 5 s on this CPU)
+# ... for the task's own first and last legs, which no plan goes around: on M2 tasks 0 and 4
+# (start and goal in one cell, so the one option from start to goal is the whole plan) no
+# attempt of 25,000 checks finds the way out through the window; 100,000 do.
+ARM_TASK_GUIDE_CHECKS = 100_000
 ARM_GUIDE_TIME_LIMIT = 50.0  # [s] per attempt, a backstop for a slow machine
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states
 ARM_LOOKAHEAD = 1.0  # [step bounds], how far ahead of the nearest guide state the follower aims
@@ -88,6 +92,8 @@ class ArmGuidePlanner:
         max_checks: Validity checks per RRT-Connect attempt: an attempt that finds nothing
             fails alike on any machine and under any load, so the same seed gives the same
             guide (narrow windows need several seconds of checks).
+        task_checks: The same for the task's own first and last legs (initial and final
+            options), which a plan cannot go around.
         time_limit_s: RRT-Connect time limit per attempt [s], a backstop.
         step: Largest joint change between consecutive guide states.
     """
@@ -99,6 +105,7 @@ class ArmGuidePlanner:
         *,
         epsilon: float = ARM_EPSILON,
         max_checks: int = ARM_GUIDE_CHECKS,
+        task_checks: int = ARM_TASK_GUIDE_CHECKS,
         time_limit_s: float = ARM_GUIDE_TIME_LIMIT,
         step: float = ARM_GUIDE_STEP,
     ) -> None:
@@ -109,6 +116,7 @@ class ArmGuidePlanner:
         self.robot = world.robot
         self.epsilon = float(epsilon)
         self.max_checks = int(max_checks)
+        self.task_checks = int(task_checks)
         self.time_limit_s = float(time_limit_s)
         self.step = float(step)
         self._space = PlanningSpace.real_vector(self.robot.lower, self.robot.upper)
@@ -154,6 +162,10 @@ class ArmGuidePlanner:
         if start is None or goal is None:
             return None
         allowed = set(option.allowed)
+        task_leg = option.kind in ("initial", "final")
+        checks = self.task_checks if task_leg else self.max_checks
+        # The backstop grows with the checks (a task leg's attempt may take four times as long).
+        time_limit = self.time_limit_s * max(1.0, checks / ARM_GUIDE_CHECKS)
         spent = 0.0
         for fraction, checker in self._checkers.items():
 
@@ -163,7 +175,7 @@ class ArmGuidePlanner:
             t0 = time.perf_counter()
             result = plan_path(
                 self._space, valid, start, goal, planner="rrt_connect",
-                time_limit_s=self.time_limit_s, max_checks=self.max_checks, seed=seed,
+                time_limit_s=time_limit, max_checks=checks, seed=seed,
                 max_step=spacing or self.step,
                 validity_resolution=VALIDITY_RESOLUTION,
             )  # fmt: skip

@@ -3,13 +3,14 @@ its predictor, and option guides in the 8-D configuration space."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sharp_mj import scenes
-from sharp_mj.arm_options import ArmGuidePlanner, follow_configuration_path
+from sharp_mj.arm_options import ARM_GUIDE_CHECKS, ArmGuidePlanner, follow_configuration_path
 from sharp_mj.exceptions import MapError, WeightsError
 from sharp_mj.option_guide import Guide
 from sharp_mj.options import Option, centroid_options
@@ -237,6 +238,24 @@ def m1_guide(m1: World, m1_abstraction: WorkspaceAbstraction) -> tuple[Option, G
     guide = ArmGuidePlanner(m1_abstraction, m1).plan(option, seed=0)
     assert guide is not None
     return option, guide
+
+
+def test_the_task_legs_get_their_own_check_budget(
+    m1: World, m1_abstraction: WorkspaceAbstraction, m1_guide: tuple[Option, Guide]
+) -> None:
+    option, guide = m1_guide
+    # With 50 checks per attempt the centroid option's guide is not found; the same endpoints as
+    # the task's first leg get the task legs' budget and it is.
+    planner = ArmGuidePlanner(m1_abstraction, m1, max_checks=50, task_checks=ARM_GUIDE_CHECKS)
+    assert planner.plan(option, seed=0) is None
+    leg = planner.plan(replace(option, kind="initial"), seed=0)
+    assert leg is not None and leg.configurations is not None
+    assert (
+        ArmGuidePlanner(m1_abstraction, m1, max_checks=50, task_checks=50).plan(
+            replace(option, kind="initial"), seed=0
+        )
+        is None
+    )
 
 
 def test_guide_keeps_the_end_effector_in_its_two_cells(
