@@ -192,11 +192,9 @@ def evaluate(
     run, ``given_up``), where all that matters is whether the policy does better than that.
     """
     outcomes: list[EpisodeOutcome] = []
-    failed = 0
-    for k in range(episodes):
+    for _ in range(episodes):
         outcomes.append(run_episode(model, env))
-        failed += not outcomes[-1].reached
-        if give_up_after is not None and failed >= give_up_after and k + 1 < episodes:
+        if len(outcomes) < episodes and _give_up_at(outcomes, give_up_after) is not None:
             return summarize(outcomes, given_up=True)
     return summarize(outcomes)
 

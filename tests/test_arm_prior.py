@@ -45,14 +45,10 @@ class _Voxels:
     def __init__(self, occupied: np.ndarray) -> None:
         self.grid = GRID
         self.occupied = occupied
-        self._model = mujoco.MjModel.from_xml_path(str(ROBOT.xml_path()))
-        self._data = mujoco.MjData(self._model)
-        self._binding = ROBOT.bind(self._model)
+        self._binding = ROBOT.bind(mujoco.MjModel.from_xml_path(str(ROBOT.xml_path())))
 
     def position(self, q):
-        self._binding.set_configuration(self._data, q)
-        mujoco.mj_kinematics(self._model, self._data)
-        return self._binding.end_effector_position(self._data)
+        return self._binding.end_effector_at(q)
 
     def alpha(self, q):
         return 0
