@@ -29,7 +29,7 @@ from sharp_mj.arm_ik import ArmIK
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.exceptions import IKError, ModelError
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
-from sharp_mj.option_guide import FALLBACKS, Guide
+from sharp_mj.option_guide import FALLBACKS, THOROUGH_CHECKS, Guide
 from sharp_mj.options import Option, Region
 from sharp_mj.robot import Robot
 from sharp_mj.workspace_abstraction import WorkspaceAbstraction
@@ -42,10 +42,11 @@ ARM_EPSILON = 0.05  # [m], wanted clearance of an arm guide
 ARM_RADIUS = 0.1  # [m], threshold distance t of an arm's initiation and termination sets
 ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first cost estimates
 ARM_GUIDE_CHECKS = 25_000  # validity checks per RRT-Connect attempt (about 5 s on this CPU)
-# ... for the task's own first and last legs, which no plan goes around: on M2 tasks 0 and 4
-# (start and goal in one cell, so the one option from start to goal is the whole plan) no
-# attempt of 25,000 checks finds the way out through the window; 100,000 do.
-ARM_TASK_GUIDE_CHECKS = 100_000
+# ... in a thorough search, which the task's own first and last legs always get (no plan goes
+# around them): on M2 tasks 0 and 4 (start and goal in one cell, so the one option from start
+# to goal is the whole plan) no attempt of 25,000 checks finds the way out through the window;
+# 100,000 do.
+ARM_TASK_GUIDE_CHECKS = THOROUGH_CHECKS * ARM_GUIDE_CHECKS
 ARM_GUIDE_TIME_LIMIT = 50.0  # [s] per attempt, a backstop for a slow machine
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states
 ARM_LOOKAHEAD = 1.0  # [step bounds], how far ahead of the nearest guide state the follower aims
@@ -92,8 +93,9 @@ class ArmGuidePlanner:
         max_checks: Validity checks per RRT-Connect attempt: an attempt that finds nothing
             fails alike on any machine and under any load, so the same seed gives the same
             guide (narrow windows need several seconds of checks).
-        task_checks: The same for the task's own first and last legs (initial and final
-            options), which a plan cannot go around.
+        task_checks: The same in a thorough search (``plan(..., thorough=True)``), which the
+            task's own first and last legs (initial and final options) always get: a plan
+            cannot go around them.
         time_limit_s: RRT-Connect time limit per attempt [s], a backstop.
         step: Largest joint change between consecutive guide states.
     """
@@ -156,15 +158,18 @@ class ArmGuidePlanner:
                 return np.array(solution.q)
         return None
 
-    def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None:
-        """The guide of ``option``, or ``None`` if none exists (the option is infeasible)."""
+    def plan(
+        self, option: Option, *, seed: int, spacing: float | None = None, thorough: bool = False
+    ) -> Guide | None:
+        """The guide of ``option``, or ``None`` if none exists (the option is infeasible);
+        ``thorough``: ``task_checks`` validity checks per attempt."""
         start, goal = self.target(option.initiation), self.target(option.termination)
         if start is None or goal is None:
             return None
         allowed = set(option.allowed)
-        task_leg = option.kind in ("initial", "final")
-        checks = self.task_checks if task_leg else self.max_checks
-        # The backstop grows with the checks (a task leg's attempt may take four times as long).
+        thorough = thorough or option.kind in ("initial", "final")
+        checks = self.task_checks if thorough else self.max_checks
+        # The backstop grows with the checks (a thorough attempt may take four times as long).
         time_limit = self.time_limit_s * max(1.0, checks / ARM_GUIDE_CHECKS)
         spent = 0.0
         for fraction, checker in self._checkers.items():

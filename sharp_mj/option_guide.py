@@ -70,6 +70,10 @@ GUIDE_SPACING = 0.2  # [m], guide points are at most this far apart (and closer 
 FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin tried in turn
 GUIDE_CHECKS = 15_000  # validity checks per RRT-Connect attempt
 GUIDE_TIME_LIMIT = 10.0  # [s] per attempt, a backstop for a slow machine
+# A thorough search (``plan(..., thorough=True)``) spends this many times the validity checks
+# per attempt: a solve searches so once more for an option found infeasible when no plan is left
+# without it.
+THOROUGH_CHECKS = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +111,9 @@ class Guide:
 class GuidePlanner(Protocol):
     """What option refinement needs of a guide planner (planar or arm)."""
 
-    def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None: ...
+    def plan(
+        self, option: Option, *, seed: int, spacing: float | None = None, thorough: bool = False
+    ) -> Guide | None: ...
 
 
 class PlanarGuidePlanner:
@@ -206,17 +212,21 @@ class PlanarGuidePlanner:
         res = self.abstraction.occupancy.resolution
         return np.asarray(ndimage.distance_transform_edt(~foreign) * res)
 
-    def plan(self, option: Option, *, seed: int, spacing: float | None = None) -> Guide | None:
-        """The guide of ``option``, or ``None`` if none exists (the option is infeasible)."""
+    def plan(
+        self, option: Option, *, seed: int, spacing: float | None = None, thorough: bool = False
+    ) -> Guide | None:
+        """The guide of ``option``, or ``None`` if none exists (the option is infeasible);
+        ``thorough``: :data:`THOROUGH_CHECKS` times the validity checks per attempt."""
         in_states = _StateTest(
             set(option.allowed), self._inside_distance(option.allowed), self.abstraction
         )
         step = min(spacing or GUIDE_SPACING, 0.9 * option.termination.radius)
         bounds = self.allowed_bounds(option.allowed)
-        guide = self._plan_positions(option, in_states, bounds, seed=seed, step=step)
+        search = _Search(seed, step, THOROUGH_CHECKS if thorough else 1)
+        guide = self._plan_positions(option, in_states, bounds, search)
         if guide is None or self._world is None:
             return guide
-        return self._lift(option, guide, in_states, bounds, seed=seed, step=step)
+        return self._lift(option, guide, in_states, bounds, search)
 
     def allowed_bounds(self, allowed: tuple[int, ...]) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` [m] of the cells of the abstract states ``allowed``, one
@@ -245,9 +255,7 @@ class PlanarGuidePlanner:
         valid: Callable[[NDArray[np.float64]], bool],
         start: NDArray[np.float64],
         goal: NDArray[np.float64],
-        *,
-        seed: int,
-        step: float,
+        search: _Search,
     ) -> tuple[NDArray[np.float64] | None, float]:
         """One RRT-Connect attempt: the path (``None`` if unsolved) and the seconds it took."""
         t0 = time.perf_counter()
@@ -257,10 +265,10 @@ class PlanarGuidePlanner:
             start,
             goal,
             planner="rrt_connect",
-            time_limit_s=self.time_limit_s,
-            max_checks=self.max_checks,
-            seed=seed,
-            max_step=step,
+            time_limit_s=self.time_limit_s * search.scale,
+            max_checks=self.max_checks * search.scale,
+            seed=search.seed,
+            max_step=search.step,
         )
         return (np.array(result.path) if result.solved else None), time.perf_counter() - t0
 
@@ -276,9 +284,7 @@ class PlanarGuidePlanner:
         guide: Guide,
         in_states: _StateTest,
         bounds: tuple[float, float, float, float],
-        *,
-        seed: int,
-        step: float,
+        search: _Search,
     ) -> Guide | None:
         """Plan ``guide`` again in configuration space with the real footprint (module docs);
         ``None`` when there is no such plan."""
@@ -303,7 +309,7 @@ class PlanarGuidePlanner:
             goals = _headings(pts[-1], last, valid)
             pairs = [(a, b) for a in starts for b in goals]
             for start, goal in pairs if fraction == FALLBACKS[-1] else pairs[:1]:
-                q, seconds = self._solve(space, valid, start, goal, seed=seed, step=step)
+                q, seconds = self._solve(space, valid, start, goal, search)
                 spent += seconds
                 if q is not None:
                     if self._robot.turning_radius == 0.0:
@@ -320,9 +326,7 @@ class PlanarGuidePlanner:
         option: Option,
         in_states: _StateTest,
         bounds: tuple[float, float, float, float],
-        *,
-        seed: int,
-        step: float,
+        search: _Search,
     ) -> Guide | None:
         """The position guide: planned in the plane, centred (module docs)."""
         xmin, xmax, ymin, ymax = bounds
@@ -337,16 +341,26 @@ class PlanarGuidePlanner:
             def valid(p: NDArray[np.float64], need: float = need, margin: float = margin) -> bool:
                 return self.clearance_at(p) >= need and in_states(p, margin)
 
-            path, seconds = self._solve(space, valid, start, goal, seed=seed, step=step)
+            path, seconds = self._solve(space, valid, start, goal, search)
             spent += seconds
             if path is not None:
                 t0 = time.perf_counter()
-                points = self.centre(path, valid, step)
+                points = self.centre(path, valid, search.step)
                 if not all(valid(p) for p in points):
                     points = path  # centring cut a corner: keep the plan
                 spent += time.perf_counter() - t0
                 return Guide(option.id, points, fraction * self.epsilon, spent)
         return None
+
+
+@dataclass(frozen=True)
+class _Search:
+    """One guide search's RRT-Connect seed, guide spacing and multiple of the validity checks
+    (and the time limit) per attempt."""
+
+    seed: int
+    step: float
+    scale: int
 
 
 @dataclass(frozen=True, eq=False)

@@ -52,6 +52,8 @@ class LibraryEntry:
         handovers: Per preceding option, how this option fares from the states that option
             hands over (:mod:`sharp_mj.handover`): ``success_rate``, ``mean_steps``, and, where
             a fine-tuned copy takes over from it, ``policy_file`` and ``policy_sha256``.
+        thorough: An infeasible option's guide search was a thorough one (four times the
+            validity checks per attempt); an ordinary search's may be tried again so.
     """
 
     option_id: str
@@ -68,6 +70,7 @@ class LibraryEntry:
     origin: str = "learned"
     deferred: bool = False
     handovers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    thorough: bool = False
 
 
 def file_sha256(path: Path) -> str:
@@ -208,6 +211,12 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
                 raise LibraryError(problem)
         self._entries[entry.option_id] = entry
         self._write()
+
+    def discard(self, option_id: str) -> None:
+        """Forget ``option_id`` (an infeasible option that has a guide after all) and rewrite the
+        manifest; its policy files, if any, stay."""
+        if self._entries.pop(option_id, None) is not None:
+            self._write()
 
     def _write(self) -> None:
         payload = {

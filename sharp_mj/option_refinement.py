@@ -222,18 +222,41 @@ class OptionRefiner:
                 missing.append(option)
         return missing
 
-    def _guide(self, option: Option, result: SolveResult) -> Guide | None:
+    def search_again(self, options: list[Option], result: SolveResult) -> list[str]:
+        """Search thoroughly for the guides of ``options``, infeasible after an ordinary search,
+        and return the ids of those found: they leave the library and are learned as new
+        options; the others stay infeasible, recorded as searched thoroughly."""
+        found = []
+        for option in options:
+            self.clock.check()
+            self.progress(f"  {option.id}: searching for a guide again, thoroughly")
+            if self._guide(option, result, thorough=True) is not None:
+                found.append(option.id)
+        return found
+
+    def _guide(
+        self, option: Option, result: SolveResult, *, thorough: bool = False
+    ) -> Guide | None:
         """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
         if option.id in self._guides:
             return self._guides[option.id]
         t = time.monotonic()
-        guide = self.guides.plan(option, seed=derive_seed(self.settings.seed, f"guide:{option.id}"))
+        seed = derive_seed(self.settings.seed, f"guide:{option.id}")
+        guide = self.guides.plan(option, seed=seed, thorough=thorough)
         self.clock.timed("guides", t)
         if guide is None:
-            self.library.add(LibraryEntry(option.id, "infeasible", endpoints=_endpoints(option)))
-            result.options_infeasible.append(option.id)
+            entry = LibraryEntry(
+                option.id, "infeasible", endpoints=_endpoints(option), thorough=thorough
+            )
+            self.library.add(entry)
+            if option.id not in result.options_infeasible:
+                result.options_infeasible.append(option.id)
             self.progress(f"  {option.id}: no guide, option infeasible; replanning")
             return None
+        if thorough:
+            self.library.discard(option.id)
+            if option.id in result.options_infeasible:
+                result.options_infeasible.remove(option.id)
         # The event carries configurations (the sinks place them); a guide planned in the plane
         # only has positions, which are the point robot's configurations.
         configurations = guide.configurations if guide.configurations is not None else guide.points

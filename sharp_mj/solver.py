@@ -352,6 +352,8 @@ class Solver:
             )
             plan = plan_avoiding(astar, excluded, avoided, replanned)
             self.clock.timed("planning", t)
+            if plan is None and self._search_again(astar, excluded, result):
+                continue
             if plan is None:
                 result.status = "no_plan"
                 result.reason = (
@@ -394,6 +396,28 @@ class Solver:
                 result.options_in_plan = [o.id for o in chain]
                 settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
+
+    def _search_again(
+        self, astar: Callable[..., HighLevelPlan | None], excluded: set[str], result: SolveResult
+    ) -> bool:
+        """With no plan left over the feasible options: search thoroughly for the guides of the
+        options, infeasible after an ordinary search, that the best plan with them takes;
+        ``False`` where there are none (nothing changed). Those found leave ``excluded``; each
+        option is searched so once (Fetch M1 task 2: no guide out of the start's cell within
+        25,000 checks per attempt; `c4-0` has one within 100,000)."""
+        again = {
+            k
+            for k in excluded
+            if (e := self.library.get(k)) is not None
+            and e.status == "infeasible"
+            and not e.thorough
+        }
+        plan = astar(excluded=excluded - again) if again else None
+        if plan is None:
+            return False
+        options = [o for o in plan.options if o.id in again]
+        excluded -= set(self.refiner.search_again(options, result))
+        return True
 
     def _take(
         self,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -131,6 +132,56 @@ def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path:
     guide = refiner._guide(into_room, result)
     assert guide is not None and refiner._guide(into_room, result) is guide  # planned once
     assert refiner.plan_guides([into_room, into_wall], result) == []  # both known now
+
+
+def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughly(
+    tmp_path: Path,
+) -> None:
+    """Options recorded infeasible after an ordinary guide search are searched for once more,
+    with four times the validity checks per attempt, when no plan is left without them: those
+    found leave the library and the excluded options; one not found is recorded as searched
+    thoroughly and is not searched for again."""
+    from functools import partial
+
+    from sharp_mj.high_level_plan import plan_options
+    from sharp_mj.learning_profile import profile
+    from sharp_mj.option_guide import PlanarGuidePlanner
+    from sharp_mj.options import Option, Region, centroid_options
+    from sharp_mj.solve_result import SolveResult
+
+    refiner, library = _three_room_refiner(tmp_path, profile("fast"))
+    abstraction = refiner.abstraction
+    # 20 validity checks per attempt find no guide out of the first room; 80 do.
+    refiner.guides = PlanarGuidePlanner(abstraction, refiner.robot, max_checks=20)
+    options = centroid_options(abstraction, 0.5)
+    astar = partial(
+        plan_options, options, start_state=0, goal_state=2, start_position=(1.5, 1.5),
+        goal_position=(10.5, 2.0), costs={}, step_length=0.1,
+    )  # fmt: skip
+    plan = astar()
+    assert plan is not None and len(plan.options) == 2
+    result = SolveResult(status="running")
+    needed = list(plan.options)
+    assert refiner.plan_guides(needed, result) == needed[:1]
+    excluded = {needed[0].id}
+    assert astar(excluded=excluded) is None and not library[needed[0].id].thorough
+
+    solver = Solver(refiner.env, SolveSettings(library_dir=tmp_path / "s"), abstraction=abstraction)
+    solver.library, solver.refiner = library, refiner
+    assert solver._search_again(astar, excluded, result)
+    assert excluded == set() and result.options_infeasible == []
+    assert needed[0].id not in library  # learned as a new option from here
+    assert refiner.plan_guides(needed, result) == []  # their guides are known
+
+    into_wall = Option("b", "centroid", (1, 2), Region((6.0, 2.0), 0.5, (1,)),
+                       Region((7.95, 0.5), 0.05, (2,)), (1, 2))  # fmt: skip
+    assert refiner.search_again([into_wall], result) == []
+    assert library["b"].status == "infeasible" and library["b"].thorough
+    assert OptionLibrary(library.root, {"test": 1})["b"].thorough  # kept in the manifest
+    # An option searched thoroughly is not searched again: nothing changes, no plan.
+    library.add(replace(library["b"], option_id=needed[0].id))
+    excluded = {needed[0].id}
+    assert not solver._search_again(astar, excluded, result) and excluded == {needed[0].id}
 
 
 def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path) -> None:

@@ -240,16 +240,19 @@ def m1_guide(m1: World, m1_abstraction: WorkspaceAbstraction) -> tuple[Option, G
     return option, guide
 
 
-def test_the_task_legs_get_their_own_check_budget(
+def test_the_task_legs_and_a_thorough_search_get_their_own_check_budget(
     m1: World, m1_abstraction: WorkspaceAbstraction, m1_guide: tuple[Option, Guide]
 ) -> None:
     option, guide = m1_guide
     # With 50 checks per attempt the centroid option's guide is not found; the same endpoints as
-    # the task's first leg get the task legs' budget and it is.
+    # the task's first leg get the task legs' budget and it is, as a thorough search does.
     planner = ArmGuidePlanner(m1_abstraction, m1, max_checks=50, task_checks=ARM_GUIDE_CHECKS)
     assert planner.plan(option, seed=0) is None
     leg = planner.plan(replace(option, kind="initial"), seed=0)
     assert leg is not None and leg.configurations is not None
+    thorough = planner.plan(option, seed=0, thorough=True)
+    assert thorough is not None and thorough.configurations is not None
+    np.testing.assert_array_equal(thorough.configurations, leg.configurations)
     assert (
         ArmGuidePlanner(m1_abstraction, m1, max_checks=50, task_checks=50).plan(
             replace(option, kind="initial"), seed=0
