@@ -52,8 +52,9 @@ class LibraryEntry:
         handovers: Per preceding option, how this option fares from the states that option
             hands over (:mod:`sharp_mj.handover`): ``success_rate``, ``mean_steps``, and, where
             a fine-tuned copy takes over from it, ``policy_file`` and ``policy_sha256``.
-        thorough: An infeasible option's guide search was a thorough one (four times the
-            validity checks per attempt); an ordinary search's may be tried again so.
+        thorough: An infeasible option's guide search was a thorough one (more validity
+            checks per attempt, ``plan(..., thorough=True)``); an ordinary search's may be tried
+            again so.
     """
 
     option_id: str

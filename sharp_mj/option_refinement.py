@@ -223,21 +223,28 @@ class OptionRefiner:
         return missing
 
     def search_again(self, options: list[Option], result: SolveResult) -> list[str]:
-        """Search thoroughly for the guides of ``options``, infeasible after an ordinary search,
-        and return the ids of those found: they leave the library and are learned as new
-        options; the others stay infeasible, recorded as searched thoroughly."""
+        """Search thoroughly for the guides of ``options`` (one plan's, infeasible after an
+        ordinary search) in turn, up to the first that has none, and return the ids of those
+        found: they leave the library and are learned as new options. The one not found stays
+        infeasible, recorded as searched thoroughly; the plan is then lost, and the options
+        after it are left for the next plan."""
         found = []
         for option in options:
             self.clock.check()
             self.progress(f"  {option.id}: searching for a guide again, thoroughly")
-            if self._guide(option, result, thorough=True) is not None:
-                found.append(option.id)
+            if self._guide(option, result, thorough=True) is None:
+                break
+            self.library.discard(option.id)
+            if option.id in result.options_infeasible:
+                result.options_infeasible.remove(option.id)
+            found.append(option.id)
         return found
 
     def _guide(
         self, option: Option, result: SolveResult, *, thorough: bool = False
     ) -> Guide | None:
-        """The option's guide; ``None`` (and the option recorded infeasible) when there is none."""
+        """The option's guide; ``None`` (and the option recorded infeasible, ``thorough`` as the
+        search was) when there is none."""
         if option.id in self._guides:
             return self._guides[option.id]
         t = time.monotonic()
@@ -253,10 +260,6 @@ class OptionRefiner:
                 result.options_infeasible.append(option.id)
             self.progress(f"  {option.id}: no guide, option infeasible; replanning")
             return None
-        if thorough:
-            self.library.discard(option.id)
-            if option.id in result.options_infeasible:
-                result.options_infeasible.remove(option.id)
         # The event carries configurations (the sinks place them); a guide planned in the plane
         # only has positions, which are the point robot's configurations.
         configurations = guide.configurations if guide.configurations is not None else guide.points

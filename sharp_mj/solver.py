@@ -402,9 +402,11 @@ class Solver:
     ) -> bool:
         """With no plan left over the feasible options: search thoroughly for the guides of the
         options, infeasible after an ordinary search, that the best plan with them takes;
-        ``False`` where there are none (nothing changed). Those found leave ``excluded``; each
-        option is searched so once (Fetch M1 task 2: no guide out of the start's cell within
-        25,000 checks per attempt; `c4-0` has one within 100,000)."""
+        ``False`` where there are none (nothing changed). Those found leave ``excluded``; one not
+        found so is not searched again (Fetch M1 task 2: no guide out of the start's cell within
+        25,000 checks per attempt; `c4-0` has one within 100,000). The task's own first and last
+        legs are not searched again: a planar one's failure leaves out its neighbouring option,
+        which is not infeasible (an arm's legs are always searched thoroughly)."""
         again = {
             k
             for k in excluded

@@ -146,6 +146,7 @@ def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughl
     from sharp_mj.high_level_plan import plan_options
     from sharp_mj.learning_profile import profile
     from sharp_mj.option_guide import PlanarGuidePlanner
+    from sharp_mj.option_library import LibraryEntry
     from sharp_mj.options import Option, Region, centroid_options
     from sharp_mj.solve_result import SolveResult
 
@@ -173,13 +174,16 @@ def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughl
     assert needed[0].id not in library  # learned as a new option from here
     assert refiner.plan_guides(needed, result) == []  # their guides are known
 
+    # The search stops at an option that has no guide (the plan is lost): the next is left.
     into_wall = Option("b", "centroid", (1, 2), Region((6.0, 2.0), 0.5, (1,)),
                        Region((7.95, 0.5), 0.05, (2,)), (1, 2))  # fmt: skip
-    assert refiner.search_again([into_wall], result) == []
+    other = replace(needed[1], id="c1-2 again")
+    assert refiner.search_again([into_wall, other], result) == []
     assert library["b"].status == "infeasible" and library["b"].thorough
+    assert "c1-2 again" not in library and result.options_infeasible == ["b"]
     assert OptionLibrary(library.root, {"test": 1})["b"].thorough  # kept in the manifest
     # An option searched thoroughly is not searched again: nothing changes, no plan.
-    library.add(replace(library["b"], option_id=needed[0].id))
+    library.add(LibraryEntry(needed[0].id, "infeasible", thorough=True))
     excluded = {needed[0].id}
     assert not solver._search_again(astar, excluded, result) and excluded == {needed[0].id}
 
