@@ -14,9 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from sharp_mj.arm_options import ARM_TARGET_TOLERANCE
+from sharp_mj.arm_options import ARM_EPSILON, ARM_TARGET_TOLERANCE, ArmGuidePlanner
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.options import Region
+from sharp_mj.workspace_abstraction import WorkspaceAbstraction
 from sharp_mj.world import World
 
 # Option episodes start anywhere in the initiation set, with any yaw, where the robot is clear of
@@ -93,3 +94,13 @@ class HandoverTest:
 
 
 _HANDOVER_TESTS: weakref.WeakKeyDictionary[World, HandoverTest] = weakref.WeakKeyDictionary()
+
+
+def arm_guide_planner(
+    abstraction: WorkspaceAbstraction, world: World, *, epsilon: float = ARM_EPSILON
+) -> ArmGuidePlanner:
+    """An arm's guide planner whose configuration targets the world's handover test also uses
+    (:meth:`HandoverTest.set_arm_targets`): options then hand over where their guides start."""
+    planner = ArmGuidePlanner(abstraction, world, epsilon=epsilon)
+    HandoverTest.of(world).set_arm_targets(planner.target)
+    return planner

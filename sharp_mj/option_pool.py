@@ -166,8 +166,7 @@ def _scene(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any
     planner, with the handover test holding the planner's configuration targets (as in a
     solve)."""
     from sharp_mj import tasks
-    from sharp_mj.arm_options import ArmGuidePlanner
-    from sharp_mj.handover_test import HandoverTest
+    from sharp_mj.handover_test import arm_guide_planner
     from sharp_mj.robots_xml.fetch import NOMINAL_Q
     from sharp_mj.scenegen import generate_scene
     from sharp_mj.tasks.registry import EnvironmentSpec
@@ -185,9 +184,7 @@ def _scene(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any
         tasks_factory=tuple,
     )
     base = build_environment(arm, spec, task_kwargs={"start": NOMINAL_Q, "goal": NOMINAL_Q})
-    planner = ArmGuidePlanner(abstraction, base.physics.world)
-    HandoverTest.of(base.physics.world).set_arm_targets(planner.target)
-    return base, abstraction, planner
+    return base, abstraction, arm_guide_planner(abstraction, base.physics.world)
 
 
 class _GuideCache:

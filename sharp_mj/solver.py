@@ -39,7 +39,7 @@ from sharp_mj.events import (
     Recorder,
 )
 from sharp_mj.exceptions import TaskError
-from sharp_mj.handover_test import HandoverTest
+from sharp_mj.handover_test import HandoverTest, arm_guide_planner
 from sharp_mj.high_level_plan import HighLevelPlan, plan_options
 from sharp_mj.learning_profile import profile
 from sharp_mj.option_costs import (
@@ -303,10 +303,9 @@ class Solver:
         world = self.env.physics.world
         epsilon = float(self.settings.epsilon or 0.0)
         if isinstance(abstraction, WorkspaceAbstraction):
-            planner = ArmGuidePlanner(abstraction, world, epsilon=epsilon)
+            planner = arm_guide_planner(abstraction, world, epsilon=epsilon)
             planner.pin(self.env.task.start)  # pi_0 starts and pi_{n+1} ends at the task's own
             planner.pin(self.env.task.goal.configuration)
-            HandoverTest.of(world).set_arm_targets(planner.target)
             return planner
         return PlanarGuidePlanner(abstraction, self.robot, world=world, epsilon=epsilon)
 

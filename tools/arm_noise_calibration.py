@@ -16,9 +16,9 @@ import time
 import numpy as np
 
 from sharp_mj import scenes, tasks
-from sharp_mj.arm_options import ARM_RADIUS, ArmGuidePlanner
+from sharp_mj.arm_options import ARM_RADIUS
 from sharp_mj.guide_follower import guide_follower_action
-from sharp_mj.handover_test import HandoverTest
+from sharp_mj.handover_test import arm_guide_planner
 from sharp_mj.option_task import make_option_environment
 from sharp_mj.options import centroid_options
 from sharp_mj.pseudo_reward import PseudoReward
@@ -65,8 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.oracle
             else build_workspace_abstraction(scene=name)
         )
-        planner = ArmGuidePlanner(abstraction, world)
-        HandoverTest.of(world).set_arm_targets(planner.target)
+        planner = arm_guide_planner(abstraction, world)  # as in a solve
         robot = world.robot
         for option in centroid_options(abstraction, ARM_RADIUS)[: args.options]:
             guide = planner.plan(option, seed=0)

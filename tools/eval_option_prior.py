@@ -23,8 +23,8 @@ import numpy as np
 
 from sharp_mj import tasks
 from sharp_mj.abstraction import build_abstraction
-from sharp_mj.arm_options import ARM_RADIUS, ArmGuidePlanner
-from sharp_mj.handover_test import HandoverTest
+from sharp_mj.arm_options import ARM_RADIUS
+from sharp_mj.handover_test import arm_guide_planner
 from sharp_mj.option_guide import PlanarGuidePlanner
 from sharp_mj.option_policy import evaluate
 from sharp_mj.option_pool import Follower
@@ -60,8 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         planner: Any
         if robot.kind == "arm":
             abstraction = build_workspace_abstraction(robot=robot, scene=world.scene)
-            planner = ArmGuidePlanner(abstraction, world)
-            HandoverTest.of(world).set_arm_targets(planner.target)  # as in a solve
+            planner = arm_guide_planner(abstraction, world)  # as in a solve
             options = synthesize_options(abstraction, "centroid", ARM_RADIUS)
         else:
             abstraction = build_abstraction(robot=robot, env=world.scene.occupancy)
