@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from sharp_mj import numerics
 from sharp_mj.critical_regions import (
     DEFAULT_MIN_CELLS,
     DEFAULT_THRESHOLD,
@@ -35,7 +36,7 @@ from sharp_mj.maps import OccupancyMap
 from sharp_mj.rbvd import RBVD, best_border_cells, build_rbvd
 from sharp_mj.robot import Robot
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: the predictor runs on one thread, without oneDNN (sharp_mj.unet.infer)
 PLACEMENT_MARGIN = 0.05  # [m] beyond the inscribed radius for centroids and interface points
 
 
@@ -242,6 +243,7 @@ def cache_key(
     blob = json.dumps(
         {
             "version": CACHE_VERSION,
+            "portable": numerics.current().applied,
             "map": occupancy.sha256(),
             "footprint": None
             if footprint is None

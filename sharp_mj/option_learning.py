@@ -132,6 +132,7 @@ class JobResult:
     stopped: str
     policy_path: Path
     origin: str = "learned"
+    evaluations: tuple[tuple[int, float, float], ...] = ()  # (steps, success rate, mean return)
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,7 @@ def _run_job(job: LearningJob) -> JobResult:
         learned.stopped,
         job.policy_path,
         origin(learned, from_prior=setup.prior is not None, prof=setup.prof),
+        learned.evaluations,
     )
 
 

@@ -12,7 +12,7 @@ time spent per stage.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -192,6 +192,7 @@ class OptionRefiner:
         self._record_learned(
             option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
             learned.stopped, result, how if entry is None or learned.steps else entry.origin,
+            learned.evaluations,
         )  # fmt: skip
         if learned.stopped == "deadline":
             raise BudgetExceeded
@@ -278,9 +279,11 @@ class OptionRefiner:
         stopped: str,
         result: SolveResult,
         how: str,
+        evaluations: Sequence[tuple[int, float, float]] = (),
     ) -> None:
         """Add a learned option (its policy already at ``path``, ``how`` its origin) to the
-        library and the result."""
+        library and the result; ``evaluations``: ``(SAC steps, success, mean return)`` of each
+        evaluation while it was learned, the starting policy's first."""
         cost = (
             ev.mean_steps
             if np.isfinite(ev.mean_steps)
@@ -316,6 +319,7 @@ class OptionRefiner:
             "stopped": stopped,
             "guide_length_m": guide.length,
             "origin": how,
+            "evaluations": [[int(n), float(success)] for n, success, _ in evaluations],
         }
         earlier = result.learning.get(option.id)
         if earlier is not None:  # learned after its deferral in this solve
@@ -528,7 +532,7 @@ class OptionRefiner:
             job = by_id[learned.option_id]
             self._record_learned(
                 job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
-                learned.wall_time_s, learned.stopped, result, learned.origin,
+                learned.wall_time_s, learned.stopped, result, learned.origin, learned.evaluations,
             )  # fmt: skip
         if any(learned.stopped == "deadline" for learned in done):
             raise BudgetExceeded

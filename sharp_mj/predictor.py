@@ -23,7 +23,7 @@ from scipy import ndimage
 
 from sharp_mj.exceptions import WeightsError
 from sharp_mj.maps import OccupancyMap
-from sharp_mj.unet import UNet
+from sharp_mj.unet import UNet, infer
 
 PREDICTOR_RESOLUTION = 0.2  # [m] per cell
 CLEARANCE_SCALE = 2.0  # [m]
@@ -99,8 +99,7 @@ class CriticalRegionPredictor:
     def predict_grid(self, occupied: NDArray[np.bool_]) -> NDArray[np.float32]:
         """Probability per cell of a grid already at :data:`PREDICTOR_RESOLUTION`."""
         x = torch.from_numpy(input_features(occupied, PREDICTOR_RESOLUTION))[None]
-        with torch.inference_mode():
-            prob = torch.sigmoid(self.network(x))[0, 0].numpy()
+        prob = infer(self.network, x)[0, 0].numpy()
         return np.where(occupied, 0.0, prob).astype(np.float32)
 
     def predict(self, occ_map: OccupancyMap) -> NDArray[np.float32]:

@@ -84,3 +84,19 @@ class UNet(nn.Module):
         logits = self.head(x)
         crop = (slice(None), slice(None), *(slice(0, n) for n in spatial))
         return logits[crop]
+
+
+def infer(network: UNet, x: torch.Tensor) -> torch.Tensor:
+    """``sigmoid(network(x))`` computed the same way, to the bit, on any machine: one thread,
+    and torch's own convolutions instead of oneDNN's, whose blocking follows the CPU's caches
+    (with two threads, or with oneDNN, L1's critical-region probabilities differed in their
+    last bits from one thread's)."""
+    threads, onednn = torch.get_num_threads(), torch.backends.mkldnn.enabled
+    torch.set_num_threads(1)
+    torch.backends.mkldnn.enabled = False  # type: ignore[assignment]
+    try:
+        with torch.inference_mode():
+            return torch.sigmoid(network(x))
+    finally:
+        torch.set_num_threads(threads)
+        torch.backends.mkldnn.enabled = onednn  # type: ignore[assignment]

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from sharp_mj import numerics
 from sharp_mj.abstraction import default_cache_dir, file_sha256
 from sharp_mj.critical_regions import extract_regions, region_centroids
 from sharp_mj.exceptions import ModelError
@@ -38,7 +39,7 @@ from sharp_mj.robot import Robot
 from sharp_mj.workspace import DEFAULT_GRID, VoxelGrid, reachable_voxels, voxelize
 from sharp_mj.world import Scene, build_world
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: the predictor runs on one thread, without oneDNN (sharp_mj.unet.infer)
 THRESHOLD = 0.35  # HARP's threshold for its Fetch predictor
 MIN_VOXELS = 20
 PLACEMENT_CLEARANCE = 0.08  # [m], least obstacle distance of a centroid or interface point
@@ -318,6 +319,7 @@ def build_workspace_abstraction(
     blob = json.dumps(
         {
             "version": CACHE_VERSION,
+            "portable": numerics.current().applied,
             "robot": robot_obj.name,
             "scene": scene_obj.sha256(),
             "weights": file_sha256(weights_path) if weights_path.is_file() else "missing",

@@ -31,7 +31,7 @@ from torch.nn import functional as F
 from sharp_mj.cr_training import save_checkpoint
 from sharp_mj.exceptions import WeightsError
 from sharp_mj.predictor import read_weights
-from sharp_mj.unet import UNet
+from sharp_mj.unet import UNet, infer
 from sharp_mj.workspace import DEFAULT_GRID, VoxelGrid
 from sharp_mj.workspace_dataset import WorkspaceSample, input_channels
 
@@ -71,8 +71,7 @@ class WorkspacePredictor:
                 f"{self.grid.shape}"
             )
         x = torch.from_numpy(input_channels(occupied, reachable))[None]
-        with torch.inference_mode():
-            prob = torch.sigmoid(self.network(x))[0, 0].numpy()
+        prob = infer(self.network, x)[0, 0].numpy()
         return np.where(reachable, prob, 0.0).astype(np.float32)
 
     def save(self, path: str | Path) -> Path:

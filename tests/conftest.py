@@ -1,12 +1,22 @@
-"""Shared fixtures: small hand-made maps written as ROS map files."""
+"""Shared fixtures: small hand-made maps written as ROS map files.
+
+Nothing a test reads comes from outside the checkout and the test's own folders: the abstraction
+cache goes to a folder of this session. ``sharp_mj`` is imported before numpy, so that the suite
+runs with the portable floating-point profile (:mod:`sharp_mj.numerics`) on any machine.
+"""
 
 from __future__ import annotations
 
 import os
+import tempfile
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("SHARP_MJ_CACHE", tempfile.mkdtemp(prefix="sharp-mj-cache-"))
 
+import sharp_mj  # noqa: E402, F401  (before numpy: its kernels are chosen when it loads)
+
+# isort: split
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402

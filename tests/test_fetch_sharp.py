@@ -9,39 +9,71 @@ import numpy as np
 import pytest
 
 from sharp_mj import scenes, tasks
+from sharp_mj.learning_profile import profile
 from sharp_mj.robots_xml.fetch import Fetch
 from sharp_mj.rrt_replan import RRTReplan
 from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.workspace import DEFAULT_GRID, reachable_voxels, voxelize
-from sharp_mj.workspace_abstraction import abstract_workspace
+from sharp_mj.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
 from sharp_mj.workspace_dataset import opening_label
 
 
-@pytest.mark.timeout(900)
-def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
-    """Shelf 0 left to shelf 1 right (task 1) under light noise: a guide that cannot be planned
-    sends A* around its option; the guide follower meets the criterion on every option of the
-    new plan but one, which SAC learns (65 % to 100 % in 2,000 steps); the composed policy
-    reaches the goal."""
-    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0, "noise": 0.05})
+def _m1_abstraction(env: SharpEnvironment) -> WorkspaceAbstraction:
+    """M1's workspace abstraction from the scene's known openings (no predictor)."""
     world = env.physics.world
     occupied = voxelize(world.scene)
     reachable = reachable_voxels(world, samples=40_000, seed=0, occupied=occupied)
     used = np.ones(DEFAULT_GRID.shape, dtype=np.int32)
     label = opening_label(scenes.openings("m1"), used, 1, reachable, occupied)
-    abstraction = abstract_workspace(Fetch(), "m1", occupied, reachable, label.astype(np.float32))
+    return abstract_workspace(Fetch(), "m1", occupied, reachable, label.astype(np.float32))
+
+
+@pytest.mark.timeout(900)
+def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
+    """Shelf 0 left to shelf 1 right (task 1) under light noise: a plan through the workspace
+    abstraction's cells, options in the 8-D configuration space, and a composed policy that
+    reaches the goal. Which plan the guide searches lead to, and whether the follower alone
+    meets the criterion on its options, differs with the floating point of the machine
+    (docs/reproducibility.md); nothing here depends on it."""
+    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 1, "seed": 0, "noise": 0.05})
+    abstraction = _m1_abstraction(env)
     # The budget leaves room for a loaded CI machine.
     settings = SolveSettings(budget_s=600.0, executions=10, library_dir=tmp_path / "library")
     result = Solver(env, settings, abstraction=abstraction).solve()
     assert result.status == "solved", result.reason
     assert result.success_rate >= 0.8, result.executions
     assert len(result.options_in_plan) >= 3  # pi_0, at least one shelf-to-shelf option, pi_n+1
-    # At least one option of the plan needed SAC steps: learning runs on the arm.
-    assert any(r.get("steps", 0) > 0 for r in result.learning.values()), result.learning
     start, goal = scenes.TASKS["m1"][1].start, scenes.TASKS["m1"][1].goal
     assert abstraction.alpha(start) != abstraction.alpha(goal)
     reached = [e for e in result.executions if e["status"] == "reached_goal"]
     assert reached and all(e["steps"] < 300 for e in reached)
+
+
+@pytest.mark.timeout(900)
+def test_sac_learns_an_arm_option_the_follower_cannot_do_inside_a_solve(tmp_path: Path) -> None:
+    """Beside the cabinet to shelf 0 left (task 0) with guides planned without clearance
+    (``epsilon=0``): a guide that touches the boards makes the noisy guide follower collide in
+    part of its episodes, so on any machine the plan holds an option below the criterion, which
+    SAC must learn (measured: the follower 50 %, 100 % after 2,000 SAC steps)."""
+    env = tasks.load("fetch", "m1", task_kwargs={"task_id": 0, "seed": 0, "noise": 0.05})
+    settings = SolveSettings(
+        budget_s=600.0, executions=10, epsilon=0.0, library_dir=tmp_path / "library"
+    )
+    result = Solver(env, settings, abstraction=_m1_abstraction(env)).solve()
+    assert result.status == "solved", result.reason
+    criterion = profile(settings.profile).threshold
+    learned = {
+        option: record
+        for option, record in result.learning.items()
+        if record["evaluations"][0][1] < criterion
+    }
+    assert learned, result.learning  # a follower below the criterion
+    for option, record in learned.items():
+        (_, start), *_ = record["evaluations"]
+        assert record["steps"] > 0, (option, record)  # learning ran SAC on the arm ...
+        assert record["success_rate"] > start, (option, record)  # ... and raised its success
+    assert result.success_rate >= 0.8, result.executions
 
 
 def test_rrt_replan_plans_in_the_joint_space() -> None:
