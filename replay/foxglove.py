@@ -29,7 +29,7 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from numpy.typing import NDArray
 
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.exceptions import ArgumentError, RecordingError
 from sharp_mj.replay.model import Shapes
 from sharp_mj.replay.paths import FRAME
 
@@ -64,7 +64,7 @@ def grid(
     """A ``uint8`` or ``int32`` grid, row 0 at ``origin`` (the bottom of the map)."""
     values = np.asarray(values)
     if values.dtype.name not in _GRID_TYPES or values.ndim != 2:
-        raise ValueError(
+        raise ArgumentError(
             f"grid values must be 2D uint8 or int32, got {values.dtype} {values.shape}"
         )
     kind, little = _GRID_TYPES[values.dtype.name]

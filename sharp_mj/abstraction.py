@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,7 @@ from sharp_mj.critical_regions import (
     region_centroids,
 )
 from sharp_mj.exceptions import ModelError
+from sharp_mj.files import file_sha256, keep_aside
 from sharp_mj.maps import OccupancyMap
 from sharp_mj.rbvd import RBVD, best_border_cells, build_rbvd
 from sharp_mj.robot import Robot
@@ -262,12 +264,14 @@ def default_cache_dir() -> Path:
     return Path(root) / "abstractions"
 
 
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+def set_aside(cache_file: Path, problem: Exception) -> None:
+    """Keep a cached abstraction that cannot be loaded aside (it is rebuilt), and say so."""
+    aside = keep_aside(cache_file)
+    warnings.warn(
+        f"{cache_file}: unreadable cached abstraction ({problem}); kept as {aside.name}, "
+        "rebuilding it",
+        stacklevel=3,
+    )
 
 
 def build_abstraction(
@@ -308,8 +312,8 @@ def build_abstraction(
     if use_cache and cache_file.is_file():
         try:
             return Abstraction.load(cache_file, occupancy)
-        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile):
-            pass  # stale or damaged: rebuild below and overwrite
+        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            set_aside(cache_file, exc)  # and rebuilt below
     predictor = CriticalRegionPredictor.load(weights_path)
     probability = predictor.predict(occupancy)
     abstraction = abstract_from_probability(

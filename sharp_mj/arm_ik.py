@@ -51,9 +51,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import IKError, ModelError
+from sharp_mj.exceptions import ArgumentError, IKError, ModelError
 from sharp_mj.robots_xml.fetch import EE_SITE, NOMINAL_Q
 from sharp_mj.seeding import as_generator
+from sharp_mj.validation import float_array
 from sharp_mj.world import World
 
 SOLVER = "daqp"  # the only QP backend installed with mink
@@ -173,7 +174,7 @@ class ArmIK:
             raise ModelError(f"arm IK: the model of robot {robot.name!r} has no site {site!r}")
         for label, cost in (("posture_cost", posture_cost), ("orientation_cost", orientation_cost)):
             if not (math.isfinite(cost) and cost > 0):
-                raise ValueError(f"{label} must be a positive finite number, got {cost}")
+                raise ArgumentError(f"{label} must be a positive finite number, got {cost}")
 
         self.world = world
         self.model = model
@@ -320,16 +321,16 @@ class ArmIK:
         """
         targets = np.array(positions, dtype=float)
         if targets.ndim != 2 or targets.shape[1] != 3:
-            raise ValueError(f"positions must have shape (n, 3), got {targets.shape}")
+            raise ArgumentError(f"positions must have shape (n, 3), got {targets.shape}")
         if not np.all(np.isfinite(targets)):
             bad = np.flatnonzero(~np.all(np.isfinite(targets), axis=1)).tolist()
-            raise ValueError(f"positions hold non-finite values in rows {bad}")
+            raise ArgumentError(f"positions hold non-finite values in rows {bad}")
         n = len(targets)
         if rotations is None:
             target_rotations: list[NDArray[np.float64] | None] = [None] * n
         else:
             if len(rotations) != n:
-                raise ValueError(f"got {len(rotations)} rotations for {n} positions")
+                raise ArgumentError(f"got {len(rotations)} rotations for {n} positions")
             target_rotations = [_check_rotation(r) for r in rotations]
         _check_options(max_attempts, max_iterations, position_tolerance, orientation_tolerance)
         first = self.nominal if initial is None else self._check_configuration(initial, "initial")
@@ -490,17 +491,17 @@ class ArmIK:
         return qpos
 
     def _check_configuration(self, q: ArrayLike, label: str) -> NDArray[np.float64]:
-        arr = np.array(q, dtype=float)
+        arr = float_array(q, f"{label} configuration")
         if arr.shape != self.lower.shape:
-            raise ValueError(
+            raise ArgumentError(
                 f"{label} configuration must have shape {self.lower.shape}, got {arr.shape}"
             )
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{label} configuration holds non-finite values: {arr.tolist()}")
+            raise ArgumentError(f"{label} configuration holds non-finite values: {arr.tolist()}")
         outside = np.flatnonzero((arr < self.lower - 1e-9) | (arr > self.upper + 1e-9))
         if outside.size:
             names = [self.world.robot.dof_names[i] for i in outside]
-            raise ValueError(f"{label} configuration is outside the joint limits in {names}")
+            raise ArgumentError(f"{label} configuration is outside the joint limits in {names}")
         return np.clip(arr, self.lower, self.upper)
 
 
@@ -548,25 +549,25 @@ def rotation_angle(a: ArrayLike, b: ArrayLike) -> float:
 
 # -- validation and messages ---------------------------------------------------------------------
 def _check_position(position: ArrayLike) -> NDArray[np.float64]:
-    arr = np.array(position, dtype=float)
+    arr = float_array(position, "an IK target position")
     if arr.shape != (3,):
-        raise ValueError(f"an IK target position must have shape (3,), got {arr.shape}")
+        raise ArgumentError(f"an IK target position must have shape (3,), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"an IK target position must be finite, got {arr.tolist()}")
+        raise ArgumentError(f"an IK target position must be finite, got {arr.tolist()}")
     return arr
 
 
 def _check_rotation(rotation: ArrayLike | None) -> NDArray[np.float64] | None:
     if rotation is None:
         return None
-    arr = np.array(rotation, dtype=float)
+    arr = float_array(rotation, "an IK target rotation")
     if arr.shape != (3, 3):
-        raise ValueError(f"an IK target rotation must be a 3x3 matrix, got shape {arr.shape}")
+        raise ArgumentError(f"an IK target rotation must be a 3x3 matrix, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"an IK target rotation must be finite, got {arr.tolist()}")
+        raise ArgumentError(f"an IK target rotation must be finite, got {arr.tolist()}")
     deviation = float(np.max(np.abs(arr.T @ arr - np.eye(3))))
     if deviation > _ROTATION_TOLERANCE or np.linalg.det(arr) <= 0:
-        raise ValueError(
+        raise ArgumentError(
             f"an IK target rotation must be a rotation matrix (orthonormal, det +1); got "
             f"|R^T R - I| = {deviation:.2g} and det {np.linalg.det(arr):.3g}"
         )
@@ -578,13 +579,13 @@ def _check_options(
 ) -> None:
     for label, count in (("max_attempts", max_attempts), ("max_iterations", max_iterations)):
         if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-            raise ValueError(f"{label} must be an int >= 1, got {count!r}")
+            raise ArgumentError(f"{label} must be an int >= 1, got {count!r}")
     for label, tol in (
         ("position_tolerance", position_tolerance),
         ("orientation_tolerance", orientation_tolerance),
     ):
         if not (math.isfinite(tol) and tol > 0):
-            raise ValueError(f"{label} must be a positive finite number, got {tol}")
+            raise ArgumentError(f"{label} must be a positive finite number, got {tol}")
 
 
 def _failure(

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.option_guide import Guide
 from sharp_mj.pseudo_reward import PseudoReward
 from sharp_mj.robot import Robot
@@ -135,7 +136,9 @@ def arm_local_observation(
     at ``q``."""
     guide = reward.guide
     if guide.configurations is None:
-        raise ValueError(f"an arm option needs a configuration-space guide ({guide.option_id!r})")
+        raise ArgumentError(
+            f"an arm option needs a configuration-space guide ({guide.option_id!r})"
+        )
     q = np.asarray(q, dtype=float)
     bound = np.asarray(robot.step_bound, dtype=float)
     path = np.asarray(guide.configurations, dtype=float)

@@ -19,6 +19,7 @@ import json
 import multiprocessing
 import os
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -29,6 +30,7 @@ from typing import Any, Final
 from sharp_mj.exceptions import SharpError, UnknownNameError
 from sharp_mj.methods import METHODS
 from sharp_mj.ray_backend import RayUnavailableError, start_ray
+from sharp_mj.validation import check_count
 
 
 class BenchError(SharpError, ValueError):
@@ -154,6 +156,8 @@ def grid(
     for robot in robots:
         for noise in noises:
             noise_delta(robot, noise)
+    if trials is not None:
+        check_count("trials", trials, low=1)
     cells = []
     for env in envs:
         spec = environment_spec(env)
@@ -190,9 +194,12 @@ def grid(
 def read_results(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
     """The runs in a JSONL results file (none if it does not exist).
 
-    A last line without its newline is what a killed writer leaves: it is dropped (and cut from
-    the file with ``repair``). Any other unreadable line is an error naming the file and line.
+    A last line without its newline is what a killed writer leaves: it is dropped (and, with
+    ``repair``, cut from the file and appended to ``<file>.damaged``). Any other unreadable line
+    is an error naming the file and line.
     """
+    if path.is_dir():
+        raise BenchError(f"{path}: a folder, where the results file belongs")
     if not path.exists():
         return []
     data = path.read_bytes()
@@ -206,12 +213,21 @@ def read_results(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
             run = json.loads(line)
         except json.JSONDecodeError as error:
             raise BenchError(f"{path}: line {number} is not JSON ({error.msg})") from None
+        except UnicodeDecodeError:
+            raise BenchError(f"{path}: line {number} is not UTF-8 text") from None
         if not isinstance(run, dict) or "key" not in run:
             raise BenchError(f"{path}: line {number} is not a benchmark run (no 'key')")
         runs.append(run)
     if tail.strip() and repair:
+        with path.with_name(path.name + ".damaged").open("ab") as kept:
+            kept.write(tail + b"\n")
         with path.open("r+b") as f:
             f.truncate(len(data) - len(tail))
+    elif tail.strip():
+        warnings.warn(
+            f"{path}: its last line is incomplete (a killed writer?), {len(tail)} bytes left out",
+            stacklevel=2,
+        )
     return runs
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from sharp_mj.bench import BenchError
+from sharp_mj.files import writable_folder
 
 METHOD_ORDER = ("sharp", "sharp-prior", "sac", "rrt-replan")
 COLOURS = {
@@ -251,7 +252,7 @@ def write_report(runs: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    out.mkdir(parents=True, exist_ok=True)
+    writable_folder(out, "report")
     paths = _plot_solved_vs_time(runs, out)
     paths.append(_plot_steps_success(runs, out))
     reuse = _plot_option_reuse(runs, out)

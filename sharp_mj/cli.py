@@ -10,6 +10,7 @@ import argparse
 import functools
 import importlib
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -121,14 +122,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(message: str, *, limit: int = 400) -> str:
+    """``message`` on one line (a library's multi-line text folded), at most ``limit`` long."""
+    text = " ".join(message.split())
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
+
+
+def _one_line(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    line: str | None = None,
+) -> str:
+    """Warnings as the CLI's errors are: one line, no source."""
+    return f"sharp: warning: {one_line(str(message))}\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.formatwarning = _one_line
     func: Command = args.func
     try:
         return func(args)
     except SharpError as exc:
-        print(f"sharp {args.command}: error: {exc}", file=sys.stderr)
+        print(f"sharp {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"sharp {args.command}: interrupted", file=sys.stderr)

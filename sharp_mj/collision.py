@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.world import World
 
 
@@ -29,7 +30,7 @@ class CollisionChecker:
 
     def __init__(self, world: World, *, margin: float = 0.0) -> None:
         if not np.isfinite(margin) or margin < 0:
-            raise ValueError(f"margin must be a finite number >= 0, got {margin}")
+            raise ArgumentError(f"margin must be a finite number >= 0, got {margin}")
         self.world = world
         self.margin = float(margin)
         model = copy.deepcopy(world.model)

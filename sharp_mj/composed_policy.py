@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.option_task import StateAbstraction, intended_change, policy_observation
 from sharp_mj.options import Option, Region
 from sharp_mj.policy_action import constant_action, deterministic_action
@@ -69,7 +70,7 @@ class ComposedPolicy:
         settled: Callable[[NDArray[np.float64], Region], bool] | None = None,
     ) -> None:
         if not stages:
-            raise ValueError("a composed policy needs at least one stage")
+            raise ArgumentError("a composed policy needs at least one stage")
         self.settled = settled
         self.stages = tuple(stages)
         self.abstraction = abstraction

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.cr_labels import harp_label, pass_through_counts, pool_label, sharp_label
-from sharp_mj.exceptions import MapError, UnknownNameError
+from sharp_mj.exceptions import ArgumentError, MapError, UnknownNameError
 from sharp_mj.floorplan import FloorPlan, cells_in, clearance_grid, rasterize
 from sharp_mj.maps import OccupancyMap
 from sharp_mj.predictor import PREDICTOR_RESOLUTION, input_features, resample, scale_factor
@@ -328,7 +328,7 @@ def dihedral(array: NDArray[Any], k: int) -> NDArray[Any]:
     ``k % 4`` quarter turns, then a left-right flip if ``k >= 4``.
     """
     if not 0 <= k < 8:
-        raise ValueError(f"k must be in 0..7, got {k}")
+        raise ArgumentError(f"k must be in 0..7, got {k}")
     out = np.rot90(array, k % 4, axes=(-2, -1))
     return np.flip(out, axis=-1) if k >= 4 else out
 
@@ -351,7 +351,7 @@ class CriticalRegionDataset:
         if not samples:
             raise MapError("a dataset needs at least one map")
         if crop < 16 or crop % 16:
-            raise ValueError(f"crop must be a positive multiple of 16, got {crop}")
+            raise ArgumentError(f"crop must be a positive multiple of 16, got {crop}")
         self.samples, self.crop, self.augment = list(samples), crop, augment
         self.arrays = [s.network_arrays(rule) for s in self.samples]
 

@@ -28,6 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.spatial.distance import cdist
 
+from sharp_mj.exceptions import ArgumentError
+
 HARP_THRESHOLD = 0.7
 HARP_SIGMA = 6.0
 HARP_BLUR = 1.0  # [cells], standard deviation of the 5 x 5 Gaussian blur
@@ -47,10 +49,10 @@ def interpolate_path(path: ArrayLike, max_step: float) -> NDArray[np.float64]:
         max_step: Largest distance between consecutive output points [m].
     """
     if not max_step > 0:
-        raise ValueError(f"max_step must be positive, got {max_step}")
+        raise ArgumentError(f"max_step must be positive, got {max_step}")
     points = np.asarray(path, dtype=float)
     if points.ndim != 2 or points.shape[1] < 2:
-        raise ValueError(f"a path must be an (n, >=2) array, got shape {points.shape}")
+        raise ArgumentError(f"a path must be an (n, >=2) array, got shape {points.shape}")
     points = points[:, :2]
     if len(points) < 2:
         return points.copy()
@@ -126,7 +128,7 @@ def harp_label(
             the blurred mark is re-binarised at :data:`HARP_REBINARISE`. 0 skips the blur.
     """
     if n_paths < 1:
-        raise ValueError(f"n_paths must be >= 1, got {n_paths}")
+        raise ArgumentError(f"n_paths must be >= 1, got {n_paths}")
     frequency = np.asarray(counts, dtype=float) / n_paths
     marked = frequency / robust_normaliser(frequency, sigma=sigma) >= threshold
     if blur > 0:
@@ -266,7 +268,7 @@ def sharp_label(
         hub_spacing: Side of the pieces of long rooms that get a hub each [m].
     """
     if n_paths < 1:
-        raise ValueError(f"n_paths must be >= 1, got {n_paths}")
+        raise ArgumentError(f"n_paths must be >= 1, got {n_paths}")
     free = np.asarray(free, dtype=bool)
     counts = np.asarray(counts)
     pieces, n = ndimage.label(opening_cells(free, rooms), structure=np.ones((3, 3), dtype=bool))

@@ -12,6 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from sharp_mj.exceptions import ArgumentError
+
 DEFAULT_THRESHOLD = 0.5
 DEFAULT_MIN_CELLS = 12
 
@@ -32,9 +34,11 @@ def extract_regions(
         min_cells: Components with fewer cells are dropped.
     """
     if probability.shape != space.shape:
-        raise ValueError(f"probability {probability.shape} and space {space.shape} differ in shape")
+        raise ArgumentError(
+            f"probability {probability.shape} and space {space.shape} differ in shape"
+        )
     if not 0.0 <= threshold <= 1.0:
-        raise ValueError(f"threshold must be in [0, 1], got {threshold}")
+        raise ArgumentError(f"threshold must be in [0, 1], got {threshold}")
     critical = (np.asarray(probability) >= threshold) & np.asarray(space, dtype=bool)
     structure = ndimage.generate_binary_structure(space.ndim, space.ndim)
     components, n = ndimage.label(critical, structure=structure)

@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.seeding import EpisodeSeeds
 
 EpisodeKind = Literal["training", "evaluation", "execution"]
@@ -213,7 +214,7 @@ class Recorder:
         enabled: bool = True,
     ) -> None:
         if training_every < 1:
-            raise ValueError(f"training_every must be >= 1, got {training_every}")
+            raise ArgumentError(f"training_every must be >= 1, got {training_every}")
         self._sinks: list[EventSink] = list(sinks) if enabled else []
         self.training_every = training_every
         self.record_all = record_all
@@ -229,7 +230,7 @@ class Recorder:
     def next_episode(self, kind: EpisodeKind) -> tuple[int, bool]:
         """Allocate the next episode index and say whether that episode is recorded."""
         if kind not in EPISODE_KINDS:
-            raise ValueError(f"unknown episode kind {kind!r}; choose one of {EPISODE_KINDS}")
+            raise ArgumentError(f"unknown episode kind {kind!r}; choose one of {EPISODE_KINDS}")
         index = self._episodes
         self._episodes += 1
         if not self.active:

@@ -29,6 +29,20 @@ class UnknownNameError(SharpError, ValueError):
         super().__init__(f"unknown {kind} {name!r}; choose one of: {listed}")
 
 
+class LibraryWarning(UserWarning):
+    """Something in an option library was damaged and is learned again or was rebuilt."""
+
+
+class ArgumentError(SharpError, ValueError, TypeError):
+    """An argument is out of its range or of the wrong kind (a negative seed, a NaN target, a
+    wrong shape). It is a ``ValueError`` and a ``TypeError`` too, for callers that catch those."""
+
+
+class PathError(SharpError, ValueError):
+    """A path names the wrong kind of thing (a folder where a file belongs, or the reverse), or
+    cannot be written."""
+
+
 class DuplicateNameError(SharpError, ValueError):
     """Something with this name is registered already."""
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,10 +25,13 @@ import yaml
 from numpy.typing import ArrayLike, NDArray
 from PIL import Image, UnidentifiedImageError
 
-from sharp_mj.exceptions import MapError
+from sharp_mj.exceptions import ArgumentError, MapError
 
 _REQUIRED_KEYS = ("image", "resolution", "origin")
 _MODES = ("trinary", "scale", "raw")
+# The largest map image read [cells]: 250 x 250 m at 0.05 m, ten times the 75 m maps' side. A
+# header that claims more is refused before any pixel is decoded.
+MAX_MAP_CELLS = 25_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +154,8 @@ def _fail(path: Path, problem: str) -> MapError:
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
+    if path.is_dir():
+        raise _fail(path, "is a folder, not a map YAML file")
     if not path.is_file():
         raise _fail(path, "map YAML file not found")
     try:
@@ -178,6 +185,8 @@ def load_map(path: str | Path) -> OccupancyMap:
     Raises:
         MapError: naming the file and the problem, if anything is missing or malformed.
     """
+    if not isinstance(path, str | Path):
+        raise MapError(f"a map is the path of a YAML file, got {path!r}")
     path = Path(path)
     meta = _read_yaml(path)
     resolution = _number(path, meta, "resolution")
@@ -208,8 +217,24 @@ def load_map(path: str | Path) -> OccupancyMap:
     if not image_path.is_file():
         raise _fail(path, f"image file {meta['image']!r} not found (looked in {image_path})")
     try:
-        with Image.open(image_path) as img:
-            pixels = np.asarray(img.convert("L"), dtype=np.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(image_path) as img:  # reads the header only
+                width, height = img.size
+                if width * height > MAX_MAP_CELLS:
+                    raise _fail(
+                        image_path,
+                        f"the map image is {width} x {height} pixels, more than the "
+                        f"{MAX_MAP_CELLS:,} cells a map may hold",
+                    )
+                pixels = np.asarray(img.convert("L"), dtype=np.float64)
+    except Image.DecompressionBombError as exc:  # Pillow's own limit, checked on opening
+        size = re.search(r"\((\d+) pixels\)", str(exc))
+        cells = f"{int(size[1]):,} pixels" if size else "more pixels than Pillow reads"
+        raise _fail(
+            image_path,
+            f"the map image is {cells}, more than the {MAX_MAP_CELLS:,} cells a map may hold",
+        ) from None
     except (UnidentifiedImageError, OSError) as exc:
         raise _fail(image_path, f"cannot read the map image ({exc})") from None
     if mode == "raw":
@@ -240,7 +265,7 @@ def save_map(occ_map: OccupancyMap, yaml_path: str | Path, *, image_format: str 
     """
     yaml_path = Path(yaml_path)
     if image_format not in ("png", "pgm"):
-        raise ValueError(f"image_format must be 'png' or 'pgm', got {image_format!r}")
+        raise ArgumentError(f"image_format must be 'png' or 'pgm', got {image_format!r}")
     image_path = yaml_path.with_suffix(f".{image_format}")
     yaml_path.parent.mkdir(parents=True, exist_ok=True)
     pixels = np.where(occ_map.occupied[::-1], 0, 254).astype(np.uint8)

@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.exceptions import ArgumentError, UnknownNameError
 
 
 class NoiseModel(abc.ABC):
@@ -64,7 +64,7 @@ class TruncatedGaussian(NoiseModel):
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.sigma) or self.sigma <= 0:
-            raise ValueError(f"sigma must be positive and finite, got {self.sigma}")
+            raise ArgumentError(f"sigma must be positive and finite, got {self.sigma}")
 
     def sample_unit(self, rng: np.random.Generator, dim: int) -> NDArray[np.float64]:
         while True:
@@ -113,10 +113,10 @@ class ControlNoise:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.delta) or self.delta < 0:
-            raise ValueError(f"noise delta must be a finite number >= 0, got {self.delta}")
+            raise ArgumentError(f"noise delta must be a finite number >= 0, got {self.delta}")
         bound = np.asarray(self.step_bound, dtype=float)
         if bound.ndim != 1 or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-            raise ValueError(f"step bounds must be positive and finite, got {self.step_bound}")
+            raise ArgumentError(f"step bounds must be positive and finite, got {self.step_bound}")
         object.__setattr__(self, "step_bound", bound)
 
     @property

@@ -74,7 +74,7 @@ def _cpu() -> tuple[str, set[str]]:
             text = f.read(1 << 16)
     except OSError:
         return platform.processor(), set()
-    model, flags = "", set()
+    model, flags = "", set[str]()
     for line in text.splitlines():
         key, _, value = line.partition(":")
         if key.strip() == "model name" and not model:

@@ -40,6 +40,7 @@ import torch
 from numpy.typing import NDArray
 
 from sharp_mj.events import Event, EventSink, Recorder
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.option_task import OptionTask, StateAbstraction, make_option_environment
 from sharp_mj.policy_action import constant_action, deterministic_action
 from sharp_mj.tasks.environment import SharpEnvironment
@@ -215,7 +216,7 @@ class EvaluationPool:
         self, base: SharpEnvironment, abstraction: StateAbstraction, *, workers: int
     ) -> None:
         if workers < 1:
-            raise ValueError(f"an evaluation pool needs at least 1 worker, got {workers}")
+            raise ArgumentError(f"an evaluation pool needs at least 1 worker, got {workers}")
         self.workers = workers
         self.episodes_here = 0  # episodes of evaluations that ran in this process
         self.episodes_on_workers = 0

@@ -57,6 +57,7 @@ from scipy import ndimage
 
 from sharp_mj.abstraction import Abstraction
 from sharp_mj.collision import CollisionChecker
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.options import Option
 from sharp_mj.robot import Robot
@@ -142,7 +143,7 @@ class PlanarGuidePlanner:
         time_limit_s: float = GUIDE_TIME_LIMIT,
     ) -> None:
         if robot.footprint is None:
-            raise ValueError(f"robot {robot.name!r} is not a planar robot")
+            raise ArgumentError(f"robot {robot.name!r} is not a planar robot")
         self.abstraction = abstraction
         occ = abstraction.occupancy
         self._clearance = ndimage.distance_transform_edt(occ.free) * occ.resolution

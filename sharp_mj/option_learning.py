@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from sharp_mj.events import NULL_RECORDER, Recorder
-from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.exceptions import ArgumentError, UnknownNameError
 from sharp_mj.learning_profile import LearningProfile
 from sharp_mj.option_evaluation import Evaluator, evaluate, exit_with_parent
 from sharp_mj.option_guide import Guide
@@ -236,7 +236,7 @@ def learn_concurrently(
     process as each job finishes.
     """
     if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
+        raise ArgumentError(f"workers must be at least 1, got {workers}")
     if backend not in ("local", "ray"):
         raise UnknownNameError("backend", backend, ("local", "ray"))
     if not jobs:

@@ -1,18 +1,19 @@
 """The option library: learned options of one (map, robot, noise) setting, reused across tasks.
 
-On disk a library is a folder with ``manifest.json`` and ``policies/<option>.zip``. The manifest
-records, per option, its endpoints, its guide, its cost and success rate, how long it trained, and
-the sha256 of its policy file. Every write goes to a temporary file that is then renamed, so a run
-killed at any moment leaves the previous manifest and every finished policy intact. An entry whose
-policy file is missing or does not match its sha256 is reported and dropped (the option is then
-learned again), never loaded blindly.
+On disk a library is a folder with ``manifest.json``, ``policies/<option>.zip`` and
+``records/<option>.json``. The manifest records, per option, its endpoints, its guide, its cost and
+success rate, how long it trained, and the sha256 of its policy file; each option's record holds
+its entry too, so that a damaged manifest can be rebuilt. Every write goes to a temporary file that
+is then renamed, so a run killed at any moment leaves the previous manifest and every finished
+policy intact. An entry whose policy file is missing or does not match its sha256 is reported and
+dropped (the option is then learned again), never loaded blindly. A manifest that cannot be read
+is kept aside as ``manifest.json.damaged`` and the library rebuilt from the records whose policies
+check out.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass, field, replace
@@ -21,7 +22,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sharp_mj.exceptions import LibraryError
+from sharp_mj.exceptions import LibraryError, LibraryWarning
+from sharp_mj.files import atomic_write_text, file_sha256, keep_aside
 
 FORMAT = "sharp-mj-option-library"
 VERSION = 1
@@ -74,23 +76,6 @@ class LibraryEntry:
     thorough: bool = False
 
 
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    tmp.replace(path)
-
-
 class OptionLibrary(Mapping[str, LibraryEntry]):
     """A folder of learned options for one setting.
 
@@ -105,46 +90,92 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
         self.setting = dict(setting)
         self.problems: list[str] = []
         self._entries: dict[str, LibraryEntry] = {}
-        self.root.mkdir(parents=True, exist_ok=True)
-        (self.root / "policies").mkdir(exist_ok=True)
+        if self.root.exists() and not self.root.is_dir():
+            raise LibraryError(f"{self.root}: not a folder (an option library is one)")
+        try:
+            for folder in (self.root, self.root / "policies", self.records):
+                folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise LibraryError(f"{self.root}: cannot create the library ({exc})") from None
         self._load()
+        for problem in self.problems:
+            warnings.warn(problem, LibraryWarning, stacklevel=2)
 
     @property
     def manifest_path(self) -> Path:
         return self.root / "manifest.json"
 
+    @property
+    def records(self) -> Path:
+        """The folder of per-option records (each option's entry, for rebuilding)."""
+        return self.root / "records"
+
     def _load(self) -> None:
         path = self.manifest_path
+        if path.is_dir():
+            raise LibraryError(f"{path}: a folder where the manifest file should be")
         if not path.is_file():
             return
         try:
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(data, dict):
+                raise ValueError("not a JSON object")
         except (OSError, ValueError) as exc:
-            self.problems.append(f"{path}: unreadable manifest ({exc}); starting empty")
-            warnings.warn(self.problems[-1], stacklevel=2)
+            aside = keep_aside(path)
+            rebuilt = self._rebuild()
+            self.problems.insert(
+                0,
+                f"{path}: damaged manifest ({exc}); kept as {aside.name}, {rebuilt} option(s) "
+                f"rebuilt from {self.records.name}/",
+            )
+            if rebuilt:
+                self._write()
             return
-        if not isinstance(data, dict) or data.get("format") != FORMAT:
+        if data.get("format") != FORMAT:
             raise LibraryError(f"{path}: not an option-library manifest")
         if data.get("setting") != _jsonable(self.setting):
             raise LibraryError(
                 f"{path}: the library was written for another setting; use another folder "
                 f"(found {data.get('setting')}, expected {_jsonable(self.setting)})"
             )
-        for option_id, raw in (data.get("options") or {}).items():
+        options = data.get("options") or {}
+        if not isinstance(options, dict):
+            raise LibraryError(f"{path}: 'options' is not a mapping of option ids to entries")
+        for option_id, raw in options.items():
+            self._admit(option_id, raw, f"{path}: entry {option_id!r}")
+
+    def _admit(self, option_id: str, raw: Any, where: str) -> bool:
+        """Keep the entry ``raw`` of ``option_id`` if it is well-formed and its policy checks
+        out; else note the problem (the option is learned again)."""
+        try:
+            if not isinstance(raw, dict):
+                raise TypeError("not a mapping")
+            entry = LibraryEntry(**raw)
+            if entry.option_id != option_id:
+                raise TypeError(f"it names option {entry.option_id!r}")
+        except TypeError as exc:
+            self.problems.append(f"{where} is malformed ({exc}); relearning it")
+            return False
+        problem = self._check(entry)
+        if problem:
+            self.problems.append(problem)
+            return False
+        self._entries[option_id] = self._checked_handovers(entry)
+        return True
+
+    def _rebuild(self) -> int:
+        """Admit the options of the records folder written for this setting; how many."""
+        setting = _jsonable(self.setting)
+        for path in sorted(self.records.glob("*.json")):
             try:
-                entry = LibraryEntry(**raw)
-            except TypeError as exc:
-                self.problems.append(
-                    f"{path}: entry {option_id!r} is malformed ({exc}); relearning it"
-                )
+                record = json.loads(path.read_text(encoding="utf-8"))
+                entry, written_for = record["entry"], record["setting"]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                self.problems.append(f"{path}: unreadable record ({exc}); relearning its option")
                 continue
-            problem = self._check(entry)
-            if problem:
-                self.problems.append(problem)
-                continue
-            self._entries[option_id] = self._checked_handovers(entry)
-        for problem in self.problems:
-            warnings.warn(problem, stacklevel=2)
+            if written_for == setting and isinstance(entry, dict):
+                self._admit(str(entry.get("option_id")), entry, f"{path}: record")
+        return len(self._entries)
 
     def _check(self, entry: LibraryEntry) -> str | None:
         if entry.status != "learned":
@@ -202,7 +233,7 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
             raise LibraryError(f"{self.root / policy}: does not match the recorded sha256")
         handovers = {**entry.handovers, predecessor: dict(record)}
         self._entries[option_id] = replace(entry, handovers=handovers)
-        self._write()
+        self._write(option_id)
 
     def add(self, entry: LibraryEntry) -> None:
         """Record ``entry`` (its policy file must already be in place) and rewrite the manifest."""
@@ -211,22 +242,36 @@ class OptionLibrary(Mapping[str, LibraryEntry]):
             if problem:
                 raise LibraryError(problem)
         self._entries[entry.option_id] = entry
-        self._write()
+        self._write(entry.option_id)
 
     def discard(self, option_id: str) -> None:
         """Forget ``option_id`` (an infeasible option that has a guide after all) and rewrite the
         manifest; its policy files, if any, stay."""
         if self._entries.pop(option_id, None) is not None:
-            self._write()
+            self._write(option_id)
 
-    def _write(self) -> None:
+    def _record_path(self, option_id: str) -> Path:
+        return self.records / self.policy_path(option_id).with_suffix(".json").name
+
+    def _write(self, changed: str | None = None) -> None:
+        """Rewrite the manifest, and the record of option ``changed`` (removed if it is no
+        longer in the library)."""
+        setting = _jsonable(self.setting)
+        if changed is not None:
+            record = self._record_path(changed)
+            if changed in self._entries:
+                entry = _jsonable(asdict(self._entries[changed]))
+                text = json.dumps({"setting": setting, "entry": entry}, allow_nan=True)
+                atomic_write_text(record, text)
+            else:
+                record.unlink(missing_ok=True)
         payload = {
             "format": FORMAT,
             "version": VERSION,
-            "setting": _jsonable(self.setting),
+            "setting": setting,
             "options": {k: _jsonable(asdict(v)) for k, v in sorted(self._entries.items())},
         }
-        _atomic_write_text(self.manifest_path, json.dumps(payload, indent=1, allow_nan=True))
+        atomic_write_text(self.manifest_path, json.dumps(payload, indent=1, allow_nan=True))
 
 
 def _jsonable(value: Any) -> Any:

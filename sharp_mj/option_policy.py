@@ -22,6 +22,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.learning_profile import SETTLE_CRITIC_STEPS, LearningProfile
 from sharp_mj.option_evaluation import Evaluation, Evaluator, evaluate
@@ -134,7 +135,7 @@ def learn_option(
             its deferral): it is not evaluated again, and learning goes on as if it had been.
     """
     if start_evaluation is not None and (initial_model is None or alternatives):
-        raise ValueError("start_evaluation is the evaluation of a single initial_model")
+        raise ArgumentError("start_evaluation is the evaluation of a single initial_model")
     torch.manual_seed(seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)

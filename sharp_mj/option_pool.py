@@ -21,7 +21,7 @@ import gymnasium
 import numpy as np
 
 from sharp_mj.arm_options import ARM_RADIUS
-from sharp_mj.exceptions import SharpError
+from sharp_mj.exceptions import ArgumentError, SharpError
 from sharp_mj.option_guide import Guide
 from sharp_mj.option_policy import Evaluation, evaluate
 from sharp_mj.option_task import make_option_environment
@@ -58,11 +58,11 @@ class OptionMixture(gymnasium.Env):
         self, specs: Sequence[OptionSpec], *, seed: int, weights: Sequence[float] | None = None
     ) -> None:
         if not specs:
-            raise ValueError("an option mixture needs at least one option")
+            raise ArgumentError("an option mixture needs at least one option")
         self._specs = tuple(specs)
         p = np.ones(len(specs)) if weights is None else np.asarray(weights, dtype=float)
         if p.shape != (len(specs),) or not np.all(p >= 0) or p.sum() <= 0:
-            raise ValueError("weights must be one non-negative number per option, not all 0")
+            raise ArgumentError("weights must be one non-negative number per option, not all 0")
         self._p = p / p.sum()
         self._envs: dict[int, gymnasium.Env] = {}
         self._rng = np.random.default_rng(seed)

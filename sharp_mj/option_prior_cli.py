@@ -40,6 +40,7 @@ def register(subparsers: Any) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from sharp_mj.exceptions import SharpError
+    from sharp_mj.files import writable_file, writable_folder
     from sharp_mj.option_prior import PriorSettings, prior_path, train_option_prior
 
     for name in ("train_maps", "held_out_maps", "steps", "eval_every"):
@@ -53,7 +54,8 @@ def _train(args: argparse.Namespace) -> int:
         eval_every=args.eval_every,
         seed=args.seed,
     )
-    out = args.out or prior_path(args.robot)
+    out = writable_file(Path(args.out or prior_path(args.robot)), "option prior")
+    writable_folder(args.data / args.robot, "training data")
     card = train_option_prior(settings, out=out, data_dir=args.data / args.robot)
     print(
         f"wrote {out}: held-out success {card['best']['success_rate']:.0%} "

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from sharp_mj.arm_observation import arm_local_observation
 from sharp_mj.arm_options import ARM_RESIDUAL_SCALE, sample_arm_start
 from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.exceptions import ArgumentError, UnknownNameError
 from sharp_mj.guide_follower import guide_follower_action
 from sharp_mj.handover_test import HandoverTest
 from sharp_mj.local_observation import (
@@ -84,7 +84,7 @@ def policy_observation(
         return arm_local_observation(robot, abstraction, reward, q, follower)  # type: ignore[arg-type]
     occupancy = getattr(abstraction, "occupancy", None)
     if robot.kind != "planar" or occupancy is None:
-        raise ValueError(
+        raise ArgumentError(
             f"the local option observation needs a planar robot on a map or an arm on a "
             f"workspace abstraction, not {robot.name!r} on {type(abstraction).__name__}"
         )
@@ -182,16 +182,16 @@ class OptionTask(ReachTask):
         if observation not in OBSERVATIONS:
             raise UnknownNameError("option observation", observation, OBSERVATIONS)
         if not 0.0 <= arrival_share <= 1.0:
-            raise ValueError(f"arrival_share must lie in [0, 1], got {arrival_share}")
+            raise ArgumentError(f"arrival_share must lie in [0, 1], got {arrival_share}")
         if arrival_share > 0.0 and not arrivals:
-            raise ValueError("arrival_share > 0 needs arrival states")
+            raise ArgumentError("arrival_share > 0 needs arrival states")
         option = reward.option
         robot = checker.world.robot
         centre = np.asarray(option.termination.center, dtype=float)
         configurations = reward.guide.configurations
         arm = robot.kind == "arm"
         if arm and configurations is None:
-            raise ValueError(f"an arm option needs a configuration-space guide ({option.id!r})")
+            raise ArgumentError(f"an arm option needs a configuration-space guide ({option.id!r})")
         configurations = configurations if configurations is not None else np.empty((0, 0))
         start = (
             np.asarray(start_configuration, dtype=float)

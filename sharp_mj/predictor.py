@@ -74,8 +74,9 @@ def read_weights(path: Path, fmt: str, version: int, what: str) -> dict[str, Any
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for truncated or foreign files
+        first = str(exc).strip().split(". ")[0]  # torch's messages run to a page
         raise WeightsError(
-            f"{path}: cannot read the weights ({type(exc).__name__}: {exc})"
+            f"{path}: cannot read the weights ({type(exc).__name__}: {first})"
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         raise WeightsError(f"{path}: not a {what} file")

@@ -45,18 +45,26 @@ def register(subparsers: Any) -> None:
     register_workspace(subparsers)
 
 
+def _check_training(args: argparse.Namespace) -> None:
+    """The training flags in range, before any data is read."""
+    from sharp_mj.validation import check_count, check_number
+
+    for flag in ("epochs", "patience", "base", "depth", "threads"):
+        check_count(f"--{flag}", getattr(args, flag), low=1)
+    check_number("--time-budget", args.time_budget, low=0.0, open_low=True)
+
+
 def _train(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
     from rich.console import Console
 
     from sharp_mj.cr_dataset import RULES, load_split
     from sharp_mj.cr_training import EpochRecord, TrainConfig, train
-    from sharp_mj.exceptions import UnknownNameError, WeightsError
+    from sharp_mj.exceptions import UnknownNameError
 
     if args.rule not in RULES:
         raise UnknownNameError("labelling rule", args.rule, RULES)
-    if args.epochs < 1 or args.patience < 1 or args.time_budget <= 0:
-        raise WeightsError("--epochs and --patience must be >= 1 and --time-budget positive")
+    _check_training(args)
     config = dataclasses.replace(
         TrainConfig(),
         base=args.base,
@@ -132,7 +140,6 @@ def _train_workspace(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
     from rich.console import Console
 
-    from sharp_mj.exceptions import WeightsError
     from sharp_mj.workspace_dataset import load_split
     from sharp_mj.workspace_predictor import (
         EpochRecord,
@@ -140,8 +147,7 @@ def _train_workspace(args: argparse.Namespace) -> int:
         train_workspace_predictor,
     )
 
-    if args.epochs < 1 or args.patience < 1 or args.time_budget <= 0:
-        raise WeightsError("--epochs and --patience must be >= 1 and --time-budget positive")
+    _check_training(args)
     config = dataclasses.replace(
         WorkspaceTrainConfig(),
         base=args.base,

@@ -33,6 +33,7 @@ from sharp_mj.arm_options import (
 )
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.events import NULL_RECORDER, Recorder
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.guide_follower import FOLLOW_LOOKAHEAD, follow_path
 from sharp_mj.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.option_guide import DEFAULT_EPSILON, FALLBACKS
@@ -152,7 +153,7 @@ class RRTReplan:
         self.robot = env.physics.robot
         arm = self.robot.kind == "arm"
         if env.physics.world.scene.occupancy is None and not arm:
-            raise ValueError("RRT-replan handles arms and map-based (navigation) environments")
+            raise ArgumentError("RRT-replan handles arms and map-based (navigation) environments")
         if arm:
             settings = replace(
                 settings, epsilon=ARM_EPSILON, deviation=ARM_DEVIATION, max_step=ARM_GUIDE_STEP

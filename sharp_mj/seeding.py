@@ -16,6 +16,8 @@ from typing import Final, Literal
 
 import numpy as np
 
+from sharp_mj.exceptions import ArgumentError
+
 Stream = Literal["initial_state", "control_noise", "planner", "learning"]
 
 STREAMS: Final[tuple[Stream, ...]] = ("initial_state", "control_noise", "planner", "learning")
@@ -24,9 +26,9 @@ STREAMS: Final[tuple[Stream, ...]] = ("initial_state", "control_noise", "planner
 
 def _check_seed(seed: int) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise TypeError(f"a seed must be an int, got {type(seed).__name__}")
+        raise ArgumentError(f"a seed must be an int, got {type(seed).__name__}")
     if seed < 0:
-        raise ValueError(f"a seed must be non-negative, got {seed}")
+        raise ArgumentError(f"a seed must be non-negative, got {seed}")
     return int(seed)
 
 
@@ -49,7 +51,7 @@ class EpisodeSeeds:
     def sequence(self, stream: Stream) -> np.random.SeedSequence:
         """The seed sequence of one stream of this episode."""
         if stream not in STREAMS:
-            raise ValueError(f"unknown stream {stream!r}; choose one of: {', '.join(STREAMS)}")
+            raise ArgumentError(f"unknown stream {stream!r}; choose one of: {', '.join(STREAMS)}")
         return np.random.SeedSequence(
             self.root_seed, spawn_key=(self.episode, STREAMS.index(stream))
         )

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from sharp_mj.exceptions import TaskError
+from sharp_mj.files import atomic_write_text, writable_file, writable_folder
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -169,6 +170,12 @@ def run(args: argparse.Namespace) -> int:
     env = tasks.load(
         args.robot, args.map if args.map is not None else args.env, task_kwargs=_task_kwargs(args)
     )
+    # Output paths are checked before the solve, whose result must not be lost at its end.
+    writable_folder(args.library, "option library")
+    if args.json is not None:
+        writable_file(args.json, "result")
+    if not args.no_record:
+        writable_folder(args.record_dir, "recordings")
     if not 0.0 <= args.min_success <= 1.0:
         raise TaskError(f"--min-success must lie in [0, 1], got {args.min_success}")
     if args.failure_cost < 0:
@@ -223,10 +230,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_record:
         print(f"recordings: {args.record_dir / run_id}.mcap, .rrd")
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_name(f".{args.json.name}.tmp")
-        tmp.write_text(json.dumps(result.to_json(), indent=1))
-        tmp.replace(args.json)
+        atomic_write_text(args.json, json.dumps(result.to_json(), indent=1))
         print(f"wrote {args.json}")
     return 0 if result.status == "solved" else 1
 

@@ -68,6 +68,7 @@ from sharp_mj.options import (
 )
 from sharp_mj.solve_result import SolveResult, record_executions
 from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.validation import check_choice, check_count, check_number
 from sharp_mj.workspace_abstraction import WorkspaceAbstraction, build_workspace_abstraction
 
 Progress = Callable[[str], None]
@@ -148,6 +149,26 @@ class SolveSettings:
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
+
+    def __post_init__(self) -> None:
+        """Refuse settings out of range (:class:`~sharp_mj.exceptions.ArgumentError`, naming the
+        field); paths given as strings become :class:`~pathlib.Path`."""
+        for name in ("library_dir", "weights", "prior"):
+            value = getattr(self, name)
+            if isinstance(value, str):
+                object.__setattr__(self, name, Path(value))
+        check_choice("options", self.options, ("centroid", "interface"))
+        check_choice("backend", self.backend, ("local", "ray"))
+        profile(self.profile)  # an UnknownNameError listing the profiles
+        for name in ("radius", "budget_s"):
+            check_number(name, getattr(self, name), low=0.0, open_low=True, none=True)
+        check_number("epsilon", self.epsilon, low=0.0, none=True)
+        check_number("min_success", self.min_success, low=0.0, high=1.0)
+        check_number("failure_cost", self.failure_cost, low=0.0)
+        check_count("executions", self.executions, low=0)
+        check_count("seed", self.seed, low=0)
+        check_count("workers", self.workers, low=1)
+        check_count("evaluation_workers", self.evaluation_workers, low=0)
 
 
 class Solver:

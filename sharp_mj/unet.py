@@ -11,6 +11,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from sharp_mj.exceptions import ArgumentError
+
 
 def _conv(dims: int) -> type[nn.Module]:
     return nn.Conv2d if dims == 2 else nn.Conv3d
@@ -48,9 +50,9 @@ class UNet(nn.Module):
     ) -> None:
         super().__init__()
         if dims not in (2, 3):
-            raise ValueError(f"dims must be 2 or 3, got {dims}")
+            raise ArgumentError(f"dims must be 2 or 3, got {dims}")
         if depth < 1 or base < 1 or in_channels < 1:
-            raise ValueError("in_channels, base and depth must be >= 1")
+            raise ArgumentError("in_channels, base and depth must be >= 1")
         self.config = {"in_channels": in_channels, "base": base, "depth": depth, "dims": dims}
         self.dims, self.depth = dims, depth
         widths = [base * 2**k for k in range(depth + 1)]

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import ModelError
+from sharp_mj.exceptions import ArgumentError, ModelError
 from sharp_mj.world import Scene, World
 
 VOXEL_SIZE = 0.05  # [m]
@@ -201,7 +201,7 @@ def reachable_voxels(
         occupied: The scene's occupancy on ``grid`` (computed when not given).
     """
     if samples < 1:
-        raise ValueError(f"samples must be >= 1, got {samples}")
+        raise ArgumentError(f"samples must be >= 1, got {samples}")
     _, positions = end_effector_samples(world, samples, np.random.default_rng(seed))
     if occupied is None:
         occupied = voxelize(world.scene, grid)

@@ -31,9 +31,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from sharp_mj import numerics
-from sharp_mj.abstraction import default_cache_dir, file_sha256
+from sharp_mj.abstraction import default_cache_dir, set_aside
 from sharp_mj.critical_regions import extract_regions, region_centroids
 from sharp_mj.exceptions import ModelError
+from sharp_mj.files import file_sha256
 from sharp_mj.rbvd import border_cells, build_rbvd
 from sharp_mj.robot import Robot
 from sharp_mj.workspace import DEFAULT_GRID, VoxelGrid, reachable_voxels, voxelize
@@ -333,8 +334,8 @@ def build_workspace_abstraction(
     if use_cache and cache_file.is_file():
         try:
             return WorkspaceAbstraction.load(cache_file, robot_obj, scene_obj.name)
-        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile):
-            pass  # stale or damaged: rebuild below and overwrite
+        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            set_aside(cache_file, exc)  # and rebuilt below
     predictor = WorkspacePredictor.load(weights_path)
     world = build_world(robot_obj, scene_obj)
     occupied = voxelize(scene_obj, predictor.grid)

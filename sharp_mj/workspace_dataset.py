@@ -40,7 +40,7 @@ from scipy import ndimage
 from sharp_mj.collision import CollisionChecker
 from sharp_mj.cr_dataset import save_sample as save_sample  # the same .npz layout
 from sharp_mj.cr_labels import robust_normaliser
-from sharp_mj.exceptions import MapError, UnknownNameError
+from sharp_mj.exceptions import ArgumentError, MapError, UnknownNameError
 from sharp_mj.workspace import (
     DEFAULT_GRID,
     REACH_SAMPLES,
@@ -239,7 +239,7 @@ def workspace_label(
         min_enclosure: Least enclosure of a critical voxel.
     """
     if n_paths < 1:
-        raise ValueError(f"n_paths must be >= 1, got {n_paths}")
+        raise ArgumentError(f"n_paths must be >= 1, got {n_paths}")
     reachable = np.asarray(reachable, dtype=bool)
     traffic = ndimage.gaussian_filter(np.asarray(counts, dtype=float) / n_paths, TRAFFIC_BLUR)
     traffic /= robust_normaliser(traffic[reachable], sigma=LABEL_SIGMA)
@@ -279,7 +279,7 @@ def opening_label(
             min_fraction: Least fraction of the paths through an opening for it to count.
     """
     if n_paths < 1:
-        raise ValueError(f"n_paths must be >= 1, got {n_paths}")
+        raise ArgumentError(f"n_paths must be >= 1, got {n_paths}")
     centres = grid.centers()
     allowed = np.asarray(reachable, dtype=bool) & ~np.asarray(occupied, dtype=bool)
     label = np.zeros(grid.shape, dtype=bool)

@@ -17,6 +17,7 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
 from numpy.typing import ArrayLike, NDArray
 
+from sharp_mj.exceptions import ArgumentError
 from sharp_mj.robot import Robot, RobotBinding
 from sharp_mj.world import World
 
@@ -150,7 +151,7 @@ class RobotPhysics(dm_mujoco.Physics):
         starts from it has its whole time limit)."""
         values = np.asarray(state, dtype=float)
         if values.shape != self._state.shape:
-            raise ValueError(
+            raise ArgumentError(
                 f"a state of this model has {self._state.size} values, got shape {values.shape}"
             )
         mujoco.mj_setState(self.model.ptr, self.data.ptr, values, _STATE)

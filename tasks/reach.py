@@ -20,10 +20,11 @@ from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
 
 from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import InvalidActionError, TaskError
+from sharp_mj.exceptions import ArgumentError, InvalidActionError, TaskError
 from sharp_mj.noise import ControlNoise
 from sharp_mj.seeding import EpisodeSeeds
 from sharp_mj.tasks.physics import RobotPhysics
+from sharp_mj.validation import float_array
 
 GOAL_TOLERANCE = 0.25  # [m], Nav2's default xy goal tolerance
 ARM_GOAL_TOLERANCE = 0.05  # [m], end-effector position tolerance for the arm
@@ -158,7 +159,7 @@ class ReachTask(control.Task):
     def reseed(self, seed: int) -> None:
         """Use ``seed`` as the root seed from the next reset on, starting again at episode 0."""
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+            raise ArgumentError(f"seed must be a non-negative int, got {seed!r}")
         self._seed = int(seed)
         self._next_episode = 0
 
@@ -170,7 +171,7 @@ class ReachTask(control.Task):
     def set_next_episode(self, episode: int) -> None:
         """Make the next reset start episode ``episode`` (to re-simulate a recorded episode)."""
         if episode < 0:
-            raise ValueError(f"episode must be >= 0, got {episode}")
+            raise ArgumentError(f"episode must be >= 0, got {episode}")
         self._next_episode = int(episode)
 
     # -- dm_control Task interface ---------------------------------------------------------------
@@ -202,7 +203,9 @@ class ReachTask(control.Task):
         return self._start
 
     def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
-        u = np.asarray(action, dtype=float)
+        u = float_array(
+            action, f"{self._robot.name}: an action", error=InvalidActionError, copy=False
+        )
         if u.shape != (self._robot.dim,):
             raise InvalidActionError(
                 f"{self._robot.name}: an action has shape ({self._robot.dim},) "

@@ -56,9 +56,11 @@ def _check_keys(given: Mapping[str, Any], allowed: Sequence[str], what: str) -> 
 def configuration_from(robot: Robot, values: Sequence[float], what: str) -> np.ndarray:
     """A task's pose as ``robot``'s configuration (a planar robot without yaw drops it)."""
     try:
-        q = np.asarray(values, dtype=float).reshape(-1)
+        q = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
         raise TaskError(f"{what} must be a sequence of numbers, got {values!r}") from None
+    if q.ndim != 1:
+        raise TaskError(f"{what} must be a flat sequence of numbers, got shape {q.shape}")
     if robot.kind == "planar" and q.size in (2, 3):
         if robot.dim == 2:
             q = q[:2]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -82,13 +83,51 @@ def test_a_damaged_policy_is_detected_and_relearned(tmp_path: Path) -> None:
     assert any("missing" in p for p in again.problems)
 
 
-def test_an_unreadable_manifest_starts_empty_with_a_warning(tmp_path: Path) -> None:
+def test_a_manifest_cut_in_half_is_kept_aside_and_the_library_rebuilt(tmp_path: Path) -> None:
     library = OptionLibrary(tmp_path / "lib", SETTING)
     library.add(_learned(library, "c0-1"))
-    library.manifest_path.write_text('{"format": "sharp-mj-option-lib')  # cut short
-    with pytest.warns(UserWarning, match="unreadable manifest"):
+    library.add(_learned(library, "c1-2", b"another policy"))
+    library.add(LibraryEntry("c2-3", "infeasible"))
+    text = library.manifest_path.read_text()
+    library.manifest_path.write_text(text[: len(text) // 2])  # cut in half
+    with pytest.warns(UserWarning, match="damaged manifest") as caught:
+        again = OptionLibrary(tmp_path / "lib", SETTING)
+    assert len(caught) == 1 and "\n" not in str(caught[0].message)  # one line
+    assert set(again) == {"c0-1", "c1-2", "c2-3"}  # every record checked out
+    assert again["c0-1"].cost == 12.0 and again["c2-3"].status == "infeasible"
+    aside = tmp_path / "lib" / "manifest.json.damaged"
+    assert aside.read_text() == text[: len(text) // 2]  # kept as it was, not deleted
+    assert not OptionLibrary(tmp_path / "lib", SETTING).problems  # the manifest is whole again
+
+
+def test_a_rebuilt_library_drops_what_does_not_check_out(tmp_path: Path) -> None:
+    library = OptionLibrary(tmp_path / "lib", SETTING)
+    library.add(_learned(library, "c0-1"))
+    library.add(_learned(library, "c1-2"))
+    library.discard("c1-2")  # discarded: its record goes too
+    library.policy_path("c0-1").write_bytes(b"changed")
+    library.manifest_path.write_bytes(b"\x00\xff not json")
+    with pytest.warns(UserWarning, match="damaged manifest"):
         again = OptionLibrary(tmp_path / "lib", SETTING)
     assert len(again) == 0
+    assert any("sha256" in p for p in again.problems)
+    with pytest.warns(UserWarning, match="kept as manifest.json.damaged-2"):
+        (tmp_path / "lib" / "manifest.json").write_text("[")
+        OptionLibrary(tmp_path / "lib", SETTING)
+
+
+def test_a_file_or_folder_in_the_wrong_place_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(LibraryError, match="not a folder"):
+        OptionLibrary(tmp_path / "file", SETTING)
+    (tmp_path / "lib" / "manifest.json").mkdir(parents=True)
+    with pytest.raises(LibraryError, match="a folder where the manifest"):
+        OptionLibrary(tmp_path / "lib", SETTING)
+    (tmp_path / "lib2").mkdir()
+    manifest = {"format": "sharp-mj-option-library", "setting": SETTING, "options": [1]}
+    (tmp_path / "lib2" / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(LibraryError, match="'options' is not a mapping"):
+        OptionLibrary(tmp_path / "lib2", SETTING)
 
 
 def test_a_library_of_another_setting_is_refused(tmp_path: Path) -> None:
