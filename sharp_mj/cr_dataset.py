@@ -34,7 +34,11 @@ from sharp_mj.predictor import PREDICTOR_RESOLUTION, input_features, resample, s
 
 CLEARANCE = 0.4  # [m], least clearance of a path point (Husky half-width plus margin)
 PLANNER = "rrt_connect"
-PLAN_TIME_LIMIT = 2.0  # [s] per query
+PLAN_CHECKS = (
+    1_000_000  # validity checks per query (about 1.5 s of the grid lookup on the development CPU):
+)
+# a query that finds nothing within them fails alike on every machine, so the sample is the same
+PLAN_TIME_LIMIT = 20.0  # [s] per query, a backstop for a slow machine
 MIN_PAIR_DISTANCE = 2.0  # [m], least straight-line distance between a start and its goal
 SPLIT_SEEDS = {"train": 0, "val": 1, "test": 2}
 SPLITS = (*SPLIT_SEEDS, "buildings")
@@ -154,6 +158,7 @@ def plan_pairs(
     seed: int,
     planner: str = PLANNER,
     time_limit_s: float = PLAN_TIME_LIMIT,
+    max_checks: int = PLAN_CHECKS,
 ) -> tuple[list[NDArray[np.float64]], dict[str, float]]:
     """Plan every pair on the grid ``valid`` (origin ``(0, 0)``); returns solved paths and stats."""
     from sharp_mj.ompl_adapter import PlanningSpace, plan_path
@@ -170,7 +175,7 @@ def plan_pairs(
     for (start, goal), s in zip(pairs, seeds, strict=True):
         result = plan_path(
             space, is_valid, start, goal, planner=planner, seed=int(s) % (2**31),
-            time_limit_s=time_limit_s, validity_resolution=resolution / 2,
+            time_limit_s=time_limit_s, max_checks=max_checks, validity_resolution=resolution / 2,
             max_step=resolution / 2,
         )  # fmt: skip
         if result.solved:

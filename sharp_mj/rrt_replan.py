@@ -54,7 +54,10 @@ class ReplanSettings:
 
     Attributes:
         planner: OMPL planner name (see :data:`sharp_mj.ompl_adapter.PLANNERS`).
-        plan_time_s: Time limit of one planning query [s].
+        plan_checks: Validity checks of one planning query: a query that finds nothing within
+            them fails alike on every machine and under any load (300,000 are about 5 s on the
+            development CPU).
+        plan_time_s: Time limit of one planning query [s], a backstop for a slow machine.
         epsilon: Obstacle inflation of the plans [m].
         deviation: Distance from the plan [m] beyond which the robot replans. For an arm the
             epsilon, deviation (in step bounds, see :func:`distance_to_path`) and waypoint
@@ -65,7 +68,8 @@ class ReplanSettings:
     """
 
     planner: str = "rrt"
-    plan_time_s: float = 5.0
+    plan_checks: int = 300_000
+    plan_time_s: float = 50.0
     epsilon: float = DEFAULT_EPSILON
     deviation: float = 0.5
     stall_steps: int = 40
@@ -191,6 +195,7 @@ class RRTReplan:
                 goal,
                 planner=self.settings.planner,
                 time_limit_s=limit,
+                max_checks=self.settings.plan_checks,
                 seed=derive_seed(self.seed, f"rrt:{self.plans}"),
                 max_step=self.settings.max_step,
                 validity_resolution=VALIDITY_RESOLUTION if self.robot.kind == "arm" else None,

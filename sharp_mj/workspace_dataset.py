@@ -60,7 +60,9 @@ LABEL_RULES = ("openings", "traffic")
 FORMAT = "sharp-mj-workspace-sample"
 VERSION = 1
 MIN_PAIR_DISTANCE = 0.5  # [m] between the end effectors of a start and its goal
-PLAN_TIME_LIMIT = 2.0  # [s] per query
+PLAN_CHECKS = 100_000  # validity checks per query (about 2 s of MuJoCo collision checks on the development CPU):
+# a query that finds nothing within them fails alike on every machine, so the sample is the same
+PLAN_TIME_LIMIT = 20.0  # [s] per query, a backstop for a slow machine
 PATH_STEP = 0.02  # [rad] / [m], densification of a plan before its end effector is binned
 LABEL_THRESHOLD = 0.2  # of the robust maximum of the blurred pass-through frequency
 LABEL_ENCLOSURE = 0.3
@@ -154,6 +156,7 @@ def make_workspace_sample(
     openings: Sequence[Opening] = (),
     grid: VoxelGrid = DEFAULT_GRID,
     time_limit_s: float = PLAN_TIME_LIMIT,
+    max_checks: int = PLAN_CHECKS,
 ) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
     """Plan ``n_pairs`` queries in ``world`` and return the sample's arrays and metadata."""
     from sharp_mj.ompl_adapter import PlanningSpace, plan_path
@@ -180,7 +183,7 @@ def make_workspace_sample(
     for (a, b), s in zip(pairs, seeds, strict=True):
         result = plan_path(
             space, checker.is_free, qs[a], qs[b], seed=int(s) % (2**31),
-            time_limit_s=time_limit_s, validity_resolution=0.01,
+            time_limit_s=time_limit_s, max_checks=max_checks, validity_resolution=0.01,
         )  # fmt: skip
         if not result.solved:
             failed += 1
