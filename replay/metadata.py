@@ -131,6 +131,7 @@ def metadata_for(env: SharpEnvironment, **extra: Any) -> dict[str, Any]:
             "step_limit": env.step_limit if np.isfinite(env.step_limit) else None,
         },
         "code": code_version(),
+        "numerics": sharp_mj.numerics.current().as_dict(),
         "mjcf_sha256": world_digest(world),
         "robot_mjcf_sha256": robot_file,
         "scene_sha256": world.scene.sha256(),

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.events import NULL_RECORDER, Recorder
+from sharp_mj.numerics import current as numerics_profile
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -49,6 +50,9 @@ class SolveResult:
     # With evaluation workers: the evaluation episodes of options and handovers run here and on
     # the workers (executions of the composed policy not included).
     evaluation_episodes: dict[str, int] = field(default_factory=dict)
+    # The floating-point profile the result was computed with: where it is reproducible
+    # (sharp_mj.numerics, docs/reproducibility.md).
+    numerics: dict[str, Any] = field(default_factory=lambda: numerics_profile().as_dict())
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
