@@ -1,6 +1,6 @@
 """Recording and replay of sharp-mj runs: Rerun (``.rrd``) and MCAP sinks, and the replay tools.
 
-Algorithms emit :mod:`sharp_mj.events` to a recorder and never import this package's writers;
+Algorithms emit :mod:`sharp_mj.core.events` to a recorder and never import this package's writers;
 executors open one file pair per run::
 
     from sharp_mj.replay import record_environment

@@ -12,7 +12,7 @@ import json
 from collections import Counter
 from typing import Any
 
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.core.exceptions import RecordingError
 
 
 def describe(rec: Any) -> str:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     EpisodeEnded,
     EpisodeStarted,
     GuideComputed,
@@ -22,8 +22,8 @@ from sharp_mj.events import (
     RunEnded,
     StepTaken,
 )
-from sharp_mj.exceptions import RecordingError
-from sharp_mj.seeding import EpisodeSeeds
+from sharp_mj.core.exceptions import RecordingError
+from sharp_mj.core.seeding import EpisodeSeeds
 
 _NUMBERS = {"type": "array", "items": {"type": "number"}}
 _OPTION = {"type": ["string", "null"]}

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.exceptions import RecordingError, SharpError
+from sharp_mj.core.exceptions import RecordingError, SharpError
 from sharp_mj.replay.blueprint import make_blueprint
 from sharp_mj.replay.model import SceneModel
 from sharp_mj.replay.reader import Recording, read_recording

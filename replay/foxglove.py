@@ -2,7 +2,7 @@
 
 These topics exist so that Foxglove shows a run without custom code; the canonical data lives on
 the JSON topics. Grids store row 0 at the grid origin (the bottom of the map), as
-:class:`~sharp_mj.maps.OccupancyMap` does.
+:class:`~sharp_mj.core.maps.OccupancyMap` does.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from numpy.typing import NDArray
 
-from sharp_mj.exceptions import ArgumentError, RecordingError
+from sharp_mj.core.exceptions import ArgumentError, RecordingError
 from sharp_mj.replay.model import Shapes
 from sharp_mj.replay.paths import FRAME
 

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.core.exceptions import RecordingError
 from sharp_mj.replay.convert import scene_model
 from sharp_mj.replay.model import SceneModel
 from sharp_mj.replay.reader import EpisodeRecord, Recording, read_recording

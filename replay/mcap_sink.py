@@ -32,8 +32,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
-import sharp_mj
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     AbstractionDescribed,
     EpisodeEnded,
     EpisodeStarted,
@@ -47,7 +46,8 @@ from sharp_mj.events import (
     SceneDescribed,
     StepTaken,
 )
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.core.exceptions import RecordingError
+from sharp_mj.core.version import __version__
 from sharp_mj.replay import codec, foxglove
 from sharp_mj.replay.metadata import flat_metadata, sha256_text
 from sharp_mj.replay.model import SceneModel
@@ -110,7 +110,7 @@ class McapSink(EventSink):
         except OSError as exc:
             raise RecordingError(f"cannot create {self.path}: {exc.strerror}") from None
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
-        self._writer.start(profile="", library=f"sharp-mj {sharp_mj.__version__}")
+        self._writer.start(profile="", library=f"sharp-mj {__version__}")
         self._channels = self._register()
         self._finalize_chunk: Callable[[], None] | None = getattr(
             self._writer, "_Writer__finalize_chunk", None

@@ -19,10 +19,12 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-import sharp_mj
-from sharp_mj.noise import ControlNoise
-from sharp_mj.seeding import EpisodeSeeds
-from sharp_mj.world import World
+from sharp_mj.core import numerics
+from sharp_mj.core.exceptions import ModelError
+from sharp_mj.core.noise import ControlNoise
+from sharp_mj.core.seeding import EpisodeSeeds
+from sharp_mj.core.version import __version__
+from sharp_mj.core.world import World
 
 if TYPE_CHECKING:
     from sharp_mj.tasks import SharpEnvironment
@@ -43,7 +45,7 @@ def world_digest(world: World) -> str:
 @functools.cache
 def git_describe() -> str | None:
     """``git describe --always --dirty --tags`` of the source tree, if it is a git checkout."""
-    here = Path(sharp_mj.__file__).resolve().parent.parent
+    here = Path(__file__).resolve().parents[1]  # the checkout (replay/ is at its top)
     try:
         out = subprocess.run(
             ["git", "describe", "--always", "--dirty", "--tags"],
@@ -63,7 +65,7 @@ def git_describe() -> str | None:
 def code_version() -> dict[str, Any]:
     """Versions of the code that produced a recording."""
     return {
-        "sharp_mj": sharp_mj.__version__,
+        "sharp_mj": __version__,
         "git": git_describe(),
         "mujoco": mujoco.__version__,
         "numpy": np.__version__,
@@ -102,7 +104,7 @@ def metadata_for(env: SharpEnvironment, **extra: Any) -> dict[str, Any]:
     description = dict(env.description)
     try:
         robot_file = hashlib.sha256(robot.xml_path().read_bytes()).hexdigest()
-    except (OSError, sharp_mj.ModelError):
+    except (OSError, ModelError):
         robot_file = None
     meta: dict[str, Any] = {
         "format": FORMAT,
@@ -131,7 +133,7 @@ def metadata_for(env: SharpEnvironment, **extra: Any) -> dict[str, Any]:
             "step_limit": env.step_limit if np.isfinite(env.step_limit) else None,
         },
         "code": code_version(),
-        "numerics": sharp_mj.numerics.current().as_dict(),
+        "numerics": numerics.current().as_dict(),
         "mjcf_sha256": world_digest(world),
         "robot_mjcf_sha256": robot_file,
         "scene_sha256": world.scene.sha256(),

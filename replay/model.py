@@ -2,7 +2,7 @@
 
 Sinks receive only ``qpos`` per step; :class:`SceneModel` turns it into body poses with
 ``mj_kinematics`` on a private ``MjData`` (about a microsecond per step), so the same code serves
-the live sinks (built from a :class:`~sharp_mj.world.World`) and the replay tools (built from the
+the live sinks (built from a :class:`~sharp_mj.core.world.World`) and the replay tools (built from the
 MJCF stored in a recording). Planar robots track their base body only; arms track every robot body
 (the Fetch arm's links).
 """
@@ -15,9 +15,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.maps import OccupancyMap
-from sharp_mj.robot import Robot, RobotBinding
-from sharp_mj.world import OBSTACLE_PREFIX, World
+from sharp_mj.core.maps import OccupancyMap
+from sharp_mj.core.robot import Robot, RobotBinding
+from sharp_mj.core.world import OBSTACLE_PREFIX, World
 
 _GEOM = mujoco.mjtGeom
 

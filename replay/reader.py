@@ -3,7 +3,7 @@
 :func:`read_recording` streams the file with a non-seeking reader, so a file whose writer was
 killed (no footer, a half-written chunk at the end) still yields every record before the damage;
 :attr:`Recording.complete` and :attr:`Recording.problem` say what was wrong. A file that is not
-MCAP at all, or holds no sharp-mj run, raises :class:`~sharp_mj.exceptions.RecordingError`.
+MCAP at all, or holds no sharp-mj run, raises :class:`~sharp_mj.core.exceptions.RecordingError`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from mcap.exceptions import EndOfFile
 from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     AbstractionDescribed,
     EpisodeEnded,
     EpisodeStarted,
@@ -30,8 +30,8 @@ from sharp_mj.events import (
     RunStarted,
     StepTaken,
 )
-from sharp_mj.exceptions import RecordingError
-from sharp_mj.maps import OccupancyMap
+from sharp_mj.core.exceptions import RecordingError
+from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.replay import codec, foxglove
 from sharp_mj.replay.paths import METADATA_NAME, WORLD_XML, Topics
 

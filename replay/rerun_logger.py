@@ -19,8 +19,8 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
-from sharp_mj.events import AbstractionDescribed, PlanComputed
-from sharp_mj.maps import OccupancyMap
+from sharp_mj.core.events import AbstractionDescribed, PlanComputed
+from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.replay.model import SceneModel, Shapes
 from sharp_mj.replay.paths import PATHS, EntityPaths
 from sharp_mj.replay.reader import EpisodeRecord

@@ -16,7 +16,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     AbstractionDescribed,
     EpisodeEnded,
     EpisodeStarted,
@@ -30,7 +30,7 @@ from sharp_mj.events import (
     SceneDescribed,
     StepTaken,
 )
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.core.exceptions import RecordingError
 from sharp_mj.replay.blueprint import make_blueprint
 from sharp_mj.replay.model import SceneModel
 from sharp_mj.replay.paths import APPLICATION_ID

@@ -25,7 +25,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     EpisodeKind,
     Event,
     EventSink,
@@ -34,8 +34,8 @@ from sharp_mj.events import (
     RunStarted,
     SceneDescribed,
 )
-from sharp_mj.exceptions import RecordingError
-from sharp_mj.world import World
+from sharp_mj.core.exceptions import RecordingError
+from sharp_mj.core.world import World
 
 if TYPE_CHECKING:
     from sharp_mj.tasks import SharpEnvironment
@@ -51,7 +51,7 @@ def new_run_id(prefix: str = "run") -> str:
 
 
 class RunRecorder(Recorder):
-    """A :class:`~sharp_mj.events.Recorder` for one run that always finishes its files.
+    """A :class:`~sharp_mj.core.events.Recorder` for one run that always finishes its files.
 
     Args:
         sinks: The run's sinks.

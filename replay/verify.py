@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.exceptions import RecordingError, SharpError
-from sharp_mj.maps import save_map
+from sharp_mj.core.exceptions import RecordingError, SharpError
+from sharp_mj.core.maps import save_map
 from sharp_mj.replay.metadata import world_digest
 from sharp_mj.replay.reader import EpisodeRecord, Recording, read_recording
 

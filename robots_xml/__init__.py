@@ -1,7 +1,7 @@
 """MJCF robot models and the modules that name their parts.
 
 Each robot is one MJCF file (primitive geometry only) next to one Python module defining its
-:class:`~sharp_mj.robot.Robot` subclass. The built-in robots are imported on first use; add a robot
+:class:`~sharp_mj.core.robot.Robot` subclass. The built-in robots are imported on first use; add a robot
 of your own with :func:`register_robot` (or through the ``sharp_mj.plugins`` entry-point group).
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import importlib
 
-from sharp_mj.exceptions import DuplicateNameError, UnknownNameError
-from sharp_mj.robot import Robot
+from sharp_mj.core.exceptions import DuplicateNameError, UnknownNameError
+from sharp_mj.core.robot import Robot
 
 _BUILTIN: dict[str, tuple[str, str]] = {
     "point": ("sharp_mj.robots_xml.point", "Point"),

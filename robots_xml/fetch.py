@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.exceptions import ModelError
-from sharp_mj.robot import Dof, Footprint, Robot, RobotBinding, RobotKind
+from sharp_mj.core.exceptions import ModelError
+from sharp_mj.core.robot import Dof, Footprint, Robot, RobotBinding, RobotKind
 
 JOINTS = (
     "torso_lift",

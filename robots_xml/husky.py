@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.robot import Dof, Footprint, Robot, RobotKind
+from sharp_mj.core.robot import Dof, Footprint, Robot, RobotKind
 from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs, wrap_angle
 
 ROOT_JOINT = "husky_root"

@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.robot import Dof, Footprint, Robot, RobotKind
+from sharp_mj.core.robot import Dof, Footprint, Robot, RobotKind
 from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs
 
 ROOT_JOINT = "limo_root"

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.robot import Dof, Footprint, Robot, RobotBinding, RobotKind
+from sharp_mj.core.robot import Dof, Footprint, Robot, RobotBinding, RobotKind
 
 JOINTS = ("x", "y")
 ACTUATORS = ("vx", "vy")

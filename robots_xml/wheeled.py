@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.exceptions import ModelError
-from sharp_mj.robot import Dof, Robot, RobotBinding
+from sharp_mj.core.exceptions import ModelError
+from sharp_mj.core.robot import Dof, Robot, RobotBinding
 
 
 def planar_dofs(step_xy: float, step_yaw: float) -> tuple[Dof, Dof, Dof]:

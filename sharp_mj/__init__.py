@@ -1,11 +1,11 @@
 """sharp-mj: SHARP, a hierarchical planner for robot motion planning under uncertainty, on MuJoCo."""
 
-from sharp_mj import numerics
+from sharp_mj.core import numerics
 
 numerics.apply()  # before numpy, scipy and torch are loaded: their kernels are chosen then
 
 from sharp_mj import _gl  # noqa: E402, F401  (must run before mujoco / dm_control are imported)
-from sharp_mj.exceptions import (  # noqa: E402
+from sharp_mj.core.exceptions import (  # noqa: E402
     DuplicateNameError,
     InvalidActionError,
     LibraryError,
@@ -18,8 +18,8 @@ from sharp_mj.exceptions import (  # noqa: E402
     UnknownNameError,
     WeightsError,
 )
-from sharp_mj.maps import OccupancyMap, load_map, save_map  # noqa: E402
-from sharp_mj.seeding import STREAMS, EpisodeSeeds  # noqa: E402
+from sharp_mj.core.maps import OccupancyMap, load_map, save_map  # noqa: E402
+from sharp_mj.core.seeding import STREAMS, EpisodeSeeds  # noqa: E402
 
 __version__ = "0.1.0"
 

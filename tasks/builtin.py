@@ -7,10 +7,10 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from sharp_mj.exceptions import MapError
-from sharp_mj.maps import load_map
+from sharp_mj.core.exceptions import MapError
+from sharp_mj.core.maps import load_map
+from sharp_mj.core.world import Scene, scene_from_map
 from sharp_mj.tasks.registry import EnvironmentSpec, TaskDefinition
-from sharp_mj.world import Scene, scene_from_map
 
 PLANAR_ROBOTS = ("point", "husky", "limo")
 ARM_ROBOTS = ("fetch",)
@@ -41,7 +41,7 @@ def navigation_tasks(json_path: Path) -> tuple[TaskDefinition, ...]:
 
 
 def manipulation_tasks(name: str) -> tuple[TaskDefinition, ...]:
-    from sharp_mj import scenes
+    from sharp_mj.environments import scenes
 
     return tuple(
         TaskDefinition(start=tuple(t.start), goal=tuple(t.goal), goal_position=tuple(t.goal_ee))
@@ -50,7 +50,7 @@ def manipulation_tasks(name: str) -> tuple[TaskDefinition, ...]:
 
 
 def manipulation_scene(name: str) -> Scene:
-    from sharp_mj import scenes
+    from sharp_mj.environments import scenes
 
     return scenes.scene(name)
 

@@ -1,6 +1,6 @@
 """The dm_control ``Environment`` of sharp-mj: episode status, step count, and event emission.
 
-Every rollout can be recorded: give the environment a :class:`~sharp_mj.events.Recorder` and it
+Every rollout can be recorded: give the environment a :class:`~sharp_mj.core.events.Recorder` and it
 emits ``EpisodeStarted`` / ``StepTaken`` / ``EpisodeEnded`` events for the episodes the recorder
 wants. The environment never writes files itself; sinks do.
 """
@@ -14,7 +14,7 @@ import dm_env
 import numpy as np
 from dm_control.rl import control
 
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     NULL_RECORDER,
     EpisodeEnded,
     EpisodeKind,

@@ -17,9 +17,9 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.exceptions import ArgumentError
-from sharp_mj.robot import Robot, RobotBinding
-from sharp_mj.world import World
+from sharp_mj.core.exceptions import ArgumentError
+from sharp_mj.core.robot import Robot, RobotBinding
+from sharp_mj.core.world import World
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _WARNINGS = tuple(w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING")

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from importlib import metadata
 
-from sharp_mj.exceptions import SharpError
+from sharp_mj.core.exceptions import SharpError
 
 GROUP = "sharp_mj.plugins"
 _loaded = False

@@ -4,7 +4,7 @@ The task follows dm_control's split: it holds no simulation state, only the task
 noise model and the random streams, and asks :class:`~sharp_mj.tasks.physics.RobotPhysics` every
 geometric question. An action is the intended change ``u`` of each configuration DOF (paper
 Sec. 2); :meth:`ReachTask.before_step` clips it to the robot's step bounds, perturbs the target
-``x + u`` with the task's :class:`~sharp_mj.noise.ControlNoise`, and hands the result to the
+``x + u`` with the task's :class:`~sharp_mj.core.noise.ControlNoise`, and hands the result to the
 default controller.
 """
 
@@ -19,12 +19,12 @@ from dm_control.rl import control
 from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import ArgumentError, InvalidActionError, TaskError
-from sharp_mj.noise import ControlNoise
-from sharp_mj.seeding import EpisodeSeeds
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import ArgumentError, InvalidActionError, TaskError
+from sharp_mj.core.noise import ControlNoise
+from sharp_mj.core.seeding import EpisodeSeeds
+from sharp_mj.core.validation import float_array
 from sharp_mj.tasks.physics import RobotPhysics
-from sharp_mj.validation import float_array
 
 GOAL_TOLERANCE = 0.25  # [m], Nav2's default xy goal tolerance
 ARM_GOAL_TOLERANCE = 0.05  # [m], end-effector position tolerance for the arm

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from sharp_mj.exceptions import DuplicateNameError, UnknownNameError
-from sharp_mj.world import Scene
+from sharp_mj.core.exceptions import DuplicateNameError, UnknownNameError
+from sharp_mj.core.world import Scene
 
 EnvironmentKind = Literal["navigation", "manipulation"]
 

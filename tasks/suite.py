@@ -10,10 +10,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import TaskError
-from sharp_mj.noise import ControlNoise, noise_model
-from sharp_mj.robot import Robot
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import TaskError
+from sharp_mj.core.noise import ControlNoise, noise_model
+from sharp_mj.core.robot import Robot
+from sharp_mj.core.world import World, build_world
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.physics import RobotPhysics
@@ -26,7 +27,6 @@ from sharp_mj.tasks.reach import (
     validate_configuration,
 )
 from sharp_mj.tasks.registry import EnvironmentSpec, TaskDefinition
-from sharp_mj.world import World, build_world
 
 TASK_KWARGS = (
     "task_id",
@@ -196,8 +196,8 @@ def _jsonable(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 def user_map_environment(path: Path, robots: Sequence[str]) -> EnvironmentSpec:
     """An environment for a user's own ROS map file (tasks come from ``task_kwargs``)."""
-    from sharp_mj.maps import load_map
-    from sharp_mj.world import scene_from_map
+    from sharp_mj.core.maps import load_map
+    from sharp_mj.core.world import scene_from_map
 
     occ = load_map(path)  # fail early with a clear message
     scene = scene_from_map(occ)

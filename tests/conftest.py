@@ -2,7 +2,7 @@
 
 Nothing a test reads comes from outside the checkout and the test's own folders: the abstraction
 cache goes to a folder of this session. ``sharp_mj`` is imported before numpy, so that the suite
-runs with the portable floating-point profile (:mod:`sharp_mj.numerics`) on any machine.
+runs with the portable floating-point profile (:mod:`sharp_mj.core.numerics`) on any machine.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from sharp_mj.maps import OccupancyMap, save_map  # noqa: E402
+from sharp_mj.core.maps import OccupancyMap, save_map  # noqa: E402
 
 
 def two_room_grid() -> np.ndarray:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sharp_mj.abstraction import Abstraction, abstract_from_probability
-from sharp_mj.maps import OccupancyMap
+from sharp_mj.abstraction.planar import Abstraction, abstract_from_probability
+from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.robots_xml import get_robot
 
 

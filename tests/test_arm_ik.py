@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from sharp_mj import scenes
-from sharp_mj.arm_ik import (
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import IKError, ModelError, SharpError
+from sharp_mj.core.world import Scene, World, build_world
+from sharp_mj.environments import scenes
+from sharp_mj.motion.arm_ik import (
     ORIENTATION_TOLERANCE,
     POSITION_TOLERANCE,
     ArmIK,
@@ -18,11 +21,8 @@ from sharp_mj.arm_ik import (
     inverse_kinematics,
     rotation_angle,
 )
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import IKError, ModelError, SharpError
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch, FetchBinding
-from sharp_mj.world import Scene, World, build_world
 
 EMPTY = Scene("empty", (), scenes.BOUNDS, enclose=False)
 ALL_TASKS = [(name, i) for name in scenes.scene_names() for i in range(len(scenes.TASKS[name]))]

@@ -10,26 +10,26 @@ import mujoco
 import numpy as np
 import pytest
 
-from sharp_mj.arm_observation import (
+from sharp_mj.abstraction.workspace import VoxelGrid
+from sharp_mj.environments.scenegen import SHOULDER_X, training_seeds
+from sharp_mj.learning.policy import evaluate, learn_option
+from sharp_mj.learning.pool import Follower, option_pool
+from sharp_mj.learning.prior import PRIOR_SCENE_SET
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.arm_guide import ARM_RESIDUAL_SCALE
+from sharp_mj.options.arm_observation import (
     ARM_CLEARANCE_RANGE,
     arm_local_observation,
     arm_observation_size,
     clearance,
 )
-from sharp_mj.arm_options import ARM_RESIDUAL_SCALE
-from sharp_mj.guide_follower import guide_follower_action
-from sharp_mj.learning_profile import profile
-from sharp_mj.option_guide import Guide
-from sharp_mj.option_policy import evaluate, learn_option
-from sharp_mj.option_pool import Follower, option_pool
-from sharp_mj.option_prior import PRIOR_SCENE_SET
-from sharp_mj.option_task import intended_change
-from sharp_mj.options import Option, Region
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.options.endpoints import Option, Region
+from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.guide import Guide
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import intended_change
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.robots_xml.fetch import NOMINAL_Q
-from sharp_mj.scenegen import SHOULDER_X, training_seeds
-from sharp_mj.workspace import VoxelGrid
 
 ROBOT = get_robot("fetch")
 PAN = ROBOT.dof_names.index("shoulder_pan")

@@ -9,12 +9,17 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.cli import main
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.flat_sac import GOAL_REWARD, STEP_REWARD, goal_observation, make_goal_environment
-from sharp_mj.methods import solve
-from sharp_mj.rrt_replan import RRTReplan
-from sharp_mj.solver import SolveSettings
+from sharp_mj.baselines.flat_sac import (
+    GOAL_REWARD,
+    STEP_REWARD,
+    goal_observation,
+    make_goal_environment,
+)
+from sharp_mj.baselines.methods import solve
+from sharp_mj.baselines.rrt_replan import RRTReplan
+from sharp_mj.cli.main import main
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.planning.solver import SolveSettings
 from sharp_mj.tasks.reach import Status
 
 

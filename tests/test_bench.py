@@ -9,7 +9,7 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-from sharp_mj.bench import (
+from sharp_mj.bench.harness import (
     BenchError,
     append_result,
     bench_profile,
@@ -18,9 +18,9 @@ from sharp_mj.bench import (
     read_results,
     run_bench,
 )
-from sharp_mj.bench_report import markdown_table, summary_rows, write_report
-from sharp_mj.cli import main
-from sharp_mj.exceptions import UnknownNameError
+from sharp_mj.bench.report import markdown_table, summary_rows, write_report
+from sharp_mj.cli.main import main
+from sharp_mj.core.exceptions import UnknownNameError
 
 QUICK = bench_profile("quick")
 

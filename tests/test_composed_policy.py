@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.composed_policy import ComposedPolicy, Stage, execute
-from sharp_mj.guide_follower import guide_follower_action
-from sharp_mj.maps import save_map
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.options import centroid_options, final_option, initial_option
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.core.maps import save_map
+from sharp_mj.options.endpoints import centroid_options, final_option, initial_option
+from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 
@@ -112,8 +112,8 @@ def test_a_residual_stage_adds_the_learned_correction_to_the_guide_follower(tmp_
         if residual == "sac":  # an SAC actor with a zeroed output layer, acting without a network
             from stable_baselines3 import SAC
 
-            from sharp_mj.option_policy import _gym, zero_correction
-            from sharp_mj.option_task import make_option_environment
+            from sharp_mj.learning.policy import _gym, zero_correction
+            from sharp_mj.options.task import make_option_environment
 
             space = _gym(make_option_environment(env, abstraction, reward, seed=0, residual=True))
             policy = zero_correction(SAC("MlpPolicy", space, seed=0, device="cpu"))
@@ -130,7 +130,7 @@ def test_a_residual_stage_adds_the_learned_correction_to_the_guide_follower(tmp_
 
 
 def test_residual_option_task_adds_the_follower_inside_the_environment(tmp_path) -> None:
-    from sharp_mj.option_task import make_option_environment
+    from sharp_mj.options.task import make_option_environment
 
     abstraction = three_room_abstraction()
     path = save_map(three_room_map(), tmp_path / "three.yaml")
@@ -157,7 +157,7 @@ def test_residual_option_task_adds_the_follower_inside_the_environment(tmp_path)
 
 
 def _option_environments(tmp_path, noise: float):
-    from sharp_mj.option_task import make_option_environment
+    from sharp_mj.options.task import make_option_environment
 
     abstraction = three_room_abstraction()
     path = save_map(three_room_map(), tmp_path / "three.yaml")
@@ -174,8 +174,8 @@ def _option_environments(tmp_path, noise: float):
 
 
 def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(tmp_path) -> None:
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.option_policy import learn_option
+    from sharp_mj.learning.policy import learn_option
+    from sharp_mj.learning.profile import profile
 
     train, evaluation = _option_environments(tmp_path, noise=0.0)
     result = learn_option(train, evaluation, profile("fast", eval_episodes=5), seed=0)
@@ -185,8 +185,8 @@ def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(t
 
 
 def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -> None:
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.option_policy import learn_option
+    from sharp_mj.learning.policy import learn_option
+    from sharp_mj.learning.profile import profile
 
     train, evaluation = _option_environments(tmp_path, noise=1.0)
     prof = profile(
@@ -203,8 +203,8 @@ def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -
 
 
 def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.option_policy import learn_option
+    from sharp_mj.learning.policy import learn_option
+    from sharp_mj.learning.profile import profile
 
     train, evaluation = _option_environments(tmp_path, noise=1.0)
     prof = profile(
@@ -226,7 +226,7 @@ def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
 
 
 def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tmp_path) -> None:
-    from sharp_mj.guide_follower import _follower_action
+    from sharp_mj.options.follower import _follower_action
 
     abstraction = three_room_abstraction()
     path = save_map(three_room_map(), tmp_path / "three.yaml")

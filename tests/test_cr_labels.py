@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj.cr_dataset import (
+from sharp_mj.abstraction.training.dataset import (
     CriticalRegionDataset,
     MapSpec,
     dihedral,
@@ -20,7 +20,7 @@ from sharp_mj.cr_dataset import (
     save_sample,
     write_manifest,
 )
-from sharp_mj.cr_labels import (
+from sharp_mj.abstraction.training.labels import (
     harp_label,
     interpolate_path,
     pass_through_counts,
@@ -28,7 +28,7 @@ from sharp_mj.cr_labels import (
     room_hubs,
     sharp_label,
 )
-from sharp_mj.exceptions import MapError, UnknownNameError, WeightsError
+from sharp_mj.core.exceptions import MapError, UnknownNameError, WeightsError
 
 RES = 0.1
 
@@ -149,7 +149,7 @@ def test_bad_dataset_input_is_reported(tmp_path: Path) -> None:
 
 
 def test_split_seeds_match_the_training_generator() -> None:
-    from sharp_mj.floorplan import training_floorplans
+    from sharp_mj.environments.floorgen import training_floorplans
 
     specs = map_specs("train", 2, seed=5)
     plans = training_floorplans(2, seed=5)
@@ -183,8 +183,8 @@ def test_crops_keep_input_label_and_mask_aligned(tmp_path: Path) -> None:
 
 
 def test_a_few_training_steps_write_loadable_weights_and_resume(tmp_path: Path) -> None:
-    from sharp_mj.cr_training import TrainConfig, train
-    from sharp_mj.predictor import CriticalRegionPredictor
+    from sharp_mj.abstraction.predictor import CriticalRegionPredictor
+    from sharp_mj.abstraction.training.training import TrainConfig, train
 
     arrays, meta = make_sample(_small_spec(6))
     sample = load_sample(save_sample(tmp_path / "s.npz", arrays, meta))
@@ -203,7 +203,7 @@ def test_a_few_training_steps_write_loadable_weights_and_resume(tmp_path: Path) 
 
 
 def test_long_rooms_get_one_hub_piece_per_ten_metres() -> None:
-    from sharp_mj.cr_labels import hub_pieces
+    from sharp_mj.abstraction.training.labels import hub_pieces
 
     rooms = np.full((40, 320), -1, dtype=np.int16)
     rooms[2:38, 2:298] = 0  # a 29.6 x 3.6 m corridor: three pieces along it

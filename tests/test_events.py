@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
+from sharp_mj.core.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
 
 
 class ListSink(EventSink):

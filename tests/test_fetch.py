@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from sharp_mj import scenes
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import ModelError, TaskError, UnknownNameError
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import ModelError, TaskError, UnknownNameError
+from sharp_mj.core.world import Scene, World, build_world
+from sharp_mj.environments import scenes
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.robots_xml.fetch import JOINTS, NOMINAL_Q, VELOCITY_LIMITS, Fetch, FetchBinding
-from sharp_mj.world import Scene, World, build_world
 
 EMPTY = Scene("empty", (), scenes.BOUNDS, enclose=False)
 # Upper arm pointing down along the torso, forearm folded back into it.

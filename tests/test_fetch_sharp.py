@@ -8,15 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj import scenes, tasks
-from sharp_mj.learning_profile import profile
+from sharp_mj import tasks
+from sharp_mj.abstraction.training.workspace_dataset import opening_label
+from sharp_mj.abstraction.workspace import DEFAULT_GRID, reachable_voxels, voxelize
+from sharp_mj.abstraction.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
+from sharp_mj.baselines.rrt_replan import RRTReplan
+from sharp_mj.environments import scenes
+from sharp_mj.learning.profile import profile
+from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.robots_xml.fetch import Fetch
-from sharp_mj.rrt_replan import RRTReplan
-from sharp_mj.solver import Solver, SolveSettings
 from sharp_mj.tasks.environment import SharpEnvironment
-from sharp_mj.workspace import DEFAULT_GRID, reachable_voxels, voxelize
-from sharp_mj.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
-from sharp_mj.workspace_dataset import opening_label
 
 
 def _m1_abstraction(env: SharpEnvironment) -> WorkspaceAbstraction:

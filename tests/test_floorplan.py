@@ -10,11 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj import buildings
-from sharp_mj.buildings import NavTask, task_problems
-from sharp_mj.exceptions import MapError, TaskError, UnknownNameError
-from sharp_mj.floorgen import DOOR_WIDTHS, is_connected
-from sharp_mj.floorplan import (
+from sharp_mj.core.exceptions import MapError, TaskError, UnknownNameError
+from sharp_mj.core.maps import load_map
+from sharp_mj.environments import buildings
+from sharp_mj.environments.buildings import NavTask, task_problems
+from sharp_mj.environments.floorgen import (
+    DOOR_WIDTHS,
+    generate_floorplan,
+    is_connected,
+    training_floorplans,
+)
+from sharp_mj.environments.floorplan import (
     PASSAGE_RADIUS,
     WALL_THICKNESS,
     Door,
@@ -23,13 +29,10 @@ from sharp_mj.floorplan import (
     Room,
     cells_in,
     clearance_grid,
-    generate_floorplan,
     rasterize,
     room_of,
-    training_floorplans,
 )
-from sharp_mj.layout import Layout
-from sharp_mj.maps import load_map
+from sharp_mj.environments.layout import Layout
 
 N_TRAINING = 30
 ENVS = buildings.ENVIRONMENT_NAMES

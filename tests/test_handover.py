@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.handover import arrival_states, check_handover
-from sharp_mj.learning_profile import profile
-from sharp_mj.maps import save_map
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
-from sharp_mj.option_policy import evaluate, learn_option
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.core.maps import save_map
+from sharp_mj.learning.handover import arrival_states, check_handover
+from sharp_mj.learning.library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.learning.policy import evaluate, learn_option
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 
@@ -195,7 +195,7 @@ def test_handover_records_survive_and_a_damaged_handover_policy_is_checked_again
     with pytest.warns(UserWarning, match="handover policy"):
         damaged = OptionLibrary(tmp_path / "lib", setting)
     assert damaged["c1-2"].handovers == {"c3-1": {"success_rate": 1.0}}  # the option stays
-    from sharp_mj.exceptions import LibraryError
+    from sharp_mj.core.exceptions import LibraryError
 
     with pytest.raises(LibraryError, match="sha256"):
         damaged.add_handover("c1-2", "c0-1", record)
@@ -204,11 +204,11 @@ def test_handover_records_survive_and_a_damaged_handover_policy_is_checked_again
 def test_an_option_hands_over_only_once_the_base_is_clear_and_free_to_turn(tmp_path) -> None:
     from dataclasses import replace
 
-    from sharp_mj.collision import CollisionChecker
-    from sharp_mj.composed_policy import ComposedPolicy, Stage
-    from sharp_mj.handover_test import START_MARGIN, HandoverTest
-    from sharp_mj.options import Region
-    from sharp_mj.pseudo_reward import RewardEvent
+    from sharp_mj.core.collision import CollisionChecker
+    from sharp_mj.options.endpoints import Region
+    from sharp_mj.options.pseudo_reward import RewardEvent
+    from sharp_mj.options.termination import START_MARGIN, HandoverTest
+    from sharp_mj.planning.composed_policy import ComposedPolicy, Stage
     from sharp_mj.tasks.reach import Status
 
     base, abstraction, (first, second) = _rooms(tmp_path, "husky", noise=0.0)

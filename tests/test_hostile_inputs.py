@@ -9,12 +9,18 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.bench import read_results
-from sharp_mj.cli import main
-from sharp_mj.exceptions import ArgumentError, InvalidActionError, MapError, SharpError, TaskError
-from sharp_mj.maps import load_map
-from sharp_mj.seeding import EpisodeSeeds, derive_seed
-from sharp_mj.solver import SolveSettings
+from sharp_mj.bench.harness import read_results
+from sharp_mj.cli.main import main
+from sharp_mj.core.exceptions import (
+    ArgumentError,
+    InvalidActionError,
+    MapError,
+    SharpError,
+    TaskError,
+)
+from sharp_mj.core.maps import load_map
+from sharp_mj.core.seeding import EpisodeSeeds, derive_seed
+from sharp_mj.planning.solver import SolveSettings
 from sharp_mj.tasks.gym import make_gym_env
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj.exceptions import MapError
-from sharp_mj.maps import OccupancyMap, load_map, save_map
+from sharp_mj.core.exceptions import MapError
+from sharp_mj.core.maps import OccupancyMap, load_map, save_map
 
 
 @pytest.mark.parametrize("fmt", ["png", "pgm"])

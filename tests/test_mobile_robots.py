@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import ModelError
-from sharp_mj.robot import ROBOT_CONAFFINITY, ROBOT_CONTYPE, Dof, Robot, RobotBinding
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import ModelError
+from sharp_mj.core.robot import ROBOT_CONAFFINITY, ROBOT_CONTYPE, Dof, Robot, RobotBinding
+from sharp_mj.core.world import Box, Scene, World, build_world
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.world import Box, Scene, World, build_world
 
 MOBILE = ("husky", "limo")
 EMPTY = Scene("empty", (), (-5.0, 5.0, -5.0, 5.0))

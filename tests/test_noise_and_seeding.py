@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.noise import ControlNoise, TruncatedGaussian, UniformBall, noise_model
-from sharp_mj.seeding import STREAMS, EpisodeSeeds, as_generator
+from sharp_mj.core.exceptions import UnknownNameError
+from sharp_mj.core.noise import ControlNoise, TruncatedGaussian, UniformBall, noise_model
+from sharp_mj.core.seeding import STREAMS, EpisodeSeeds, as_generator
 
 
 @pytest.mark.parametrize("model", [UniformBall(), TruncatedGaussian(), TruncatedGaussian(0.3)])

@@ -19,10 +19,11 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import PlanningError, UnknownNameError
-from sharp_mj.maps import OccupancyMap
-from sharp_mj.ompl_adapter import (
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import PlanningError, UnknownNameError
+from sharp_mj.core.maps import OccupancyMap
+from sharp_mj.core.world import build_world, scene_from_map
+from sharp_mj.motion.ompl_adapter import (
     PLANNERS,
     PlanningSpace,
     PlanStatus,
@@ -34,7 +35,6 @@ from sharp_mj.ompl_adapter import (
     wrap_angle,
 )
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.world import build_world, scene_from_map
 
 pytestmark = pytest.mark.timeout(60)
 

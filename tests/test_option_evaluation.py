@@ -11,18 +11,24 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
-from sharp_mj.exceptions import TaskError
-from sharp_mj.learning_profile import profile
-from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import Evaluation, EvaluationPool, evaluate, run_episode, summarize
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_pool import Follower
-from sharp_mj.option_prior import load_prior, prior_path
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.solve_cli import _evaluation_workers
+from sharp_mj.cli.solve import _evaluation_workers
+from sharp_mj.core.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
+from sharp_mj.core.exceptions import TaskError
+from sharp_mj.core.maps import save_map
+from sharp_mj.learning.evaluation import (
+    Evaluation,
+    EvaluationPool,
+    evaluate,
+    run_episode,
+    summarize,
+)
+from sharp_mj.learning.pool import Follower
+from sharp_mj.learning.prior import load_prior, prior_path
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 
@@ -151,7 +157,7 @@ def test_eval_workers_takes_a_count_or_auto() -> None:
 def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
     option_setup, pool: EvaluationPool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from sharp_mj.option_learning import learn_planned_option
+    from sharp_mj.learning.jobs import learn_planned_option
 
     base, abstraction, reward = option_setup
     prof = profile(
@@ -205,8 +211,8 @@ _HOLD_A_POOL = """
 import sys, time
 from tests.test_option_evaluation import _ready
 from sharp_mj import tasks
-from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import EvaluationPool
+from sharp_mj.core.maps import save_map
+from sharp_mj.learning.evaluation import EvaluationPool
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 if __name__ == "__main__":
@@ -275,8 +281,8 @@ def test_two_evaluations_pool_into_one_of_all_their_episodes() -> None:
 def test_the_guide_follower_is_evaluated_without_its_observations(
     option_setup, monkeypatch
 ) -> None:
-    import sharp_mj.option_task as option_task
-    from sharp_mj.option_policy import zero_correction
+    import sharp_mj.options.task as option_task
+    from sharp_mj.learning.policy import zero_correction
 
     base, abstraction, reward = option_setup
     zeroed = zero_correction(load_prior(prior_path("point")))  # an SAC actor, output layer zero

@@ -10,24 +10,24 @@ import pytest
 import torch
 
 from sharp_mj import tasks
-from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.learning_profile import profile
-from sharp_mj.maps import save_map
-from sharp_mj.option_evaluation import EvaluationPool
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_learning import (
+from sharp_mj.core.exceptions import UnknownNameError
+from sharp_mj.core.maps import save_map
+from sharp_mj.learning.evaluation import EvaluationPool
+from sharp_mj.learning.jobs import (
     LearningJob,
     WorkerSetup,
     learn_concurrently,
     learn_planned_option,
     prior_starts,
 )
-from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import load_model
-from sharp_mj.option_prior import prior_path
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.learning.policy import load_model
+from sharp_mj.learning.prior import prior_path
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.planning.solver import Solver, SolveSettings
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 # SAC from scratch with a hundred steps: enough to change every weight.

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from sharp_mj.exceptions import LibraryError
-from sharp_mj.option_library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.core.exceptions import LibraryError
+from sharp_mj.learning.library import LibraryEntry, OptionLibrary, file_sha256
 
 SETTING = {"robot": "point", "abstraction": "abc", "noise": {"model": "gaussian", "delta": 0.5}}
 
@@ -48,7 +48,7 @@ def test_a_killed_writer_leaves_a_loadable_library(tmp_path: Path) -> None:
     script = textwrap.dedent(
         f"""
         import sys
-        from sharp_mj.option_library import LibraryEntry, OptionLibrary
+        from sharp_mj.learning.library import LibraryEntry, OptionLibrary
         library = OptionLibrary({str(root)!r}, {SETTING!r})
         k = 0
         while True:

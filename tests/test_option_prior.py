@@ -16,23 +16,23 @@ from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 
 from sharp_mj import tasks
-from sharp_mj.arm_observation import arm_observation_size
-from sharp_mj.exceptions import SharpError
-from sharp_mj.guide_follower import guide_follower_action
-from sharp_mj.learning_profile import profile
-from sharp_mj.local_observation import local_observation, local_observation_size
-from sharp_mj.maps import OccupancyMap, save_map
-from sharp_mj.option_guide import Guide
-from sharp_mj.option_learning import learn_planned_option, origin
-from sharp_mj.option_library import OptionLibrary
-from sharp_mj.option_policy import Evaluation, evaluate, learn_option, save_model
-from sharp_mj.option_pool import OptionMixture, OptionSpec
-from sharp_mj.option_prior import PRIOR_ROBOTS, load_prior, prior_path
-from sharp_mj.option_task import OptionTask, intended_change, make_option_environment
-from sharp_mj.options import Option, Region
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.core.exceptions import SharpError
+from sharp_mj.core.maps import OccupancyMap, save_map
+from sharp_mj.learning.jobs import learn_planned_option, origin
+from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.learning.policy import Evaluation, evaluate, learn_option, save_model
+from sharp_mj.learning.pool import OptionMixture, OptionSpec
+from sharp_mj.learning.prior import PRIOR_ROBOTS, load_prior, prior_path
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.arm_observation import arm_observation_size
+from sharp_mj.options.endpoints import Option, Region
+from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.guide import Guide
+from sharp_mj.options.local_observation import local_observation, local_observation_size
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import OptionTask, intended_change, make_option_environment
+from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.solver import Solver, SolveSettings
 from sharp_mj.tasks.gym import SharpGymEnv
 from tests.planner_maps import three_room_abstraction, three_room_map
 

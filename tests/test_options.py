@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sharp_mj.exceptions import UnknownNameError
-from sharp_mj.high_level_plan import plan_options
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.options import centroid_options, interface_options, synthesize_options
-from sharp_mj.pseudo_reward import PseudoReward, RewardEvent
+from sharp_mj.core.exceptions import UnknownNameError
+from sharp_mj.options.endpoints import centroid_options, interface_options, synthesize_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward, RewardEvent
+from sharp_mj.planning.high_level_plan import plan_options
 from sharp_mj.robots_xml import get_robot
 from tests.planner_maps import three_room_abstraction
 
@@ -124,7 +124,7 @@ def test_a_base_option_without_a_configuration_space_plan_is_infeasible() -> Non
     without its centre crossing a third state (the state below the corridor reaches up to
     0.5 m under the wall): a disc's position guide exists, the base's lift does not."""
     from sharp_mj import tasks
-    from sharp_mj.abstraction import build_abstraction
+    from sharp_mj.abstraction.planar import build_abstraction
 
     env = tasks.load("husky", "s1", task_kwargs={"task_id": 0})
     abstraction = build_abstraction(robot=env.physics.robot, env=env.physics.world.scene.occupancy)
@@ -186,7 +186,7 @@ def test_astar_picks_the_cheaper_route_and_avoids_infeasible_options(abstraction
 
 
 def test_astar_chooses_by_learned_cost() -> None:
-    from sharp_mj.options import Option, Region
+    from sharp_mj.options.endpoints import Option, Region
 
     def option(i: int, j: int) -> Option:
         return Option(
@@ -210,9 +210,9 @@ def test_astar_chooses_by_learned_cost() -> None:
 
 
 def test_astar_calibrates_unlearned_options_by_the_learned_ones() -> None:
-    from sharp_mj.exceptions import PlanningError
-    from sharp_mj.high_level_plan import estimate_scale
-    from sharp_mj.options import Option, Region
+    from sharp_mj.core.exceptions import PlanningError
+    from sharp_mj.options.endpoints import Option, Region
+    from sharp_mj.planning.high_level_plan import estimate_scale
 
     centre = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.5, 1.3), 3: (3.0, 0.0), 4: (0.0, 2.0)}
 
@@ -250,8 +250,8 @@ def test_astar_calibrates_unlearned_options_by_the_learned_ones() -> None:
 @pytest.mark.parametrize("robot_name", ["husky", "limo"])
 def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp_path) -> None:
     from sharp_mj import tasks
-    from sharp_mj.collision import CollisionChecker
-    from sharp_mj.maps import save_map
+    from sharp_mj.core.collision import CollisionChecker
+    from sharp_mj.core.maps import save_map
     from tests.planner_maps import three_room_map
 
     abstraction = three_room_abstraction(robot_name)
@@ -283,11 +283,11 @@ def test_wheeled_guides_are_planned_with_the_real_footprint(robot_name: str, tmp
 
 def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None:
     from sharp_mj import tasks
-    from sharp_mj.collision import CollisionChecker
-    from sharp_mj.handover_test import START_MARGIN
-    from sharp_mj.maps import save_map
-    from sharp_mj.option_task import make_option_environment
-    from sharp_mj.pseudo_reward import PseudoReward
+    from sharp_mj.core.collision import CollisionChecker
+    from sharp_mj.core.maps import save_map
+    from sharp_mj.options.pseudo_reward import PseudoReward
+    from sharp_mj.options.task import make_option_environment
+    from sharp_mj.options.termination import START_MARGIN
     from tests.planner_maps import three_room_map
 
     abstraction = three_room_abstraction("husky")
@@ -311,7 +311,7 @@ def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None
 
 
 def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel() -> None:
-    from sharp_mj.option_guide import _headings_along_travel
+    from sharp_mj.options.guide import _headings_along_travel
 
     # An SE(2) plan along a straight line that swings the heading round by 300 degrees.
     n = 20
@@ -335,7 +335,7 @@ def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel(
 
 
 def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_that_turns_in_place():
-    from sharp_mj.guide_follower import follow_path
+    from sharp_mj.options.follower import follow_path
 
     husky = get_robot("husky")
     path = np.column_stack([np.linspace(0.0, 2.0, 21), np.zeros(21), np.zeros(21)])
@@ -349,8 +349,8 @@ def test_the_guide_follower_takes_a_heading_and_its_reverse_alike_for_a_base_tha
 def test_an_option_planned_around_stays_out_while_there_is_a_way_without_it() -> None:
     from functools import partial
 
-    from sharp_mj.option_costs import plan_avoiding
-    from sharp_mj.options import Option, Region
+    from sharp_mj.options.endpoints import Option, Region
+    from sharp_mj.planning.costs import plan_avoiding
 
     def option(i: int, j: int) -> Option:
         return Option(

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj.exceptions import DuplicateNameError
+from sharp_mj.core.exceptions import DuplicateNameError
 
 PLUGIN = """
 from pathlib import Path
@@ -44,7 +44,7 @@ def register():
 
 
 def _make_plugin(root: Path) -> None:
-    from sharp_mj.maps import OccupancyMap, save_map
+    from sharp_mj.core.maps import OccupancyMap, save_map
     from sharp_mj.robots_xml import get_robot
 
     package = root / "corridor_plugin"

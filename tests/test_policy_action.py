@@ -7,8 +7,8 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 
-from sharp_mj.option_policy import zero_correction
-from sharp_mj.policy_action import constant_action, deterministic_action
+from sharp_mj.learning.policy import zero_correction
+from sharp_mj.learning.policy_action import constant_action, deterministic_action
 
 
 def test_the_action_is_sb3s_deterministic_prediction_bit_for_bit() -> None:

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from sharp_mj.abstraction import Abstraction, build_abstraction
-from sharp_mj.exceptions import WeightsError
-from sharp_mj.maps import OccupancyMap
-from sharp_mj.predictor import CriticalRegionPredictor, default_weights_path
-from sharp_mj.unet import UNet
+from sharp_mj.abstraction.planar import Abstraction, build_abstraction
+from sharp_mj.abstraction.predictor import CriticalRegionPredictor, default_weights_path
+from sharp_mj.abstraction.unet import UNet
+from sharp_mj.core.exceptions import WeightsError
+from sharp_mj.core.maps import OccupancyMap
 
 torch.set_num_threads(1)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from sharp_mj.critical_regions import extract_regions, region_centroids
-from sharp_mj.rbvd import border_cells, build_rbvd, grid_graph
+from sharp_mj.abstraction.critical_regions import extract_regions, region_centroids
+from sharp_mj.abstraction.rbvd import border_cells, build_rbvd, grid_graph
 from tests.conftest import two_room_grid
 
 

@@ -17,7 +17,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from sharp_mj import tasks
-from sharp_mj.events import (
+from sharp_mj.core.events import (
     AbstractionDescribed,
     EpisodeEnded,
     EpisodeStarted,
@@ -31,7 +31,7 @@ from sharp_mj.events import (
     SceneDescribed,
     StepTaken,
 )
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.core.exceptions import RecordingError
 from sharp_mj.replay.mcap_sink import McapSink
 from sharp_mj.replay.metadata import metadata_for, sha256_text
 from sharp_mj.replay.reader import read_recording

@@ -15,8 +15,8 @@ from mcap.writer import Writer
 from rerun.chunk import RrdReader
 
 from sharp_mj import tasks
-from sharp_mj.cli import main
-from sharp_mj.exceptions import RecordingError
+from sharp_mj.cli.main import main
+from sharp_mj.core.exceptions import RecordingError
 from sharp_mj.replay import read_recording, record_environment, verify_recording
 from sharp_mj.replay.frames import render_frames
 

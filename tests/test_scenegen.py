@@ -9,12 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from sharp_mj import scenegen, scenes
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.exceptions import MapError, UnknownNameError
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.exceptions import MapError, UnknownNameError
+from sharp_mj.core.world import Box, Scene, World, build_world
+from sharp_mj.environments import scenegen, scenes
+from sharp_mj.environments.scenegen import GeneratedScene, Opening
 from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
-from sharp_mj.scenegen import GeneratedScene, Opening
-from sharp_mj.world import Box, Scene, World, build_world
 
 SEEDS = tuple(range(30))
 EPS = 0.005  # [m], how far past an opening's edge a probe of its frame lies (boards >= 0.02 m)

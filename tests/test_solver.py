@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.maps import save_map
-from sharp_mj.option_library import OptionLibrary
-from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.core.maps import save_map
+from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.planning.solver import Solver, SolveSettings
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 
@@ -20,7 +20,7 @@ from tests.planner_maps import three_room_abstraction, three_room_map
 def test_point_robot_solves_a_two_room_task_and_reuses_options(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from sharp_mj import option_refinement
+    from sharp_mj.planning import refinement as option_refinement
 
     collected: list[int] = []
     collect = option_refinement.arrival_states
@@ -76,11 +76,11 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
 
     grid = three_room_map().occupied.copy()
     grid[:, 79:81] = True  # wall off the right room
-    from sharp_mj.maps import OccupancyMap
+    from sharp_mj.core.maps import OccupancyMap
 
     occ = OccupancyMap(grid, 0.1, (0.0, 0.0), "walled")
     path = save_map(occ, tmp_path / "walled.yaml")
-    from sharp_mj.abstraction import abstract_from_probability
+    from sharp_mj.abstraction.planar import abstract_from_probability
     from sharp_mj.robots_xml import get_robot
 
     prob = np.zeros(occ.shape, dtype=np.float32)
@@ -97,9 +97,9 @@ def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
 def _three_room_refiner(tmp_path: Path, prof: Any) -> tuple[Any, OptionLibrary]:
     """An option refiner for the point robot on the three-room map (start (1.5, 1.5), goal
     (6.5, 2.5)) with an empty library, and that library."""
-    from sharp_mj.events import NULL_RECORDER
-    from sharp_mj.option_guide import PlanarGuidePlanner
-    from sharp_mj.option_refinement import Clock, OptionRefiner
+    from sharp_mj.core.events import NULL_RECORDER
+    from sharp_mj.options.guide import PlanarGuidePlanner
+    from sharp_mj.planning.refinement import Clock, OptionRefiner
 
     abstraction = three_room_abstraction()
     env = tasks.load(
@@ -116,9 +116,9 @@ def _three_room_refiner(tmp_path: Path, prof: Any) -> tuple[Any, OptionLibrary]:
 
 
 def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path: Path) -> None:
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.options import Option, Region
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.profile import profile
+    from sharp_mj.options.endpoints import Option, Region
+    from sharp_mj.planning.result import SolveResult
 
     refiner, library = _three_room_refiner(tmp_path, profile("fast"))
     into_room = Option("a", "centroid", (0, 1), Region((1.5, 1.5), 0.5, (0,)),
@@ -143,12 +143,12 @@ def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughl
     thoroughly and is not searched for again."""
     from functools import partial
 
-    from sharp_mj.high_level_plan import plan_options
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.option_guide import PlanarGuidePlanner
-    from sharp_mj.option_library import LibraryEntry
-    from sharp_mj.options import Option, Region, centroid_options
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.learning.profile import profile
+    from sharp_mj.options.endpoints import Option, Region, centroid_options
+    from sharp_mj.options.guide import PlanarGuidePlanner
+    from sharp_mj.planning.high_level_plan import plan_options
+    from sharp_mj.planning.result import SolveResult
 
     refiner, library = _three_room_refiner(tmp_path, profile("fast"))
     abstraction = refiner.abstraction
@@ -192,9 +192,9 @@ def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path
     """An option whose start falls short of the criterion is recorded without SAC; a later
     request that keeps it learns it from the stored policy, and the library and the result
     then hold the learned one."""
-    from sharp_mj.learning_profile import profile
-    from sharp_mj.options import Option, Region
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.profile import profile
+    from sharp_mj.options.endpoints import Option, Region
+    from sharp_mj.planning.result import SolveResult
 
     unreachable = profile(
         "fast", threshold=1.01, eval_episodes=2, eval_every=100, max_steps=200,
@@ -259,7 +259,7 @@ def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path)
     ],
 )
 def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -> None:
-    from sharp_mj.cli import main
+    from sharp_mj.cli.main import main
 
     assert main(["solve", "--robot", "point", "--env", "s1", "--no-record", *extra]) == 2
     assert message in capsys.readouterr().err
@@ -268,10 +268,10 @@ def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -
 def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) -> None:
     import math
 
-    from sharp_mj.option_costs import planning_cost
-    from sharp_mj.option_library import LibraryEntry
-    from sharp_mj.options import centroid_options
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.costs import planning_cost
+    from sharp_mj.planning.result import SolveResult
 
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
@@ -309,10 +309,10 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
     where the next plan keeps it, its handover is checked then, and no second plan is asked."""
     from types import SimpleNamespace
 
-    from sharp_mj.composed_policy import Stage
-    from sharp_mj.option_library import LibraryEntry
-    from sharp_mj.options import centroid_options
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.composed_policy import Stage
+    from sharp_mj.planning.result import SolveResult
 
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
@@ -360,10 +360,10 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
 def test_options_learned_ahead_decide_the_next_plan_before_any_is_refined(tmp_path: Path) -> None:
     """After a plan's options are learned on workers, one below ``min_success`` is left out and
     one below 90 % asks for a new plan at once; reliable ones and reused ones change nothing."""
-    from sharp_mj.high_level_plan import HighLevelPlan
-    from sharp_mj.option_library import LibraryEntry
-    from sharp_mj.options import centroid_options
-    from sharp_mj.solve_result import SolveResult
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.high_level_plan import HighLevelPlan
+    from sharp_mj.planning.result import SolveResult
 
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
@@ -394,8 +394,8 @@ def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -
     of the learned options a plan may use (those at ``min_success`` or above)."""
     import math
 
-    from sharp_mj.option_library import LibraryEntry
-    from sharp_mj.options import centroid_options
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import centroid_options
 
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.exceptions import InvalidActionError, MapError, TaskError, UnknownNameError
+from sharp_mj.core.exceptions import InvalidActionError, MapError, TaskError, UnknownNameError
 
 
 def test_unknown_robot_lists_choices() -> None:

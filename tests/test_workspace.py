@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sharp_mj import scenes
-from sharp_mj.arm_options import ARM_GUIDE_CHECKS, ArmGuidePlanner, follow_configuration_path
-from sharp_mj.exceptions import MapError, WeightsError
-from sharp_mj.option_guide import Guide
-from sharp_mj.options import Option, centroid_options
-from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
-from sharp_mj.scenes import Opening
-from sharp_mj.unet import UNet
-from sharp_mj.workspace import (
+from sharp_mj.abstraction.training.workspace_dataset import (
+    enclosure,
+    load_sample,
+    make_workspace_sample,
+    opening_label,
+    save_sample,
+)
+from sharp_mj.abstraction.unet import UNet
+from sharp_mj.abstraction.workspace import (
     DEFAULT_GRID,
     VoxelGrid,
     drop_islands,
@@ -25,20 +25,20 @@ from sharp_mj.workspace import (
     reachable_voxels,
     voxelize,
 )
-from sharp_mj.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
-from sharp_mj.workspace_dataset import (
-    enclosure,
-    load_sample,
-    make_workspace_sample,
-    opening_label,
-    save_sample,
-)
-from sharp_mj.workspace_predictor import (
+from sharp_mj.abstraction.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
+from sharp_mj.abstraction.workspace_predictor import (
     WorkspacePredictor,
     WorkspaceTrainConfig,
     train_workspace_predictor,
 )
-from sharp_mj.world import Box, Scene, World, build_world
+from sharp_mj.core.exceptions import MapError, WeightsError
+from sharp_mj.core.world import Box, Scene, World, build_world
+from sharp_mj.environments import scenes
+from sharp_mj.environments.scenes import Opening
+from sharp_mj.options.arm_guide import ARM_GUIDE_CHECKS, ArmGuidePlanner, follow_configuration_path
+from sharp_mj.options.endpoints import Option, centroid_options
+from sharp_mj.options.guide import Guide
+from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
 
 SMALL_REACH = 40_000  # samples: enough for the compartments of M1, ~1 s
 
@@ -275,7 +275,7 @@ def test_guide_keeps_the_end_effector_in_its_two_cells(
     np.testing.assert_allclose(guide.points, [a.position(c) for c in q], atol=1e-9)
     assert np.linalg.norm(guide.points[0] - option.initiation.center) < 0.01  # IK tolerance 5 mm
     assert np.linalg.norm(guide.points[-1] - option.termination.center) < 0.01
-    from sharp_mj.collision import CollisionChecker
+    from sharp_mj.core.collision import CollisionChecker
 
     assert CollisionChecker(m1).free_mask(q).all()
     # the follower steps along the guide within the step bound
@@ -290,8 +290,8 @@ def test_a_residual_option_episode_verifies_bit_exact(
     """The recording holds the intended change the controller got (follower + correction),
     so ``sharp replay verify`` re-simulates an option's residual episodes exactly."""
     from sharp_mj import tasks
-    from sharp_mj.option_task import make_option_environment
-    from sharp_mj.pseudo_reward import PseudoReward
+    from sharp_mj.options.pseudo_reward import PseudoReward
+    from sharp_mj.options.task import make_option_environment
     from sharp_mj.replay import record_environment, verify_recording
 
     a = m1_abstraction
@@ -311,7 +311,7 @@ def test_a_residual_option_episode_verifies_bit_exact(
 
 
 def test_traffic_label_marks_busy_enclosed_voxels_only() -> None:
-    from sharp_mj.workspace_dataset import workspace_label
+    from sharp_mj.abstraction.training.workspace_dataset import workspace_label
 
     occupied = np.zeros((30, 30, 30), dtype=bool)
     occupied[10:20, 10:20, 10] = occupied[10:20, 10:20, 16] = True  # two boards, a slot between

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.maps import OccupancyMap
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.maps import OccupancyMap
+from sharp_mj.core.world import Scene, build_world, merge_rectangles, scene_from_map
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.world import Scene, build_world, merge_rectangles, scene_from_map
 
 
 def _cover(shape: tuple[int, int], rects: list[tuple[int, int, int, int]]) -> np.ndarray:

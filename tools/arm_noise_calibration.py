@@ -15,22 +15,23 @@ import time
 
 import numpy as np
 
-from sharp_mj import scenes, tasks
-from sharp_mj.arm_options import ARM_RADIUS
-from sharp_mj.guide_follower import guide_follower_action
-from sharp_mj.handover_test import arm_guide_planner
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.robots_xml.fetch import Fetch
-from sharp_mj.workspace import reachable_voxels, voxelize
-from sharp_mj.workspace_abstraction import (
+from sharp_mj import tasks
+from sharp_mj.abstraction.training.workspace_dataset import opening_label
+from sharp_mj.abstraction.workspace import reachable_voxels, voxelize
+from sharp_mj.abstraction.workspace_abstraction import (
     WorkspaceAbstraction,
     abstract_workspace,
     build_workspace_abstraction,
 )
-from sharp_mj.workspace_dataset import opening_label
-from sharp_mj.world import World
+from sharp_mj.core.world import World
+from sharp_mj.environments import scenes
+from sharp_mj.options.arm_guide import ARM_RADIUS
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
+from sharp_mj.options.termination import arm_guide_planner
+from sharp_mj.robots_xml.fetch import Fetch
 
 
 def oracle_abstraction(world: World, name: str) -> WorkspaceAbstraction:

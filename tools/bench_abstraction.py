@@ -1,6 +1,6 @@
 """Time and memory of each stage of the learned abstraction on a 15 m and a 75 m map.
 
-Stages, in the order :func:`sharp_mj.abstraction.abstract_from_probability` runs them:
+Stages, in the order :func:`sharp_mj.abstraction.planar.abstract_from_probability` runs them:
 prediction (resampling, features, UNet, upsampling), critical regions (clearance, robot space,
 threshold and components), the geodesic RBVD (graph, Dijkstra, filling the free cells) and the
 option endpoints (region centroids and interface points). Each stage is run ``--repeat`` times;
@@ -27,17 +27,17 @@ os.environ.setdefault("OMP_NUM_THREADS", "2")
 import torch  # noqa: E402
 from scipy import ndimage  # noqa: E402
 
-from sharp_mj.abstraction import PLACEMENT_MARGIN, _fill_free_cells  # noqa: E402
-from sharp_mj.buildings import building  # noqa: E402
-from sharp_mj.critical_regions import (  # noqa: E402
+from sharp_mj.abstraction.critical_regions import (  # noqa: E402
     DEFAULT_MIN_CELLS,
     DEFAULT_THRESHOLD,
     extract_regions,
     region_centroids,
 )
-from sharp_mj.floorplan import rasterize  # noqa: E402
-from sharp_mj.predictor import CriticalRegionPredictor, default_weights_path  # noqa: E402
-from sharp_mj.rbvd import best_border_cells, build_rbvd  # noqa: E402
+from sharp_mj.abstraction.planar import PLACEMENT_MARGIN, _fill_free_cells  # noqa: E402
+from sharp_mj.abstraction.predictor import CriticalRegionPredictor, default_weights_path  # noqa: E402
+from sharp_mj.abstraction.rbvd import best_border_cells, build_rbvd  # noqa: E402
+from sharp_mj.environments.buildings import building  # noqa: E402
+from sharp_mj.environments.floorplan import rasterize  # noqa: E402
 from sharp_mj.robots_xml import get_robot  # noqa: E402
 
 

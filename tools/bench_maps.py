@@ -4,8 +4,8 @@
     python tools/bench_maps.py --env s1 --env l1 --env l2 --env l3 --repeats 5
 
 For each environment: building the plan, rasterising it at 0.1 m, merging occupied cells into
-boxes (sharp_mj.world.scene_from_map) and compiling the point robot in it
-(sharp_mj.world.build_world). Times are the median of ``--repeats`` runs. Also times the
+boxes (sharp_mj.core.world.scene_from_map) and compiling the point robot in it
+(sharp_mj.core.world.build_world). Times are the median of ``--repeats`` runs. Also times the
 training-map generator (``--training N`` plans). Prints a markdown table.
 """
 
@@ -18,10 +18,11 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from sharp_mj import buildings
-from sharp_mj.floorplan import rasterize, training_floorplans
+from sharp_mj.core.world import build_world, scene_from_map
+from sharp_mj.environments import buildings
+from sharp_mj.environments.floorgen import training_floorplans
+from sharp_mj.environments.floorplan import rasterize
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.world import build_world, scene_from_map
 
 T = TypeVar("T")
 

@@ -20,13 +20,13 @@ import torch
 from stable_baselines3 import SAC
 
 from sharp_mj import tasks
-from sharp_mj.abstraction import build_abstraction
-from sharp_mj.learning_profile import profile
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_policy import learn_option
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.learning.policy import learn_option
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
 from sharp_mj.tasks.gym import make_gym_env
 
 

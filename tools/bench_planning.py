@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.maps import OccupancyMap
-from sharp_mj.ompl_adapter import PLANNERS, PlanningSpace, PlanResult, check_path, plan_path
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.maps import OccupancyMap
+from sharp_mj.core.world import build_world, scene_from_map
+from sharp_mj.motion.ompl_adapter import PLANNERS, PlanningSpace, PlanResult, check_path, plan_path
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.world import build_world, scene_from_map
 
 RESOLUTION = 0.05  # [m] validity resolution of the planner and of the final path check
 MARGIN = 0.05  # [m] obstacle inflation while planning; paths are checked without it

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.events import NULL_RECORDER, EpisodeKind
-from sharp_mj.maps import OccupancyMap, save_map
+from sharp_mj.core.events import NULL_RECORDER, EpisodeKind
+from sharp_mj.core.maps import OccupancyMap, save_map
 from sharp_mj.replay import record_environment, verify_recording
 
 

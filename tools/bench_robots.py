@@ -36,11 +36,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.maps import OccupancyMap
-from sharp_mj.robot import Robot
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.core.maps import OccupancyMap
+from sharp_mj.core.robot import Robot
+from sharp_mj.core.world import Scene, build_world, scene_from_map
 from sharp_mj.robots_xml import get_robot, robot_names
-from sharp_mj.world import Scene, build_world, scene_from_map
 
 POS_TOL = 0.05  # [m]
 YAW_TOL = 0.1  # [rad]

@@ -21,19 +21,19 @@ import numpy as np
 import torch
 
 from sharp_mj import tasks
-from sharp_mj.abstraction import build_abstraction
-from sharp_mj.maps import load_map
-from sharp_mj.option_evaluation import EvaluationPool, evaluate
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_policy import zero_correction
-from sharp_mj.option_prior import load_prior, prior_path
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.core.maps import load_map
+from sharp_mj.core.seeding import derive_seed
+from sharp_mj.core.world import build_world, scene_from_map
+from sharp_mj.learning.evaluation import EvaluationPool, evaluate
+from sharp_mj.learning.policy import zero_correction
+from sharp_mj.learning.prior import load_prior, prior_path
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
 from sharp_mj.robots_xml import get_robot
-from sharp_mj.seeding import derive_seed
 from sharp_mj.tasks.builtin import maps_dir
-from sharp_mj.world import build_world, scene_from_map
 
 PAIRS = (("point", "s1"), ("husky", "s1"), ("limo", "s1"), ("fetch", "m1"))
 

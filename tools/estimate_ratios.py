@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.abstraction import build_abstraction
-from sharp_mj.exceptions import SharpError
-from sharp_mj.high_level_plan import plan_options
-from sharp_mj.option_costs import planning_cost, reliability, unlearned_estimate
-from sharp_mj.option_library import OptionLibrary
-from sharp_mj.options import synthesize_options
-from sharp_mj.solver import Solver, SolveSettings
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.core.exceptions import SharpError
+from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.options.endpoints import synthesize_options
+from sharp_mj.planning.costs import planning_cost, reliability, unlearned_estimate
+from sharp_mj.planning.high_level_plan import plan_options
+from sharp_mj.planning.solver import Solver, SolveSettings
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,18 +22,18 @@ from typing import Any
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.abstraction import build_abstraction
-from sharp_mj.arm_options import ARM_RADIUS
-from sharp_mj.handover_test import arm_guide_planner
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_policy import evaluate
-from sharp_mj.option_pool import Follower
-from sharp_mj.option_prior import load_prior, prior_path
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import synthesize_options
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.seeding import derive_seed
-from sharp_mj.workspace_abstraction import build_workspace_abstraction
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.abstraction.workspace_abstraction import build_workspace_abstraction
+from sharp_mj.core.seeding import derive_seed
+from sharp_mj.learning.policy import evaluate
+from sharp_mj.learning.pool import Follower
+from sharp_mj.learning.prior import load_prior, prior_path
+from sharp_mj.options.arm_guide import ARM_RADIUS
+from sharp_mj.options.endpoints import synthesize_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
+from sharp_mj.options.termination import arm_guide_planner
 
 THRESHOLD = 0.9
 

@@ -3,7 +3,7 @@
 Runs the shipped (or given) weights on held-out generated maps (``test`` split, never used in
 training or validation) and on the buildings S1, S2, L1, L2, L3 with their known doors, builds
 each abstraction for the robot (Husky by default) and prints the figures of
-:mod:`sharp_mj.cr_metrics`, per map and pooled.
+:mod:`sharp_mj.abstraction.training.metrics`, per map and pooled.
 
     python tools/eval_predictor.py                    # test split and buildings
     python tools/eval_predictor.py --sweep            # threshold / min-cells table on ``val``
@@ -26,18 +26,18 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from sharp_mj.abstraction import abstract_from_probability  # noqa: E402
-from sharp_mj.cr_dataset import RULES, MapSample, load_split  # noqa: E402
-from sharp_mj.cr_metrics import MapMetrics, iou_counts, map_metrics, summarize  # noqa: E402
-from sharp_mj.critical_regions import DEFAULT_MIN_CELLS, DEFAULT_THRESHOLD  # noqa: E402
-from sharp_mj.maps import OccupancyMap  # noqa: E402
-from sharp_mj.predictor import (  # noqa: E402
+from sharp_mj.abstraction.critical_regions import DEFAULT_MIN_CELLS, DEFAULT_THRESHOLD  # noqa: E402
+from sharp_mj.abstraction.planar import abstract_from_probability  # noqa: E402
+from sharp_mj.abstraction.predictor import (  # noqa: E402
     CriticalRegionPredictor,
     default_weights_path,
     resample,
     scale_factor,
 )
-from sharp_mj.robot import Robot  # noqa: E402
+from sharp_mj.abstraction.training.dataset import RULES, MapSample, load_split  # noqa: E402
+from sharp_mj.abstraction.training.metrics import MapMetrics, iou_counts, map_metrics, summarize  # noqa: E402
+from sharp_mj.core.maps import OccupancyMap  # noqa: E402
+from sharp_mj.core.robot import Robot  # noqa: E402
 from sharp_mj.robots_xml import get_robot  # noqa: E402
 
 DEFAULT_DATA = Path("data/critical_regions")

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sharp_mj import scenes
-from sharp_mj.workspace_abstraction import build_workspace_abstraction
-from sharp_mj.workspace_dataset import load_split
-from sharp_mj.workspace_predictor import WorkspacePredictor, default_weights_path
+from sharp_mj.abstraction.training.workspace_dataset import load_split
+from sharp_mj.abstraction.workspace_abstraction import build_workspace_abstraction
+from sharp_mj.abstraction.workspace_predictor import WorkspacePredictor, default_weights_path
+from sharp_mj.environments import scenes
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,12 +17,12 @@ import time
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.abstraction import build_abstraction
-from sharp_mj.option_guide import PlanarGuidePlanner
-from sharp_mj.option_task import make_option_environment
-from sharp_mj.options import centroid_options
-from sharp_mj.pseudo_reward import PseudoReward
-from sharp_mj.seeding import derive_seed
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.core.seeding import derive_seed
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
 from sharp_mj.tasks.reach import Status
 
 

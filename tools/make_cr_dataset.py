@@ -21,7 +21,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from tqdm import tqdm  # noqa: E402
 
-from sharp_mj.cr_dataset import (  # noqa: E402
+from sharp_mj.abstraction.training.dataset import (  # noqa: E402
     MapSpec,
     load_sample,
     make_sample,
@@ -29,7 +29,7 @@ from sharp_mj.cr_dataset import (  # noqa: E402
     save_sample,
     write_manifest,
 )
-from sharp_mj.exceptions import MapError  # noqa: E402
+from sharp_mj.core.exceptions import MapError  # noqa: E402
 
 DEFAULT_OUT = Path("data/critical_regions")
 

@@ -4,8 +4,8 @@
     python tools/make_maps.py --check             # exit 1 if the shipped files differ
     python tools/make_maps.py --pictures docs/maps  # also draw the maps with rooms, doors, tasks
 
-Everything is deterministic: the layouts and tasks are fixed in sharp_mj/building_plans.py and
-sharp_mj/buildings.py.
+Everything is deterministic: the layouts and tasks are fixed in sharp_mj/environments/building_plans.py and
+sharp_mj/environments/buildings.py.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sharp_mj import buildings
-from sharp_mj.floorplan import rasterize
-from sharp_mj.maps import load_map
+from sharp_mj.core.maps import load_map
+from sharp_mj.environments import buildings
+from sharp_mj.environments.floorplan import rasterize
 
 _HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = _HERE.parent / "tasks" / "maps"

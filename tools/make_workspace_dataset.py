@@ -1,6 +1,6 @@
 """Generate the workspace critical-region data of the Fetch arm: 8-D OMPL plans in voxel scenes.
 
-Training scenes come from :mod:`sharp_mj.scenegen` (training seed block ``--seed``), validation
+Training scenes come from :mod:`sharp_mj.environments.scenegen` (training seed block ``--seed``), validation
 scenes from generator seeds ``1000..`` (outside every training block), and the test scenes are
 M1 and M2 (evaluation only). Every scene is planned in a worker process and written as
 ``<out>/<split>/<scene>.npz``; scenes whose file already exists and loads are skipped, so an
@@ -21,18 +21,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from tqdm import tqdm  # noqa: E402
 
-from sharp_mj.exceptions import MapError  # noqa: E402
-from sharp_mj.workspace_dataset import load_sample  # noqa: E402
+from sharp_mj.abstraction.training.workspace_dataset import load_sample  # noqa: E402
+from sharp_mj.core.exceptions import MapError  # noqa: E402
 
 DEFAULT_OUT = Path("data/workspace_regions")
 VAL_SEED_BASE = 1000
 
 
 def _job(split: str, key: int | str, n_pairs: int, out: Path) -> tuple[str, int, float]:
-    from sharp_mj import scenegen, scenes
+    from sharp_mj.abstraction.training.workspace_dataset import make_workspace_sample, save_sample
+    from sharp_mj.core.world import build_world
+    from sharp_mj.environments import scenegen, scenes
     from sharp_mj.robots_xml import get_robot
-    from sharp_mj.workspace_dataset import make_workspace_sample, save_sample
-    from sharp_mj.world import build_world
 
     if isinstance(key, str):
         scene, openings, seed = scenes.scene(key), scenes.openings(key), 0
@@ -56,7 +56,7 @@ def _done(path: Path, n_pairs: int) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sharp_mj import scenegen
+    from sharp_mj.environments import scenegen
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="data folder")

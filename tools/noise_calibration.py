@@ -18,8 +18,8 @@ from collections import Counter
 import numpy as np
 
 from sharp_mj import tasks
-from sharp_mj.collision import CollisionChecker
-from sharp_mj.ompl_adapter import PlanningSpace, plan_path
+from sharp_mj.core.collision import CollisionChecker
+from sharp_mj.motion.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.robots_xml import get_robot
 
 

@@ -1,0 +1,64 @@
+"""The deterministic action of an option policy, at the cost of its network alone.
+
+Evaluations, handover checks and executions ask an option policy for one action per control
+step. ``SAC.predict`` converts and checks the observation and switches the policy to evaluation
+mode on every call, walking every module of the actor and both critics; for the small networks
+of the option policies that is more than the forward pass itself (measured on this CPU: 0.8-1.0
+ms a call against 0.45 ms). :func:`deterministic_action` gives the same action, bit for bit (the
+same float32 forward pass of the actor, the same unscaling), and switches the mode only when
+training left it on. Any other policy is asked through its ``predict``.
+
+An actor whose output layer has zero weights (a residual policy's zero correction: the guide
+follower, see :func:`~sharp_mj.learning.policy.zero_correction`) gives the same action whatever
+it observes; :func:`constant_action` tells so, with that action, at the cost of a check of the
+layer (a policy being fine-tuned stops being constant with its first update), and a caller may
+then skip computing the observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from stable_baselines3 import SAC
+
+
+class Policy(Protocol):
+    """What an option policy must offer (an SB3 model does)."""
+
+    def predict(
+        self, observation: NDArray[np.float64], deterministic: bool = ...
+    ) -> tuple[Any, Any]: ...
+
+
+def constant_action(policy: Any) -> NDArray[np.float64] | None:
+    """The deterministic action of ``policy`` if it does not depend on the observation (an SAC
+    actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
+    :func:`deterministic_action` gives for any (finite) observation."""
+    if not isinstance(policy, SAC) or not policy.policy.squash_output or policy.actor.use_sde:
+        return None
+    mu = policy.policy.actor.mu
+    if not isinstance(mu, torch.nn.Linear):
+        return None
+    with torch.no_grad():
+        if mu.weight.any():
+            return None
+        mean = torch.zeros(mu.out_features) if mu.bias is None else mu.bias.detach().clone()
+        action = torch.tanh(mean).cpu().numpy()
+    return np.asarray(policy.policy.unscale_action(action.reshape(policy.action_space.shape)))
+
+
+def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``policy.predict(observation, deterministic=True)[0]`` for one (unbatched) observation."""
+    if not isinstance(policy, SAC) or not policy.policy.squash_output:
+        action, _ = policy.predict(observation, deterministic=True)
+        return np.asarray(action)
+    net = policy.policy
+    if net.training:
+        net.set_training_mode(False)
+    with torch.no_grad():
+        x = torch.as_tensor(observation, dtype=torch.float32, device=net.device).reshape(1, -1)
+        action = net.actor(x, deterministic=True).cpu().numpy()
+    return np.asarray(net.unscale_action(action.reshape(policy.action_space.shape)))

@@ -1,0 +1,166 @@
+"""Learning profiles: how an option policy is learned (paper Sec. 3.3, Alg. 1 line 22).
+
+A :class:`LearningProfile` fixes the network, the update-to-data ratio, the evaluation cadence and
+the stopping rule; :data:`PROFILES` names them and :func:`profile` returns one by name, with
+fields replaced. ``paper`` is the paper's setting ([256, 256], evaluation every 10k steps, stop at
+mean evaluation reward >= 500 or 150k steps). ``fast`` is tuned for a 2-core CPU (measurements in
+``docs/option_learning.md``): a [64, 64] network, frequent evaluations, a stop at >= 90 %
+evaluation success, and a replay buffer seeded with noisy guide-following experience instead of
+uniformly random actions. :mod:`sharp_mj.learning.policy` learns with them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+from sharp_mj.core.exceptions import UnknownNameError
+
+# Critic updates before fine-tuning a policy (:func:`sharp_mj.learning.policy.settle`).
+SETTLE_CRITIC_STEPS = 1000
+
+
+@dataclass(frozen=True)
+class LearningProfile:
+    """How an option policy is learned.
+
+    Attributes:
+        name: Profile name.
+        net_arch: Hidden layer sizes of actor and critics.
+        batch_size: SAC minibatch size.
+        learning_rate: Adam step size.
+        gamma: Discount factor.
+        train_freq: Environment steps between gradient phases.
+        gradient_steps: Gradient updates per phase (UTD = gradient_steps / train_freq).
+        warmup_steps: Steps collected before learning starts.
+        warmup: ``"random"`` (uniform actions, SB3's default) or ``"guided"`` (noisy
+            guide-following actions mixed with random ones).
+        action: ``"direct"`` (the policy's action is the intended change, as in the paper) or
+            ``"residual"`` (the policy learns a correction added to the guide follower's action).
+        eval_every: Steps between evaluations.
+        eval_episodes: Episodes per evaluation.
+        stop_on: ``"success"`` (evaluation success rate >= ``threshold``) or ``"reward"`` (mean
+            evaluation return >= ``threshold``).
+        threshold: The stopping threshold.
+        max_steps: Step cap.
+        patience: Stop when this many evaluations in a row did not raise the best success rate
+            so far (``None``: never); the best policy is kept.
+        observation: ``"paper"`` (the paper's option observation) or ``"local"`` (the
+            robot-frame observation of :mod:`sharp_mj.options.local_observation`).
+        prior: Start every option from the robot's option prior (:mod:`sharp_mj.learning.prior`,
+            ``"local"`` observation): used as it is where its evaluation meets the criterion,
+            else fine-tuned with the same stopping rule.
+        prior_first: With ``prior``: the prior is evaluated before the guide follower (with
+            the prior's critics), so that it is used as it is wherever it is flawless. ``False``:
+            the follower first, the prior where the follower is not flawless. Either way the
+            best start is used or learned from (:func:`~sharp_mj.learning.policy.learn_option`).
+        give_up_after: Stop once this many SAC steps have not brought any evaluation to
+            ``give_up_below`` success, or above the success of the policy learning started from
+            (``None``: never). A solve plans around an option below its ``min_success`` (0.5)
+            anyway; SAC seldom lifts one from there to the criterion within the step cap. From a
+            residual start (the follower or the prior) SAC first undoes the policy and seldom gets
+            back past it; on a large map those runs are most of the budget.
+        give_up_below: See ``give_up_after``.
+        hopeless_below: No SAC at all from a starting policy (the follower, the prior, a
+            pair's successor) that evaluates below this success (``None``: always learn): in
+            every measured run SAC took none of the Husky's options that started below 25 %
+            even to 50 % within 4k steps (docs/option_learning.md), which a solve then plans
+            around anyway. Mobile bases only: an arm's SAC does lift such options (M1's `c3-4`
+            from the follower's 0 % to 75 % in 2k steps), and without them no plan of M1's
+            tasks 1-4 is left.
+        settle_steps: Critic updates that fit a starting policy's critics to its warm-up
+            transitions before SAC goes on from it (:func:`~sharp_mj.learning.policy.settle`).
+        confirm: An evaluation that meets the criterion after SAC steps is confirmed on
+            ``eval_episodes`` more (fresh) episodes, and learning stops only where the pooled
+            evaluation meets it too (else it goes on, the pooled evaluation in its history).
+            SAC is evaluated every ``eval_every`` steps and stops at the first evaluation that
+            passes, so that one tends to overstate the policy: on Husky S1 task 4 a pair
+            fine-tuned from 85 % passed at 90 % after 2k steps and then failed in 4 of 20
+            executions of the composed policy.
+    """
+
+    name: str
+    net_arch: tuple[int, ...]
+    batch_size: int
+    learning_rate: float
+    gamma: float
+    train_freq: int
+    gradient_steps: int
+    warmup_steps: int
+    warmup: Literal["random", "guided"]
+    action: Literal["direct", "residual"]
+    eval_every: int
+    eval_episodes: int
+    stop_on: Literal["success", "reward"]
+    threshold: float
+    max_steps: int
+    patience: int | None = None
+    observation: Literal["paper", "local"] = "paper"
+    prior: bool = False
+    prior_first: bool = True
+    give_up_after: int | None = None
+    give_up_below: float = 0.5
+    hopeless_below: float | None = None
+    settle_steps: int = SETTLE_CRITIC_STEPS
+    confirm: bool = False
+
+
+PROFILES: dict[str, LearningProfile] = {
+    "paper": LearningProfile(
+        name="paper",
+        net_arch=(256, 256),
+        batch_size=256,
+        learning_rate=3e-4,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        warmup_steps=1000,
+        warmup="random",
+        action="direct",
+        eval_every=10_000,
+        eval_episodes=20,
+        stop_on="reward",
+        threshold=500.0,
+        max_steps=150_000,
+    ),
+    "fast": LearningProfile(
+        name="fast",
+        net_arch=(64, 64),
+        batch_size=128,
+        learning_rate=3e-4,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        warmup_steps=3000,
+        warmup="guided",
+        action="residual",
+        eval_every=2000,
+        eval_episodes=20,
+        stop_on="success",
+        threshold=0.9,
+        max_steps=30_000,
+        patience=5,
+        give_up_after=4000,
+        hopeless_below=0.25,
+        confirm=True,
+    ),
+}
+# ``fast`` with the paper's direct actions: the comparison point for the residual policies
+# (learned from nothing, so not given up early).
+PROFILES["fast-direct"] = replace(
+    PROFILES["fast"], name="fast-direct", action="direct", give_up_after=None, hopeless_below=None
+)
+# ``fast``, every option starting from the guide follower or the robot's option prior, whichever
+# is better; the follower first, as it is the better start per option (docs/option_prior.md).
+PROFILES["prior"] = replace(
+    PROFILES["fast"], name="prior", observation="local", prior=True, prior_first=False
+)
+# The prior first, so that it is used as it is wherever it is flawless.
+PROFILES["prior-zero-shot"] = replace(PROFILES["prior"], name="prior-zero-shot", prior_first=True)
+
+
+def profile(name: str, **overrides: Any) -> LearningProfile:
+    """A named profile, optionally with fields replaced."""
+    if name not in PROFILES:
+        raise UnknownNameError("learning profile", name, PROFILES)
+    return replace(PROFILES[name], **overrides) if overrides else PROFILES[name]

@@ -1,0 +1,116 @@
+"""The guide follower: the simple guide-tracking action that residual option policies correct.
+
+:func:`guide_follower_action` steps toward the guide point after the nearest one (a base with a
+configuration-space guide follows that path, an arm its configuration path); it is not an option
+policy on its own (it ignores the noise and cuts corners), but it seeds the replay buffer of a
+``guided`` warm-up, and a ``residual`` policy's action is this action plus the learned one.
+:func:`follow_path` is the base's path follower, shared with RRT-replan.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sharp_mj.core.robot import Robot
+from sharp_mj.options.arm_guide import follow_configuration_path
+from sharp_mj.options.endpoints import StateAbstraction
+from sharp_mj.options.pseudo_reward import PseudoReward
+
+FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
+
+
+# The last follower action asked for: an option task with the robot-frame observation asks for it
+# twice per control step at the same configuration (in the observation, and for the residual's
+# action). ``(robot, abstraction, reward, q bytes, action)``; the objects are compared by identity.
+_last: tuple[Robot, object, PseudoReward, bytes, NDArray[np.float64]] | None = None
+
+
+def guide_follower_action(
+    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """A simple guide-tracking action: step toward the guide point after the nearest one.
+
+    On its own it is not an option policy (it ignores the noise and cuts corners). It seeds the
+    replay buffer of a ``guided`` warm-up, and it is the prior that a ``residual`` option policy
+    corrects: such a policy's action is this action plus the learned one (see
+    :class:`OptionTask`). The action depends on nothing but the arguments (robot, abstraction and
+    reward are immutable), so the last one is given again for the same arguments.
+    """
+    global _last
+    q = np.asarray(q, dtype=float)
+    key = q.tobytes()
+    last = _last
+    if (
+        last is not None
+        and last[0] is robot
+        and last[1] is abstraction
+        and last[2] is reward
+        and last[3] == key
+    ):
+        return last[4].copy()
+    u = _follower_action(robot, abstraction, reward, q)
+    _last = (robot, abstraction, reward, key, u.copy())
+    return u
+
+
+def _follower_action(
+    robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    guide = reward.guide
+    if guide.configurations is not None and robot.kind == "planar":
+        # The final option ends at the task's goal, whose heading may count.
+        reversible = robot.turning_radius == 0.0 and reward.option.kind != "final"
+        return follow_path(robot, guide.configurations, q, reversible=reversible)
+    if guide.configurations is not None and robot.kind == "arm":
+        return follow_configuration_path(robot, guide.configurations, q)
+    p = abstraction.position(q)
+    points = guide.points
+    aim = points[min(reward.nearest(p) + 1, len(points) - 1)]
+    if robot.kind != "planar":
+        return robot.clip_action(robot.difference(aim, q))
+    u = np.zeros(robot.dim)
+    u[:2] = aim - p
+    if "yaw" in robot.dof_names:
+        k = robot.dof_names.index("yaw")
+        u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
+    return robot.clip_action(u)
+
+
+def follow_path(
+    robot: Robot,
+    path: NDArray[np.float64],
+    q: NDArray[np.float64],
+    *,
+    lookahead: float = FOLLOW_LOOKAHEAD,
+    reversible: bool = False,
+) -> NDArray[np.float64]:
+    """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
+
+    The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF;
+    with ``reversible``, ``dyaw`` to the nearer of a heading and its reverse, which is then also
+    the turn the step asks for: a base that turns in place drives both ways, and its footprint
+    is centred on its configuration point, so a heading and its reverse are the same pose to
+    follow from).
+    The position step keeps the direction to the look-ahead point (scaled down to the step
+    bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
+    base's heading. ``path`` holds configurations of a planar robot.
+    """
+    d = path - q
+    dxy = np.linalg.norm(d[:, :2], axis=1)
+    score = dxy
+    if "yaw" in robot.dof_names:
+        k = robot.dof_names.index("yaw")
+        period = math.pi if reversible else 2 * math.pi
+        d[:, k] = np.remainder(d[:, k] + period / 2, period) - period / 2
+        score = dxy + 0.5 * np.abs(d[:, k])
+    nearest = int(np.argmin(score))
+    ahead = np.flatnonzero(dxy[nearest:] >= lookahead)
+    aim = nearest + int(ahead[0]) if ahead.size else len(path) - 1
+    u = d[aim].copy()
+    bound = float(robot.step_bound[0])
+    if dxy[aim] > bound:
+        u[:2] *= bound / dxy[aim]
+    return robot.clip_action(u)

@@ -1,0 +1,103 @@
+"""What A* charges for an option (paper Sec. 3.3, with a failure cost and calibrated estimates).
+
+The paper's A* costs a learned option its mean steps and an unlearned one the Euclidean distance
+between its set centres in steps. Two things are added here:
+
+- **A failure cost.** A learned option costs ``failure_cost * -ln(reliability)`` steps more
+  (:func:`planning_cost`), its reliability being the lowest of its own evaluation and those from
+  its predecessors' arrivals (:func:`reliability`), so that a route through reliable options wins
+  over a slightly shorter one through an unreliable option. One learned below
+  :data:`RELIABLE_SUCCESS` calls for a new plan (the solver's ``_replan_after``).
+- **Estimates on the learned options' scale.** An unlearned option costs its estimate times the
+  median ratio of mean steps to estimate of the map's learned options, plus their mean failure
+  cost (:func:`unlearned_estimate`): learned costs are about twice the estimate for the Husky,
+  and an estimate carries no failure cost, so a new plan made with learned costs would go
+  through options nobody has learned.
+
+:func:`plan_avoiding` keeps an unreliable option that a plan went around out of later plans.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from sharp_mj.learning.library import LibraryEntry
+from sharp_mj.options.endpoints import Option
+from sharp_mj.planning.high_level_plan import MIN_LEARNED_FOR_SCALE, HighLevelPlan, estimate_scale
+
+RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
+MIN_SUCCESS_FOR_COST = 0.01  # success rates are clipped to this before the logarithm
+
+
+def reliability(entry: LibraryEntry) -> float:
+    """An option's measured success: the lowest of its own evaluation and its evaluations from
+    the states predecessors hand over. Not the highest: on Husky S2 task 4, `c10-4` evaluated at
+    85 % on its own and at 100 % from its predecessor's arrivals, and failed 3 of 20
+    executions."""
+    handed = [float(h.get("success_rate", 1.0)) for h in entry.handovers.values()]
+    return min([entry.success_rate, *handed])
+
+
+def failure_penalty(entry: LibraryEntry, failure_cost: float) -> float:
+    """The failure cost of a learned option's reliability: ``failure_cost * -ln(success)``."""
+    return -failure_cost * math.log(max(reliability(entry), MIN_SUCCESS_FOR_COST))
+
+
+def planning_cost(entry: LibraryEntry, failure_cost: float) -> float:
+    """A* cost of a learned option: mean steps, plus the failure cost of its reliability."""
+    return entry.cost + failure_penalty(entry, failure_cost)
+
+
+def unlearned_estimate(
+    options: Sequence[Option],
+    learned: Mapping[str, LibraryEntry],
+    step_length: float,
+    *,
+    failure_cost: float,
+    min_success: float,
+) -> tuple[float, float]:
+    """``estimate_scale`` and ``estimate_offset`` for
+    :func:`~sharp_mj.planning.high_level_plan.plan_options` from the ``learned`` options: the median
+    ratio of their mean steps to their estimate, and their mean failure cost over those a plan
+    may use (success at ``min_success`` or above); 1 and 0 with fewer than
+    :data:`~sharp_mj.planning.high_level_plan.MIN_LEARNED_FOR_SCALE` of them.
+
+    On Husky L1 task 0, with the options of the first plan learned and `c84-7` at 85 %, the
+    paper's estimates sent the next plan through 20 unlearned options, the scale alone (x2.03)
+    through 16, scale and offset (+39 steps) through four: around `c84-7`, and around
+    `c106-191`, whose learned cost is 309 steps.
+    """
+    scale = estimate_scale(options, {k: e.cost for k, e in learned.items()}, step_length)
+    usable = [
+        failure_penalty(e, failure_cost) for e in learned.values() if e.success_rate >= min_success
+    ]
+    if len(usable) < MIN_LEARNED_FOR_SCALE:
+        return scale, 0.0
+    return scale, float(np.mean(usable))
+
+
+def plan_avoiding(
+    astar: Callable[..., HighLevelPlan | None],
+    excluded: set[str],
+    avoided: set[str],
+    replanned: set[str],
+) -> HighLevelPlan | None:
+    """``astar(excluded=...)`` without the ``avoided`` options where a plan exists without
+    them, else with them; adds to ``avoided`` the options of ``replanned`` (options learned
+    below :data:`RELIABLE_SUCCESS` that called for a new plan) that the plan goes around.
+
+    An unreliable option that a plan went around so stays out of the task's later plans while
+    there is a way without it: as the detour's options are learned and charged their own
+    failure costs, the plan would otherwise go back to it (Husky L1 task 0, two processes:
+    back to `c84-7` at 85 % after its detour `c84-120 -> c120-7` was learned at 90 % and 90 %,
+    and 180 s of fine-tuning its handover).
+    """
+    plan = astar(excluded=excluded | avoided) if avoided else None
+    if plan is None:
+        plan = astar(excluded=excluded)
+    if plan is not None:
+        avoided |= replanned - {o.id for o in plan.options}
+    return plan

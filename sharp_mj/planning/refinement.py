@@ -1,0 +1,549 @@
+"""Refining the options of a plan (Alg. 1 lines 16-24): reuse, or guide and learning; handovers.
+
+:class:`OptionRefiner` turns one abstract (or task-specific) option into a stage of the composed
+policy: from the option library when it holds the option, otherwise by planning its guide (no
+guide marks it infeasible) and learning its policy, here or, for several options of a plan at
+once, on worker processes (:mod:`sharp_mj.learning.jobs`). It also checks every stage from the
+states its predecessor hands over (:mod:`sharp_mj.learning.handover`). Everything it learns goes to the
+library at once, so a run whose budget runs out keeps it. :class:`Clock` holds the budget and the
+time spent per stage.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sharp_mj.core.events import GuideComputed, Recorder
+from sharp_mj.core.seeding import derive_seed
+from sharp_mj.learning.evaluation import Evaluator, evaluate
+from sharp_mj.learning.handover import ARRIVALS, arrival_states, check_handover
+from sharp_mj.learning.jobs import (
+    LearningJob,
+    WorkerSetup,
+    learn_concurrently,
+    learn_planned_option,
+    origin,
+    prior_starts,
+)
+from sharp_mj.learning.library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.learning.policy import Evaluation, LearningResult, load_model, save_model
+from sharp_mj.learning.pool import PRIOR_DRIFT_PENALTY, PRIOR_TERMINATION_REWARD
+from sharp_mj.learning.profile import LearningProfile
+from sharp_mj.options.endpoints import Option
+from sharp_mj.options.guide import Guide, GuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
+from sharp_mj.planning.composed_policy import Stage
+from sharp_mj.planning.result import SolveResult
+from sharp_mj.tasks.environment import SharpEnvironment
+
+if TYPE_CHECKING:
+    from sharp_mj.options.endpoints import AnyAbstraction
+    from sharp_mj.planning.settings import SolveSettings
+
+
+class BudgetExceeded(Exception):
+    """The wall-clock budget ran out."""
+
+
+class Clock:
+    """The wall-clock budget of a solve and the time spent per stage."""
+
+    def __init__(self, budget_s: float | None) -> None:
+        self.start = time.monotonic()
+        self.deadline = None if budget_s is None else self.start + budget_s
+        self.times: dict[str, float] = {}
+
+    def timed(self, stage: str, start: float) -> None:
+        """Add the time since ``start`` (a ``time.monotonic()`` value) to ``stage``."""
+        self.times[stage] = self.times.get(stage, 0.0) + time.monotonic() - start
+
+    def check(self) -> None:
+        """Raise :class:`BudgetExceeded` once the budget is spent."""
+        if self.deadline is not None and time.monotonic() >= self.deadline:
+            raise BudgetExceeded
+
+
+class OptionRefiner:
+    """Stages of the composed policy for the options of one task's plans.
+
+    Args:
+        env: The real task.
+        abstraction: Its abstraction.
+        library: The option library of the setting.
+        guides: The guide planner.
+        settings: The solver's settings.
+        prof: The learning profile.
+        clock: Budget and stage times.
+        recorder: Receives the events of learning and evaluation episodes.
+        progress: Called with one-line progress messages.
+        prior: The option prior every new option starts from (``None``: from scratch).
+        evaluator: Runs the evaluations of options and handovers (in this process by default).
+    """
+
+    def __init__(
+        self,
+        *,
+        env: SharpEnvironment,
+        abstraction: AnyAbstraction,
+        library: OptionLibrary,
+        guides: GuidePlanner,
+        settings: SolveSettings,
+        prof: LearningProfile,
+        clock: Clock,
+        recorder: Recorder,
+        progress: Callable[[str], None],
+        prior: Path | None = None,
+        evaluator: Evaluator = evaluate,
+    ) -> None:
+        self.env = env
+        self.evaluator = evaluator
+        self.abstraction = abstraction
+        self.library = library
+        self.guides = guides
+        self.settings = settings
+        self.profile = prof
+        self.clock = clock
+        self.recorder = recorder
+        self.progress = progress
+        self.robot = env.physics.robot
+        self._residual = prof.action == "residual"
+        self._observation = prof.observation
+        # The option pseudo-reward's variant (the solver resolves None) and, for options that
+        # start from a prior, the prior's r_t and r_p, so that its critics fit from the start.
+        self.reward_kwargs: dict[str, Any] = {"variant": settings.reward or "paper"}
+        if prior is not None:
+            self.reward_kwargs.update(r_t=PRIOR_TERMINATION_REWARD, r_p=PRIOR_DRIFT_PENALTY)
+        self.prior = prior
+        # Where each option learned in this solve hands over: the end states of its final
+        # evaluation's successful episodes (its own policy's), which a handover check from it
+        # takes instead of running the policy again.
+        self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
+        self._guides: dict[str, Guide] = {}  # planned in this solve, not yet learned
+        # The evaluation of each option deferred in this solve: SAC starts from it once a plan
+        # keeps the option, without evaluating the same policy on the same episodes again.
+        self._deferred: dict[str, Evaluation] = {}
+
+    # -- one option: reuse, or guide + learn ----------------------------------------------------
+    def stage(
+        self,
+        option: Option,
+        start_q: np.ndarray | None,
+        result: SolveResult,
+        *,
+        learn_deferred: bool = True,
+    ) -> Stage | None:
+        """The option's stage: from the library, or guided and learned now (``None``: no
+        guide, or no policy that succeeds at least ``min_success``). An option whose SAC was
+        deferred (``LibraryEntry.deferred``) is learned from its stored policy when
+        ``learn_deferred``, else used as it is."""
+        entry = self.library.get(option.id)
+        if entry is not None and (
+            entry.status == "infeasible" or entry.success_rate < self.settings.min_success
+        ):
+            return None  # known from an earlier attempt: no guide, or no reliable policy
+        initial_model, start_evaluation = None, None
+        if entry is not None and entry.status == "learned":
+            guide = Guide(
+                option.id,
+                np.asarray(entry.guide),
+                float("nan"),
+                0.0,
+                configurations=(
+                    np.asarray(entry.guide_configurations) if entry.guide_configurations else None
+                ),
+            )
+            reward = PseudoReward(option, guide, **self.reward_kwargs)
+            model = load_model(self.library.root / entry.policy_file)
+            if not (entry.deferred and learn_deferred):
+                if option.id not in result.options_reused + result.options_learned:
+                    result.options_reused.append(option.id)
+                return Stage(
+                    option,
+                    reward,
+                    model,  # type: ignore[arg-type]
+                    residual=self._residual,
+                    observation=self._observation,
+                )
+            self.progress(
+                f"  {option.id}: kept by the plan at {entry.success_rate:.0%}; learning it"
+            )
+            planned, initial_model = guide, model
+            start_evaluation = self._deferred.pop(option.id, None)
+        else:
+            self.clock.check()
+            found = self._guide(option, result)
+            if found is None:
+                return None
+            planned = found
+            reward = PseudoReward(option, planned, **self.reward_kwargs)
+        learned = self._learn(
+            option, reward, start_q, initial_model=initial_model, start_evaluation=start_evaluation
+        )
+        path = save_model(learned.model, self.library.policy_path(option.id))
+        how = origin(learned, from_prior=self.prior is not None, prof=self.profile)
+        self._record_learned(
+            option, planned, path, learned.evaluation, learned.steps, learned.wall_time_s,
+            learned.stopped, result, how if entry is None or learned.steps else entry.origin,
+            learned.evaluations,
+        )  # fmt: skip
+        if learned.stopped == "deadline":
+            raise BudgetExceeded
+        if learned.evaluation.success_rate < self.settings.min_success:
+            self.progress(
+                f"  {option.id}: success below {self.settings.min_success:.0%}; replanning without it"
+            )
+            return None
+        return Stage(
+            option,
+            reward,
+            learned.model,  # type: ignore[arg-type]
+            residual=self._residual,
+            observation=self._observation,
+        )
+
+    def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
+        """Plan the guides of the chain's options that the library lacks, before any of them is
+        learned, and return those that have none (recorded infeasible): a plan through one is
+        replaced before options are learned for it (on L1 task 0, the 19th of 20 options had no
+        guide, found after 700 s of learning the 18 before it)."""
+        missing = []
+        for option in chain:
+            if option.id in self.library or option.id in self._guides:
+                continue
+            self.clock.check()
+            if self._guide(option, result) is None:
+                missing.append(option)
+        return missing
+
+    def search_again(self, options: list[Option], result: SolveResult) -> list[str]:
+        """Search thoroughly for the guides of ``options`` (one plan's, infeasible after an
+        ordinary search) in turn, up to the first that has none, and return the ids of those
+        found: they leave the library and are learned as new options. The one not found stays
+        infeasible, recorded as searched thoroughly; the plan is then lost, and the options
+        after it are left for the next plan."""
+        found = []
+        for option in options:
+            self.clock.check()
+            self.progress(f"  {option.id}: searching for a guide again, thoroughly")
+            if self._guide(option, result, thorough=True) is None:
+                break
+            self.library.discard(option.id)
+            if option.id in result.options_infeasible:
+                result.options_infeasible.remove(option.id)
+            found.append(option.id)
+        return found
+
+    def _guide(
+        self, option: Option, result: SolveResult, *, thorough: bool = False
+    ) -> Guide | None:
+        """The option's guide; ``None`` (and the option recorded infeasible, ``thorough`` as the
+        search was) when there is none."""
+        if option.id in self._guides:
+            return self._guides[option.id]
+        t = time.monotonic()
+        seed = derive_seed(self.settings.seed, f"guide:{option.id}")
+        guide = self.guides.plan(option, seed=seed, thorough=thorough)
+        self.clock.timed("guides", t)
+        if guide is None:
+            entry = LibraryEntry(
+                option.id, "infeasible", endpoints=_endpoints(option), thorough=thorough
+            )
+            self.library.add(entry)
+            if option.id not in result.options_infeasible:
+                result.options_infeasible.append(option.id)
+            self.progress(f"  {option.id}: no guide, option infeasible; replanning")
+            return None
+        # The event carries configurations (the sinks place them); a guide planned in the plane
+        # only has positions, which are the point robot's configurations.
+        configurations = guide.configurations if guide.configurations is not None else guide.points
+        self.recorder.emit(GuideComputed(option.id, configurations))
+        self._guides[option.id] = guide
+        return guide
+
+    def _record_learned(
+        self,
+        option: Option,
+        guide: Guide,
+        path: Path,
+        ev: Evaluation,
+        steps: int,
+        wall_time_s: float,
+        stopped: str,
+        result: SolveResult,
+        how: str,
+        evaluations: Sequence[tuple[int, float, float]] = (),
+    ) -> None:
+        """Add a learned option (its policy already at ``path``, ``how`` its origin) to the
+        library and the result; ``evaluations``: ``(SAC steps, success, mean return)`` of each
+        evaluation while it was learned, the starting policy's first."""
+        cost = (
+            ev.mean_steps
+            if np.isfinite(ev.mean_steps)
+            else option.euclidean_cost / self.robot.step_bound[0] * 10
+        )
+        self.library.add(
+            LibraryEntry(
+                option.id,
+                "learned",
+                endpoints=_endpoints(option),
+                guide=guide.points.tolist(),
+                guide_configurations=(
+                    [] if guide.configurations is None else guide.configurations.tolist()
+                ),
+                cost=float(cost),
+                success_rate=ev.success_rate,
+                training_steps=steps,
+                training_time_s=wall_time_s,
+                policy_file=str(path.relative_to(self.library.root)),
+                policy_sha256=file_sha256(path),
+                origin=how,
+                deferred=stopped == "deferred",
+            )
+        )
+        self._arrivals[option.id] = list(ev.arrivals)
+        if stopped == "deferred":
+            self._deferred[option.id] = ev
+        record = {
+            "steps": steps,
+            "time_s": wall_time_s,
+            "success_rate": ev.success_rate,
+            "mean_steps": ev.mean_steps,
+            "stopped": stopped,
+            "guide_length_m": guide.length,
+            "origin": how,
+            "evaluations": [[int(n), float(success)] for n, success, _ in evaluations],
+        }
+        earlier = result.learning.get(option.id)
+        if earlier is not None:  # learned after its deferral in this solve
+            record["time_s"] += earlier["time_s"]
+            record["guide_length_m"] = earlier["guide_length_m"]
+            record["success_when_deferred"] = earlier["success_rate"]
+        if option.id not in result.options_learned:
+            result.options_learned.append(option.id)
+        result.learning[option.id] = record
+        self.progress(
+            f"  {option.id}: {how.replace('_', '-')} in {steps} SAC steps, {wall_time_s:.0f} s, "
+            f"evaluation success {ev.success_rate:.0%} ({stopped})"
+        )
+
+    # -- handover from the previous option ----------------------------------------------------
+    def handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> Stage | None:
+        """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
+        needed), or ``None`` when it cannot take over reliably."""
+        before, after = previous.option.id, stage.option.id
+        record = self.library[after].handovers.get(before)
+        if record is None:
+            record = self._check_handover(previous, stage, start_q, result)
+        if record["success_rate"] < self.settings.min_success:
+            self.progress(
+                f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
+                "replanning without it"
+            )
+            return None
+        if record.get("policy_file"):
+            model = load_model(self.library.root / record["policy_file"])
+            self._arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
+            return replace(stage, policy=model)  # type: ignore[arg-type]
+        return stage
+
+    def _check_handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> dict[str, Any]:
+        self.clock.check()
+        t = time.monotonic()
+        before, after = previous.option.id, stage.option.id
+        arrivals = self._arrivals.get(before, [])
+        if len(arrivals) < ARRIVALS // 2:
+            delivering = make_option_environment(
+                self.env,
+                self.abstraction,
+                previous.reward,
+                seed=derive_seed(self.settings.seed, f"arrive:{before}"),
+                start_configuration=start_q if previous.option.kind == "initial" else None,
+                residual=self._residual,
+                observation=self._observation,
+            )
+            arrivals = arrival_states(delivering, previous.policy)
+
+        def environment(seed: int, share: float) -> Any:
+            return make_option_environment(
+                self.env,
+                self.abstraction,
+                stage.reward,
+                seed=seed,
+                residual=self._residual,
+                observation=self._observation,
+                arrivals=arrivals,
+                arrival_share=share,
+            )
+
+        def report(steps: int, ev: Any) -> None:
+            self.progress(
+                f"  {before} -> {after}: {steps} SAC steps, success from the handover "
+                f"{ev.success_rate:.0%}, {time.monotonic() - self.clock.start:.0f} s elapsed"
+            )
+
+        try:
+            check = check_handover(
+                before,
+                after,
+                arrivals,
+                model=load_model(self.library.root / self.library[after].policy_file),
+                environment=environment,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
+                deadline=self.clock.deadline,
+                on_evaluation=report,
+                evaluator=self.evaluator,
+            )
+        finally:
+            self.clock.timed("handover", t)
+        result.handovers[f"{before} > {after}"] = check.summary()
+        if check.stopped == "deadline":
+            raise BudgetExceeded
+        record: dict[str, Any] = {
+            "success_rate": check.success_rate,
+            "mean_steps": check.mean_steps,
+            **check.summary(),
+        }
+        if check.model is not None:
+            path = save_model(check.model, self.library.handover_policy_path(before, after))
+            record["policy_file"] = str(path.relative_to(self.library.root))
+            record["policy_sha256"] = file_sha256(path)
+        self.library.add_handover(after, before, record)
+        return record
+
+    def _defer_from(self, option: Option) -> float | None:
+        """From which start success the option's SAC waits for a new plan (``None``: never;
+        only an option whose result can call for one: ``Solver._replan_after``)."""
+        if (
+            not self.settings.defer_learning
+            or self.settings.failure_cost <= 0
+            or option.kind in ("initial", "final")
+        ):
+            return None
+        return self.settings.min_success
+
+    def _learn(
+        self,
+        option: Option,
+        reward: PseudoReward,
+        start_q: np.ndarray | None,
+        *,
+        initial_model: Any = None,
+        start_evaluation: Evaluation | None = None,
+    ) -> LearningResult:
+        """Learn the option: from its starting policies, or (a deferred option) from
+        ``initial_model`` (its evaluation ``start_evaluation`` where known), at once."""
+        t = time.monotonic()
+
+        def report(steps: int, ev: Any) -> None:
+            elapsed = time.monotonic() - self.clock.start
+            outcomes = ", ".join(f"{k} {v}" for k, v in sorted(ev.statuses.items()))
+            self.progress(
+                f"  {option.id}: {steps} SAC steps, evaluation success {ev.success_rate:.0%} "
+                f"({outcomes}), {elapsed:.0f} s elapsed"
+            )
+
+        try:
+            return learn_planned_option(
+                self.env,
+                self.abstraction,
+                reward,
+                prof=self.profile,
+                seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
+                start_configuration=start_q,
+                **(
+                    prior_starts(self.prior, prior_first=self.profile.prior_first)
+                    if initial_model is None
+                    else {"initial_model": initial_model}
+                ),
+                deadline=self.clock.deadline,
+                recorder=self.recorder,
+                on_evaluation=report,
+                evaluator=self.evaluator,
+                defer_from=None if initial_model is not None else self._defer_from(option),
+                start_evaluation=start_evaluation,
+            )
+        finally:
+            self.clock.timed("learning", t)
+
+    def learn_ahead(self, chain: list[Option], start_q: np.ndarray, result: SolveResult) -> None:
+        """Learn the chain's options that the library lacks on ``settings.workers`` processes
+        (the sequential pass then finds them in the library)."""
+        jobs = []
+        for option in chain:
+            if option.id in self.library:
+                continue
+            self.clock.check()
+            guide = self._guide(option, result)
+            if guide is None:
+                continue
+            jobs.append(
+                LearningJob(
+                    option,
+                    guide,
+                    derive_seed(self.settings.seed, f"learn:{option.id}"),
+                    self.library.policy_path(option.id),
+                    tuple(start_q.tolist()) if option.kind == "initial" else None,
+                    self._defer_from(option),
+                )
+            )
+        if len(jobs) < 2:
+            return  # nothing to gain: the sequential pass learns it with progress reports
+        workers = min(self.settings.workers, len(jobs))
+        self.progress(f"learning {len(jobs)} options on {workers} processes")
+        setup = WorkerSetup(
+            dict(self.env.description),
+            self.abstraction,
+            self.profile,
+            self.reward_kwargs,
+            self.clock.deadline,
+            self.prior,
+        )
+        by_id = {job.option.id: job for job in jobs}
+        t = time.monotonic()
+        try:
+            done = learn_concurrently(
+                setup,
+                jobs,
+                workers=workers,
+                backend=self.settings.backend,
+                address=self.settings.ray_address,
+                on_result=lambda r: self.progress(
+                    f"  {r.option_id}: finished in a worker, {r.steps} SAC steps, "
+                    f"evaluation success {r.evaluation.success_rate:.0%}, "
+                    f"{time.monotonic() - self.clock.start:.0f} s elapsed"
+                ),
+            )
+        finally:
+            self.clock.timed("learning", t)
+        for learned in done:
+            job = by_id[learned.option_id]
+            self._record_learned(
+                job.option, job.guide, learned.policy_path, learned.evaluation, learned.steps,
+                learned.wall_time_s, learned.stopped, result, learned.origin, learned.evaluations,
+            )  # fmt: skip
+        if any(learned.stopped == "deadline" for learned in done):
+            raise BudgetExceeded
+
+
+def _endpoints(option: Option) -> dict[str, Any]:
+    return {
+        "kind": option.kind,
+        "states": list(option.states),
+        "initiation": list(option.initiation.center),
+        "termination": list(option.termination.center),
+        "radius": option.termination.radius,
+        "allowed": list(option.allowed),
+    }
