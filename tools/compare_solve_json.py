@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 
@@ -55,7 +56,7 @@ def main(argv: list[str]) -> int:
     if len(argv) != 2:
         print(__doc__, file=sys.stderr)
         return 2
-    a, b = (strip(json.loads(open(p, encoding="utf-8").read())) for p in argv)
+    a, b = (strip(json.loads(Path(p).read_text(encoding="utf-8"))) for p in argv)
     n = diff(a, b)
     print("EQUAL" if n == 0 else f"{n} differences")
     return 0 if n == 0 else 1
