@@ -1,11 +1,13 @@
 # Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
 # Both create .venv when it is missing, install the package with the pinned versions, and are
-# quick when everything is already in place.
+# quick when everything is already in place. The demo needs the package alone; the tests add the
+# dev and Ray extras.
 
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+DEMO_STAMP := $(VENV)/.demo-stamp
 SOURCES := sharp_mj tasks replay robots_xml tools tests
 export OMP_NUM_THREADS ?= 1
 export MUJOCO_GL ?= egl
@@ -18,14 +20,18 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev,ray]"
 	@touch $(STAMP)
 
+$(DEMO_STAMP): pyproject.toml constraints.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e .
+	@touch $(DEMO_STAMP)
+
 install: $(STAMP)
 
 # SHARP on map S1, task 0, with the Husky and the shipped predictor weights: learns (or reuses,
 # from runs/library) the options of the plan, executes the composed policy 20 times under control
-# noise, and writes the recordings (.mcap, .rrd) under runs/recordings.
-demo: $(STAMP)
-	$(VENV)/bin/sharp solve --robot husky --env s1 --task 0 --library runs/library \
-		--record-dir runs/recordings --json runs/demo/solve.json
+# noise, writes runs/demo/solve.json and the recordings (.rrd, .mcap) under runs/recordings.
+demo: $(DEMO_STAMP)
+	$(VENV)/bin/sharp demo --out runs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check $(SOURCES)

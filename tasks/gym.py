@@ -49,6 +49,29 @@ class SharpGymEnv(gymnasium.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class UnitActions(gymnasium.ActionWrapper):
+    """Actions in ``[-1, 1]`` (float32), mapped linearly onto the task's per-DOF step bounds:
+    the action space Stable-Baselines3 and most RL libraries expect (SB3's ``check_env`` warns
+    about any other)."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        space = env.action_space
+        assert isinstance(space, gymnasium.spaces.Box)
+        self._low = np.asarray(space.low, dtype=float)
+        self._high = np.asarray(space.high, dtype=float)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=space.shape, dtype=np.float32)
+
+    @property
+    def sharp_env(self) -> SharpEnvironment:
+        """The dm_control environment underneath."""
+        return self.env.get_wrapper_attr("sharp_env")
+
+    def action(self, action: Any) -> np.ndarray:
+        unit = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        return self._low + (unit + 1.0) * 0.5 * (self._high - self._low)
+
+
 def make_gym_env(
     robot: str,
     env: str | Path,
@@ -56,11 +79,15 @@ def make_gym_env(
     task_kwargs: Mapping[str, Any] | None = None,
     environment_kwargs: Mapping[str, Any] | None = None,
     flatten: bool = True,
-) -> SharpGymEnv:
-    """``sharp_mj.tasks.load(...)`` wrapped for gymnasium (flat ``Box`` observations by default)."""
+    unit_actions: bool = True,
+) -> gymnasium.Env:
+    """``sharp_mj.tasks.load(...)`` wrapped for gymnasium: flat ``Box`` observations and actions
+    in ``[-1, 1]`` (:class:`UnitActions`) by default; ``unit_actions=False`` keeps the task's
+    own action bounds (the step bounds, in configuration units)."""
     from sharp_mj.tasks import load
 
-    return SharpGymEnv(
+    gym_env: gymnasium.Env = SharpGymEnv(
         load(robot, env, task_kwargs=task_kwargs, environment_kwargs=environment_kwargs),
         flatten=flatten,
     )
+    return UnitActions(gym_env) if unit_actions else gym_env

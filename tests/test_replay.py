@@ -157,7 +157,7 @@ def test_to_rrd_matches_the_live_rerun_file(recorded: Path, tmp_path: Path) -> N
     )  # type: ignore[union-attr]
 
 
-def test_frames_renders_pngs_offscreen(recorded: Path, tmp_path: Path) -> None:
+def test_frames_renders_pngs_and_an_mp4_offscreen(recorded: Path, tmp_path: Path) -> None:
     try:
         result = render_frames(recorded, tmp_path, episode=2, width=96, height=64, every=10)
     except RecordingError as exc:
@@ -168,6 +168,9 @@ def test_frames_renders_pngs_offscreen(recorded: Path, tmp_path: Path) -> None:
     assert len(result.frames) == len(range(0, n + 1, 10))
     image = iio.imread(result.frames[-1])
     assert image.shape == (64, 96, 3) and image.std() > 5
+    assert result.video is not None  # imageio-ffmpeg is a dependency
+    video = iio.imread(result.video)  # every frame, read back by ffmpeg
+    assert video.shape == (len(result.frames), 64, 96, 3)
 
 
 def _expect_error(argv: list[str], capsys: pytest.CaptureFixture[str], text: str) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -11,7 +10,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
 
 from sharp_mj.core.maps import OccupancyMap  # noqa: E402
 
@@ -40,31 +38,6 @@ def map_axes(
     if title:
         ax.set_title(title)
     return fig, ax
-
-
-def save_path_figure(
-    occ: OccupancyMap,
-    path: NDArray[np.float64],
-    out: str | Path,
-    *,
-    route: NDArray[np.float64] | None = None,
-    goal: Sequence[float] | None = None,
-    title: str = "",
-) -> Path:
-    """Write a PNG of the map with a driven path (and the route it followed)."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig, ax = map_axes(occ, title=title)
-    if route is not None:
-        ax.plot(route[:, 0], route[:, 1], "--", color="tab:blue", lw=1, label="route")
-    ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1.5, label="driven")
-    ax.plot(*path[0, :2], "o", color="tab:green", label="start")
-    if goal is not None:
-        ax.plot(goal[0], goal[1], "*", color="tab:red", ms=12, label="goal")
-    ax.legend(loc="upper right", fontsize=8)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return out
 
 
 def save_abstraction_figure(abstraction: Abstraction, out: str | Path, *, title: str = "") -> Path:

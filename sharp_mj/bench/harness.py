@@ -286,6 +286,7 @@ def run_cell(cell: Cell, out_dir: str, record: bool) -> dict[str, Any]:
         statuses[e["status"]] = statuses.get(e["status"], 0) + 1
     return {
         "key": cell.key,
+        "commit": metadata["code"]["git"],
         **asdict(cell),
         **data,
         "execution_statuses": statuses,

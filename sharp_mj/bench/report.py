@@ -99,7 +99,8 @@ def _fmt(value: float, pattern: str) -> str:
     return "-" if not _finite(value) else pattern.format(value)
 
 
-def markdown_table(runs: Sequence[Mapping[str, Any]]) -> str:
+def summary_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The markdown lines of one row per (robot, env, noise, method)."""
     lines = [
         "| robot | env | noise | method | solved | median time to policy [s] | "
         "success rate (solved) | mean steps (successful) | options learned / reused |",
@@ -117,6 +118,12 @@ def markdown_table(runs: Sequence[Mapping[str, Any]]) -> str:
             f"{_fmt(row['mean_success_rate'], '{:.0%}')} | {_fmt(row['mean_steps'], '{:.0f}')} | "
             f"{options} |"
         )
+    return lines
+
+
+def markdown_table(runs: Sequence[Mapping[str, Any]]) -> str:
+    """The summary table, then one row per run."""
+    lines = summary_table(runs)
     lines += [
         "",
         "| run | status | time to policy [s] | success rate | mean steps | wall [s] | reason |",

@@ -29,29 +29,17 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-def _demo(args: argparse.Namespace) -> int:
-    from sharp_mj import tasks
-    from sharp_mj.abstraction.plots import save_path_figure
-    from sharp_mj.cli.scripted_drive import drive
+DEMO = ("--robot", "husky", "--env", "s1", "--task", "0")
 
-    env = tasks.load(args.robot, args.env, task_kwargs={"task_id": args.task, "seed": args.seed})
-    result = drive(env)
-    occ = env.physics.world.scene.occupancy
-    assert occ is not None  # drive() checked it
-    out = Path(args.out) / f"demo_{args.robot}_{args.env}_task{args.task}.png"
-    save_path_figure(
-        occ,
-        result.path,
-        out,
-        route=result.route,
-        goal=env.task.goal.configuration,
-        title=f"{args.robot} on {args.env}, task {args.task}: {result.status.value}, {result.steps} steps",
-    )
-    print(
-        f"{args.robot} on {args.env} task {args.task}: {result.status.value} after {result.steps} steps"
-    )
-    print(f"wrote {out}")
-    return 0
+
+def _demo(args: argparse.Namespace) -> int:
+    """``sharp demo``: what ``make demo`` runs, SHARP on S1 task 0 with the Husky, recorded."""
+    from sharp_mj.cli import solve
+
+    out = Path(args.out)
+    argv = [*DEMO, "--library", str(out / "library"), "--record-dir", str(out / "recordings")]
+    argv += ["--json", str(out / "demo" / "solve.json")]
+    return int(solve.run(build_parser().parse_args(["solve", *argv])))
 
 
 def _abstraction(args: argparse.Namespace) -> int:
@@ -94,12 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sharp", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="drive a scripted route on a map and plot it")
-    demo.add_argument("--robot", default="husky")
-    demo.add_argument("--env", default="s1")
-    demo.add_argument("--task", type=int, default=0)
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--out", default="runs")
+    demo = sub.add_parser(
+        "demo",
+        help="SHARP on map S1, task 0, with the Husky: learns (or reuses) the plan's options, "
+        "executes the composed policy 20 times, writes recordings (what make demo runs)",
+    )
+    demo.add_argument("--out", default="runs", help="library, recordings and demo/solve.json")
     demo.set_defaults(func=_demo)
 
     abstraction = sub.add_parser(

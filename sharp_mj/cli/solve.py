@@ -228,7 +228,9 @@ def run(args: argparse.Namespace) -> int:
         recorder.finish(result.to_json())
     _summary(result)
     if not args.no_record:
-        print(f"recordings: {args.record_dir / run_id}.mcap, .rrd")
+        base = args.record_dir / run_id
+        print(f"recordings: {base}.rrd and {base}.mcap")
+        print(f"  open with: rerun {base}.rrd   (or the .mcap in Foxglove; sharp replay --help)")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(result.to_json(), indent=1))
         print(f"wrote {args.json}")
