@@ -12,9 +12,6 @@ lives on and the two masks every later stage needs:
   collision-free ones are kept and their end-effector positions binned; a binary closing fills the
   sampling holes inside the reached volume, and voxels an obstacle overlaps are removed.
 
-Measured on this 2-core CPU: a collision check of the arm costs about 10 us and its forward
-kinematics 7 us, so the default 200k samples take about 4 s per scene.
-
 Arrays are indexed ``[ix, iy, iz]`` (x, y, z axes in that order); :class:`VoxelGrid` converts
 between world points [m] and voxel indices.
 """

@@ -4,8 +4,7 @@ with AVX2 and FMA.
 NumPy, its OpenBLAS, MKL inside torch, oneDNN and torch's own kernels pick their code for the CPU
 they run on, so a product or a sum can differ in its last bits from one machine to another. Those
 bits do not stay small here: an IK solution that differs in its 16th digit sends RRT-Connect down
-another tree, so the same seed plans another guide, and the solver another plan (M1 task 1 of the
-Fetch had a different plan with OpenBLAS's Haswell kernels than with its SkylakeX ones). The
+another tree, so the same seed plans another guide, and the solver another plan. The
 ``portable`` profile therefore pins each library to the code of the x86-64-v3 level (AVX2, FMA),
 which every CPU of the level runs alike; MKL gets its ``COMPATIBLE`` branch, the one its vendor
 states gives the same results on Intel and AMD processors. The variables take effect only in

@@ -37,14 +37,6 @@ whole scene from the next derived stream. The streams are ``SeedSequence([_SALT,
 only on the seed and the kind. The openings are reported with the scene (:class:`Opening`): they
 are the bottlenecks a critical-region predictor should find.
 
-Measured on seeds 0-19 (6 cabinet, 7 window, 7 slot scenes; 10 with two parts; 4-23 boxes): the
-free fraction of 200 uniform random configurations (:func:`free_fraction`, margin 0) is 0.51-0.77,
-median 0.64 (no obstacles: 0.835, the rest being self-collisions; M1: 0.605, M2: 0.47).
-Generating a scene takes 3-17 ms (median 6 ms) and building its world with
-:func:`~sharp_mj.core.world.build_world` 1.0-1.7 ms (median 1.2 ms), on one CPU core. Over 3,200
-draws (seeds 0-599 and the first 200 training seeds, each kind and the default) no draw was
-rejected as a whole: part-level redraws sufficed.
-
 Seeds: :func:`training_scenes` draws from :data:`TRAINING_SEEDS`, ``[10**7, 10**9 + 10**7)``:
 training set ``k`` (0-999) uses the block ``[10**7 + k * 10**6, 10**7 + (k + 1) * 10**6)``.
 Seeds in ``[0, 10**7)`` are never used by it and are left to validation and test scenes and to

@@ -121,8 +121,8 @@ def learn_option(
             (on the same episodes) until one succeeds in every episode; the best evaluated one
             is used as it is where it meets the criterion, else learning goes on from it
             (``LearningResult.start`` says which). A start that merely meets the criterion
-            does not end the search: on Husky L1 the prior passed `c191-172` at 90 % and
-            failed there in the composed policy, where the follower succeeds in every episode.
+            does not end the search: a flawless start is the more reliable one
+            (docs/option_learning.md).
         on_evaluation: Optional ``callable(steps, Evaluation)`` for progress reports.
         evaluator: Runs the evaluations (:func:`~sharp_mj.learning.evaluation.evaluate`, or an
             :class:`~sharp_mj.learning.evaluation.EvaluationPool`: the same result, on more cores).

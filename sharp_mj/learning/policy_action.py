@@ -3,8 +3,8 @@
 Evaluations, handover checks and executions ask an option policy for one action per control
 step. ``SAC.predict`` converts and checks the observation and switches the policy to evaluation
 mode on every call, walking every module of the actor and both critics; for the small networks
-of the option policies that is more than the forward pass itself (measured on this CPU: 0.8-1.0
-ms a call against 0.45 ms). :func:`deterministic_action` gives the same action, bit for bit (the
+of the option policies that is more than the forward pass itself (docs/benchmarks.md).
+:func:`deterministic_action` gives the same action, bit for bit (the
 same float32 forward pass of the actor, the same unscaling), and switches the mode only when
 training left it on. Any other policy is asked through its ``predict``.
 

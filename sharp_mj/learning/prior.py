@@ -1,6 +1,6 @@
 """The option prior: one SAC policy (and its critics) per robot, learned over many options.
 
-SHARP learns every option from scratch; on this CPU that dominates its time to policy. The
+SHARP learns every option from scratch, which dominates its time to policy on a CPU. The
 prior is learned once per robot, like the critical-region predictor, on options of generated
 floor plans (:mod:`sharp_mj.environments.floorgen`, seeds apart from every test map; an arm: generated scenes
 of :mod:`sharp_mj.environments.scenegen`, a training set apart from the workspace predictor's): their

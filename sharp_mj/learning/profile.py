@@ -65,18 +65,15 @@ class LearningProfile:
             pair's successor) that evaluates below this success (``None``: always learn): in
             every measured run SAC took none of the Husky's options that started below 25 %
             even to 50 % within 4k steps (docs/option_learning.md), which a solve then plans
-            around anyway. Mobile bases only: an arm's SAC does lift such options (M1's `c3-4`
-            from the follower's 0 % to 75 % in 2k steps), and without them no plan of M1's
-            tasks 1-4 is left.
+            around anyway. Mobile bases only: an arm's SAC does lift such options, and without
+            them no plan of M1's tasks 1-4 is left (docs/option_learning.md).
         settle_steps: Critic updates that fit a starting policy's critics to its warm-up
             transitions before SAC goes on from it (:func:`~sharp_mj.learning.policy.settle`).
         confirm: An evaluation that meets the criterion after SAC steps is confirmed on
             ``eval_episodes`` more (fresh) episodes, and learning stops only where the pooled
             evaluation meets it too (else it goes on, the pooled evaluation in its history).
             SAC is evaluated every ``eval_every`` steps and stops at the first evaluation that
-            passes, so that one tends to overstate the policy: on Husky S1 task 4 a pair
-            fine-tuned from 85 % passed at 90 % after 2k steps and then failed in 4 of 20
-            executions of the composed policy.
+            passes, so that one tends to overstate the policy (docs/option_learning.md).
     """
 
     name: str

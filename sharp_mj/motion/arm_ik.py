@@ -21,21 +21,7 @@ collision (with the checker's clearance margin) counts as a failed attempt. When
 a collision-free configuration within tolerance, :class:`~sharp_mj.core.exceptions.IKError` is raised
 with the best residual reached; a bad target never comes back as a solution.
 
-Measured on the 2-core development CPU (Intel Xeon, one thread, defaults; targets are the
-forward kinematics of random collision-free configurations, so each one is reachable):
-
-* one ``mink.solve_ik`` step about 85 us, one collision check about 8 us, building an
-  :class:`ArmIK` about 2 ms;
-* empty scene, 600 targets: position only 599/600 solved, median 0.45 ms (mean 0.9, p95 2.9,
-  max 17 ms), median 4 iterations, 29 % needing a restart; position and orientation 600/600,
-  median 0.74 ms (mean 1.3, p95 5.8, max 25 ms), median 6 iterations;
-* M1 and M2, 300 targets each in front of the robot (``x > 0.45`` m, among the boards): 297/300
-  and 298/300 solved, median 0.5-0.6 ms (mean 1.5-1.7, p95 6-7 ms), 35-46 % needing a restart;
-  the five failures each had a converged configuration in collision and needed 21-80 attempts;
-* the ten M1/M2 task goals: 0.25-0.6 ms each, one (M1 ``shelf_0_right``) 8 ms after 9 attempts;
-* unreachable targets raise after all 20 attempts: 3 m away 40 ms (best residual 1853 mm,
-  about the true shortfall of the arm's reach), inside M1's cabinet back board 17 ms (best
-  residual 0.3 mm, in collision).
+How fast and how often it succeeds on the Fetch: docs/manipulation.md, "Inverse kinematics".
 """
 
 from __future__ import annotations

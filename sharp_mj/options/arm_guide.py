@@ -37,11 +37,9 @@ from sharp_mj.options.guide import FALLBACKS, THOROUGH_CHECKS, Guide
 ARM_EPSILON = 0.05  # [m], wanted clearance of an arm guide
 ARM_RADIUS = 0.1  # [m], threshold distance t of an arm's initiation and termination sets
 ARM_EE_STEP = 0.05  # [m], end-effector travel per control step, for A*'s first cost estimates
-ARM_GUIDE_CHECKS = 25_000  # validity checks per RRT-Connect attempt (about 5 s on this CPU)
-# ... in a thorough search, which the task's own first and last legs always get (no plan goes
-# around them): on M2 tasks 0 and 4 (start and goal in one cell, so the one option from start
-# to goal is the whole plan) no attempt of 25,000 checks finds the way out through the window;
-# 100,000 do.
+ARM_GUIDE_CHECKS = 25_000  # validity checks per RRT-Connect attempt (docs/manipulation.md)
+# ... four times that in a thorough search, which the task's own first and last legs always get:
+# no plan goes around them, and a way out through a window may need more (docs/manipulation.md).
 ARM_TASK_GUIDE_CHECKS = THOROUGH_CHECKS * ARM_GUIDE_CHECKS
 ARM_GUIDE_TIME_LIMIT = 50.0  # [s] per attempt, a backstop for a slow machine
 ARM_GUIDE_STEP = 0.05  # [rad] / [m], largest joint change between consecutive guide states

@@ -30,8 +30,7 @@ the plan's headings are then replaced by those it drives with, along the directi
 (forwards or backwards, whichever turns it least), wherever those are valid. Each smaller margin is tried
 from the best-ranked pair of headings, the last (zero) from every pair. When no configuration-space
 plan is found the option is infeasible for the base, as when no position guide exists: the guide
-follower on such a position guide reached the termination set in 7 % of noisy episodes, mean of
-the six such Husky options of S1 and S2 (four of them at 0 %, see docs/option_learning.md).
+follower on such a position guide seldom reaches the termination set (docs/option_learning.md).
 
 The planning spaces of a guide span the bounding box of the option's allowed states (one cell
 wider), not the whole map: no valid point lies outside it, and on a 75 m map RRT-Connect then

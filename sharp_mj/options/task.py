@@ -99,8 +99,8 @@ def intended_change(
     guide follower's action, a local residual one a correction of at most
     ``LOCAL_RESIDUAL_SCALE`` of the step bound (residual policy learning keeps the correction
     small, so that neither exploration nor an early policy undoes the follower); an arm's residual
-    likewise at most ``ARM_RESIDUAL_SCALE`` (measured: at the full step bound SAC's first 2,000
-    steps took M1's options from 70 % to 0 %).
+    likewise at most ``ARM_RESIDUAL_SCALE`` (at the full step bound SAC undid the follower;
+    docs/option_learning.md).
     """
     u = np.asarray(u, dtype=float)
     if robot.kind == "arm":  # joint changes, the same in the shoulder frame as in the world's

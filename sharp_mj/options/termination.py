@@ -31,8 +31,8 @@ class HandoverTest:
     """When a robot in a termination set is handed over to the next option.
 
     A base whose centre has entered the set while its rear is still in a door would be handed to
-    a successor that turns at once and sweeps its corners into the jamb (measured: every failed
-    Husky execution of the earlier composed policies). So a robot with a footprint is handed over
+    a successor that turns at once and sweeps its corners into the jamb (every failed Husky
+    execution of the earlier composed policies did; docs/option_learning.md). So a robot with a footprint is handed over
     only once it is START_MARGIN clear and either free to turn in place (no obstacle within its
     circumscribed radius plus START_MARGIN) or within half the set's radius of its centre (a set
     in a narrow corridor, where turning is never free).

@@ -34,9 +34,8 @@ MIN_SUCCESS_FOR_COST = 0.01  # success rates are clipped to this before the loga
 
 def reliability(entry: LibraryEntry) -> float:
     """An option's measured success: the lowest of its own evaluation and its evaluations from
-    the states predecessors hand over. Not the highest: on Husky S2 task 4, `c10-4` evaluated at
-    85 % on its own and at 100 % from its predecessor's arrivals, and failed 3 of 20
-    executions."""
+    the states predecessors hand over (not the highest: an option that is unreliable on its own
+    fails in executions too; docs/planning.md)."""
     handed = [float(h.get("success_rate", 1.0)) for h in entry.handovers.values()]
     return min([entry.success_rate, *handed])
 
@@ -63,12 +62,9 @@ def unlearned_estimate(
     :func:`~sharp_mj.planning.high_level_plan.plan_options` from the ``learned`` options: the median
     ratio of their mean steps to their estimate, and their mean failure cost over those a plan
     may use (success at ``min_success`` or above); 1 and 0 with fewer than
-    :data:`~sharp_mj.planning.high_level_plan.MIN_LEARNED_FOR_SCALE` of them.
-
-    On Husky L1 task 0, with the options of the first plan learned and `c84-7` at 85 %, the
-    paper's estimates sent the next plan through 20 unlearned options, the scale alone (x2.03)
-    through 16, scale and offset (+39 steps) through four: around `c84-7`, and around
-    `c106-191`, whose learned cost is 309 steps.
+    :data:`~sharp_mj.planning.high_level_plan.MIN_LEARNED_FOR_SCALE` of them. Without them the
+    unlearned options look cheaper than the learned ones, and a new plan goes through options
+    nobody has learned (docs/planning.md).
     """
     scale = estimate_scale(options, {k: e.cost for k, e in learned.items()}, step_length)
     usable = [
@@ -91,9 +87,7 @@ def plan_avoiding(
 
     An unreliable option that a plan went around so stays out of the task's later plans while
     there is a way without it: as the detour's options are learned and charged their own
-    failure costs, the plan would otherwise go back to it (Husky L1 task 0, two processes:
-    back to `c84-7` at 85 % after its detour `c84-120 -> c120-7` was learned at 90 % and 90 %,
-    and 180 s of fine-tuning its handover).
+    failure costs, the plan would otherwise go back to it (docs/planning.md).
     """
     plan = astar(excluded=excluded | avoided) if avoided else None
     if plan is None:

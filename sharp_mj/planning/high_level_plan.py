@@ -109,7 +109,7 @@ def estimate_scale(
 ) -> float:
     """The median ratio of learned cost to estimate over the ``options`` with a cost in
     ``costs`` (mean steps), at least 1; 1 with fewer than :data:`MIN_LEARNED_FOR_SCALE` of
-    them. Husky L1 task 0, 20 options learned: median 1.99, 1.74-2.50 but for one at 8.7."""
+    them (the median, as one detour's ratio can be several times the others'; docs/planning.md)."""
     ratios = [
         costs[o.id] * step_length / o.euclidean_cost
         for o in options

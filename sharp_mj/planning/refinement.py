@@ -212,8 +212,7 @@ class OptionRefiner:
     def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
         """Plan the guides of the chain's options that the library lacks, before any of them is
         learned, and return those that have none (recorded infeasible): a plan through one is
-        replaced before options are learned for it (on L1 task 0, the 19th of 20 options had no
-        guide, found after 700 s of learning the 18 before it)."""
+        replaced before options are learned for it (docs/planning.md)."""
         missing = []
         for option in chain:
             if option.id in self.library or option.id in self._guides:

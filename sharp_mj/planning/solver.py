@@ -301,8 +301,7 @@ class Solver:
             if self.settings.workers > 1:
                 self.refiner.learn_ahead(chain, start_q, result)
                 # What the workers measured decides the next plan before any option of this one
-                # is fine-tuned or checked from its predecessor (L1 task 0: 350 s on `c84-7` and
-                # its handover, then `c47-16`, learned at 20 % by then, made a plan around it).
+                # is fine-tuned or checked from its predecessor (docs/planning.md).
                 if not self._usable_after_learning(chain, plan, excluded, result, replanned):
                     if result.status == "no_plan":
                         return None
@@ -329,8 +328,7 @@ class Solver:
         """With no plan left over the feasible options: search thoroughly for the guides of the
         options, infeasible after an ordinary search, that the best plan with them takes;
         ``False`` where there are none (nothing changed). Those found leave ``excluded``; one not
-        found so is not searched again (Fetch M1 task 2: no guide out of the start's cell within
-        25,000 checks per attempt; `c4-0` has one within 100,000). The task's own first and last
+        found so is not searched again (docs/planning.md). The task's own first and last
         legs are not searched again: a planar one's failure leaves out its neighbouring option,
         which is not infeasible (an arm's legs are always searched thoroughly)."""
         again = {
@@ -360,8 +358,8 @@ class Solver:
 
         An option learned below :data:`RELIABLE_SUCCESS` calls for the new plan before its
         handover is checked: fine-tuning the pair is wasted where the new plan goes around the
-        option (L1 task 0: 180 s on `c149-84 -> c84-7`, then planned around). Where the new plan
-        keeps the option, the handover is checked then.
+        option (docs/planning.md). Where the new plan keeps the option, the handover is checked
+        then.
         """
         # A deferred option is learned once it has had its new plan, or when a plan made with
         # its measured success (an earlier solve's) keeps it.
