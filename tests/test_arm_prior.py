@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from sharp_mj.abstraction.workspace import VoxelGrid
-from sharp_mj.environments.scenegen import SHOULDER_X, training_seeds
+from sharp_mj.environments.scene_parts import SHOULDER_X
+from sharp_mj.environments.scenegen import training_seeds
 from sharp_mj.learning.policy import evaluate, learn_option
 from sharp_mj.learning.pool import Follower, option_pool
 from sharp_mj.learning.prior import PRIOR_SCENE_SET

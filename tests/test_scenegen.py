@@ -12,16 +12,16 @@ import pytest
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.exceptions import MapError, UnknownNameError
 from sharp_mj.core.world import Box, Scene, World, build_world
-from sharp_mj.environments import scenegen, scenes
+from sharp_mj.environments import scene_parts, scenegen, scenes
 from sharp_mj.environments.scenegen import GeneratedScene, Opening
 from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
 
 SEEDS = tuple(range(30))
 EPS = 0.005  # [m], how far past an opening's edge a probe of its frame lies (boards >= 0.02 m)
 REACH_OF = {
-    "compartment": scenegen.COMPARTMENT_REACH,
-    "window": scenegen.WINDOW_REACH,
-    "slot": scenegen.SLOT_REACH,
+    "compartment": scene_parts.COMPARTMENT_REACH,
+    "window": scene_parts.WINDOW_REACH,
+    "slot": scene_parts.SLOT_REACH,
 }
 
 
@@ -137,16 +137,16 @@ def _check_opening_geometry(scene: Scene, opening: Opening) -> None:
             probe[axis] += sign * (half[axis] + EPS)
             assert _occupied(scene, probe), (opening.name, axis, sign)
     narrow = sorted(2 * half[a] for a in opening.framed)
-    low, high = scenegen.OPENING_SIZES
+    low, high = scene_parts.OPENING_SIZES
     assert narrow[0] >= low - 1e-9, (opening.name, narrow)
     if opening.kind == "slot":  # long along the table; its height is the narrow side
         assert low - 1e-9 <= 2 * half[2] <= high + 1e-9, (opening.name, half)
     else:
         assert all(low - 1e-9 <= s <= high + 1e-9 for s in narrow), (opening.name, narrow)
     lo, hi = center - half, center + half
-    assert scenegen.reach(lo, hi) <= REACH_OF[opening.kind]
+    assert scene_parts.reach(lo, hi) <= REACH_OF[opening.kind]
     if opening.kind != "slot":
-        assert scenegen.reach(center) <= REACH_OF[opening.kind] + 1e-9
+        assert scene_parts.reach(center) <= REACH_OF[opening.kind] + 1e-9
 
 
 def _ray(world: World, model: mujoco.MjModel, start: np.ndarray, direction: np.ndarray) -> float:

@@ -47,16 +47,27 @@ not give related draws.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.exceptions import MapError, UnknownNameError
 from sharp_mj.core.world import Box, Scene, build_world
+from sharp_mj.environments.scene_parts import (
+    AXES,
+    BUILDERS,
+    INWARD,
+    PART_TRIES,
+    Hole,
+    Part,
+    Rect,
+    make_box,
+    overlap,
+    to_world,
+)
 from sharp_mj.environments.scenes import BOUNDS, Opening, scene_names
 from sharp_mj.environments.scenes import scene as fixed_scene
 from sharp_mj.robots_xml.fetch import NOMINAL_Q, Fetch
@@ -65,18 +76,10 @@ KINDS: tuple[str, ...] = ("cabinet", "window", "slot")
 SIDES: tuple[str, ...] = ("front", "left", "right")
 EXTRA_PARTS: tuple[str, ...] = ("slot", "table", "cabinet", "window")
 
-SHOULDER_X = 0.03265  # [m], x of the shoulder-pan axis (torso joint x + pan offset)
-SHOULDER_Z = (0.72601, 1.11216)  # [m], shoulder-pan height with the torso down and up
-REACH = 1.125  # [m], pan axis to fingertips with the arm straight
-COMPARTMENT_REACH = 0.9  # [m], most distance from the shoulder to a compartment's centre
-WINDOW_REACH = 0.8  # [m], to a window's centre (the arm reaches 0.3 m or more beyond it)
-SLOT_REACH = 0.75  # [m], to the nearest point of a slot
-OPENING_SIZES = (0.25, 0.5)  # [m], range of the narrow sides of windows, compartments and slots
 BASE_CLEARANCE = 0.4  # [m], least distance of every part's near face from the base's axis
 NOMINAL_MARGIN = 0.05  # [m], clearance of NOMINAL_Q to every obstacle
 APPROACH = 0.25  # [m] in front of an opening that another part must leave clear
 EXTRA_PROBABILITY = 0.6  # of a second part on another side
-GRID = 0.005  # [m], every drawn length is a multiple of this
 
 TRAINING_SEED_BASE = 10_000_000
 TRAINING_SET_SIZE = 1_000_000  # seeds per training set, the most scenes one set can hold
@@ -87,15 +90,9 @@ TRAINING_SEEDS = range(TRAINING_SEED_BASE, TRAINING_SEED_BASE + TRAINING_SETS * 
 
 _SALT = 0x5CE7E6E7  # keeps these streams apart from other users of the same integer seeds
 _ATTEMPTS = 25  # scene draws per seed
-_PART_TRIES = 40  # draws of one part's parameters
 _EXTRA_TRIES = 8
 _MAIN_SIDES = {"cabinet": (0.6, 0.3, 0.1), "window": (0.6, 0.3, 0.1), "slot": (0.3, 0.4, 0.3)}
 _EXTRA_WEIGHTS = (0.35, 0.35, 0.15, 0.15)
-_LATERAL = {"front": (-0.35, 0.35), "left": (0.0, 0.6), "right": (0.0, 0.6)}  # part centre v
-
-Point = tuple[float, float, float]
-_Slab = tuple[str, Point, Point]  # name, min corner, max corner (local frame)
-_Rect = tuple[float, float, float, float]  # u0, u1, v0, v1
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,348 +116,34 @@ class GeneratedScene:
     attempt: int
 
 
-@dataclass(frozen=True)
-class _Hole:
-    name: str
-    kind: str
-    lo: Point  # local frame
-    hi: Point
-    framed: tuple[int, ...]  # local axes: 1 = v, 2 = z
-
-
-@dataclass(frozen=True)
-class _Part:
-    kind: str
-    side: str
-    slabs: tuple[_Slab, ...]
-    holes: tuple[_Hole, ...] = ()
-
-
-# -- geometry helpers ------------------------------------------------------------------------------
-def _grid(rng: np.random.Generator, lo: float, hi: float) -> float:
-    """A random multiple of :data:`GRID` in ``[lo, hi]``."""
-    k0 = math.ceil(lo / GRID - 1e-6)
-    k1 = max(k0, math.floor(hi / GRID + 1e-6))
-    return round(int(rng.integers(k0, k1 + 1)) * GRID, 6)
-
-
-def _world(side: str, lo: Point, hi: Point) -> tuple[Point, Point]:
-    """World corners of a local box of a part placed on ``side``."""
-    (u0, v0, z0), (u1, v1, z1) = lo, hi
-    if side == "front":
-        return (u0, v0, z0), (u1, v1, z1)
-    if side == "left":
-        return (v0, u0, z0), (v1, u1, z1)
-    return (v0, -u1, z0), (v1, -u0, z1)
-
-
-_AXES = {"front": (0, 1, 2), "left": (1, 0, 2), "right": (1, 0, 2)}  # world axis of local u, v, z
-_INWARD: dict[str, Point] = {"front": (1.0, 0.0, 0.0), "left": (0.0, 1.0, 0.0)}
-_INWARD["right"] = (0.0, -1.0, 0.0)
-
-
-def _box(name: str, lo: Point, hi: Point) -> Box:
-    center = tuple(round((a + b) / 2, 6) for a, b in zip(lo, hi, strict=True))
-    half = tuple(round((b - a) / 2, 6) for a, b in zip(lo, hi, strict=True))
-    return Box((center[0], center[1], center[2]), (half[0], half[1], half[2]), name=name)
-
-
-def reach(lo: ArrayLike, hi: ArrayLike | None = None) -> float:
-    """Distance in [m] from the shoulder's segment (pan axis, torso down to up) to a point or box.
-
-    Args:
-        lo: A world point, or the min corner of a world box.
-        hi: The box's max corner; None for a point.
-    """
-    a = np.asarray(lo, dtype=float)
-    b = a if hi is None else np.asarray(hi, dtype=float)
-    gap = np.maximum.reduce(
-        [a - (SHOULDER_X, 0.0, SHOULDER_Z[1]), (SHOULDER_X, 0.0, SHOULDER_Z[0]) - b, np.zeros(3)]
-    )
-    return float(np.linalg.norm(gap))
-
-
-def _reach(side: str, lo: Point, hi: Point | None = None) -> float:
-    wlo, whi = _world(side, lo, lo if hi is None else hi)
-    return reach(wlo, whi)
-
-
-def _overlap(a: _Rect, b: _Rect, gap: float) -> bool:
-    return a[0] < b[1] + gap and b[0] < a[1] + gap and a[2] < b[3] + gap and b[2] < a[3] + gap
-
-
-def _table(
-    name: str, rect: _Rect, top: float, thickness: float, *, leg: float, block: bool = False
-) -> list[_Slab]:
-    """A table top with four legs at its corners, or a solid block, in the local frame."""
-    u0, u1, v0, v1 = rect
-    if block:
-        return [(f"{name}_block", (u0, v0, 0.0), (u1, v1, top))]
-    slabs: list[_Slab] = [(f"{name}_top", (u0, v0, top - thickness), (u1, v1, top))]
-    inset = 0.02
-    far_u, far_v = u1 - inset - leg, v1 - inset - leg
-    corners = ((u0 + inset, v0 + inset), (u0 + inset, far_v), (far_u, v0 + inset), (far_u, far_v))
-    for i, (u, v) in enumerate(corners):
-        slabs.append((f"{name}_leg_{i}", (u, v, 0.0), (u + leg, v + leg, top - thickness)))
-    return slabs
-
-
-def _clutter(
-    rng: np.random.Generator,
-    name: str,
-    areas: Sequence[_Rect],
-    z: float,
-    count: int,
-    max_height: float,
-) -> list[_Slab]:
-    """Up to ``count`` boxes standing at height ``z`` inside ``areas``, 0.03 m apart at least."""
-    placed: list[_Rect] = []
-    slabs: list[_Slab] = []
-    usable = [a for a in areas if a[1] - a[0] >= 0.09 and a[3] - a[2] >= 0.09]
-    if not usable or max_height < 0.04:
-        return slabs
-    for _ in range(count):
-        for _ in range(10):
-            u0, u1, v0, v1 = usable[int(rng.integers(len(usable)))]
-            du = _grid(rng, 0.05, min(0.2, u1 - u0 - 0.04))
-            dv = _grid(rng, 0.05, min(0.2, v1 - v0 - 0.04))
-            u = _grid(rng, u0 + 0.02, u1 - 0.02 - du)
-            v = _grid(rng, v0 + 0.02, v1 - 0.02 - dv)
-            rect = (u, round(u + du, 6), v, round(v + dv, 6))
-            if rect[1] > u1 or rect[3] > v1 or any(_overlap(rect, p, 0.03) for p in placed):
-                continue
-            height = _grid(rng, 0.04, min(0.25, max_height))
-            placed.append(rect)
-            slabs.append((f"{name}_{len(slabs)}", (u, v, z), (rect[1], rect[3], z + height)))
-            break
-    return slabs
-
-
-# -- parts -----------------------------------------------------------------------------------------
-def _cabinet(rng: np.random.Generator, side: str) -> _Part | None:
-    for _ in range(_PART_TRIES):
-        u_table = _grid(rng, 0.45, 0.65)
-        t_top = _grid(rng, 0.03, 0.05)
-        t = _grid(rng, 0.02, 0.04)
-        bays = [_grid(rng, 0.30, 0.50) for _ in range(int(rng.integers(1, 4)))]
-        if rng.random() < 0.5:
-            bays = [bays[0]] * len(bays)
-        levels = [_grid(rng, 0.25, 0.40) for _ in range(int(rng.integers(2, 5)))]
-        depth = _grid(rng, 0.28, 0.45)
-        inset = _grid(rng, 0.0, 0.12)
-        bottom = bool(rng.random() < 0.5)
-        width = sum(bays) + (len(bays) + 1) * t
-        # Tall cabinets stand on low tables and wide ones near the middle, so that most draws
-        # keep every compartment in reach.
-        rise = (t if bottom else 0.0) + sum(levels) - levels[-1] / 2 + (len(levels) - 1) * t
-        top = _grid(rng, 0.40, max(0.40, min(0.75, 1.50 - rise)))
-        lo, hi = _LATERAL[side]
-        shift = max(0.0, width / 2 - 0.25)
-        centre = _grid(rng, min(lo + shift, 0.0), max(hi - shift, 0.0))
-        extra = (_grid(rng, 0.05, 0.6), _grid(rng, 0.05, 0.6))
-        spare = _grid(rng, 0.02, 0.2)
-
-        uf, ub = u_table + inset, u_table + inset + depth  # front and inner back of the cabinet
-        vl, vh = centre - width / 2, centre + width / 2
-        z0 = top
-        zb = top + (t if bottom else 0.0)
-        bay_v = []  # inner v range of each bay
-        v = vl + t
-        for w in bays:
-            bay_v.append((v, v + w))
-            v += w + t
-        level_z = []
-        z = zb
-        for h in levels:
-            level_z.append((z, z + h))
-            z += h + t
-        z_in = level_z[-1][1]  # inside top
-        holes = [
-            _Hole(f"bay{i}_level{j}", "compartment", (uf, a, c), (ub, b, d), (1, 2))
-            for i, (a, b) in enumerate(bay_v)
-            for j, (c, d) in enumerate(level_z)
-        ]
-        centres = [tuple((p + q) / 2 for p, q in zip(h.lo, h.hi, strict=True)) for h in holes]
-        if any(_reach(side, (c[0], c[1], c[2])) > COMPARTMENT_REACH for c in centres):
-            continue
-
-        slabs: list[_Slab] = [
-            ("back", (ub, vl, z0), (ub + t, vh, z_in + t)),
-            ("side_0", (uf, vl, z0), (ub + t, vl + t, z_in + t)),
-            ("side_1", (uf, vh - t, z0), (ub + t, vh, z_in + t)),
-            ("top", (uf, vl, z_in), (ub + t, vh, z_in + t)),
-        ]
-        if bottom:
-            slabs.append(("bottom", (uf, vl + t, z0), (ub, vh - t, zb)))
-        for i, (_, b) in enumerate(bay_v[:-1]):
-            slabs.append((f"divider_{i}", (uf, b, zb), (ub, b + t, z_in)))
-        for j, (_, d) in enumerate(level_z[:-1]):
-            slabs.append((f"shelf_{j}", (uf, vl + t, d), (ub, vh - t, d + t)))
-        rect = (u_table, ub + t + spare, vl - extra[0], vh + extra[1])
-        slabs += _table("table", rect, top, t_top, leg=_grid(rng, 0.04, 0.06))
-        beside = [(rect[0], rect[1], rect[2], vl), (rect[0], rect[1], vh, rect[3])]
-        slabs += _clutter(rng, "clutter", beside, top, int(rng.integers(0, 4)), 0.25)
-        return _Part("cabinet", side, tuple(slabs), tuple(holes))
-    return None
-
-
-def _window(rng: np.random.Generator, side: str) -> _Part | None:
-    for _ in range(_PART_TRIES):
-        u = _grid(rng, 0.50, 0.80)
-        t = _grid(rng, 0.02, 0.05)
-        count = 1 + int(rng.random() < 0.5)
-        sizes = [
-            (_grid(rng, 0.25, 0.50), _grid(rng, 0.25, 0.45), _grid(rng, 0.60, 1.05))
-            for _ in range(count)
-        ]
-        gap = _grid(rng, 0.10, 0.40)  # wall between two windows
-        span = sum(w for w, _, _ in sizes) + (count - 1) * gap
-        lo, hi = _LATERAL[side]
-        shift = max(0.0, span / 2 - 0.25)
-        v = _grid(rng, min(lo + shift, 0.0), max(hi - shift, 0.0)) - span / 2
-        windows = []  # v0, v1, z0, z1
-        for w, h, b in sizes:
-            windows.append((v, v + w, b, b + h))
-            v += w + gap
-        margins = (_grid(rng, 0.2, 0.7), _grid(rng, 0.2, 0.7))
-        height = max(win[3] for win in windows) + _grid(rng, 0.1, 0.5)
-        back = bool(rng.random() < 0.65)
-        holes = [
-            _Hole(f"window_{i}", "window", (u, v0, z0), (u + t, v1, z1), (1, 2))
-            for i, (v0, v1, z0, z1) in enumerate(windows)
-        ]
-        mids = [(u + t / 2, (v0 + v1) / 2, (z0 + z1) / 2) for v0, v1, z0, z1 in windows]
-        if any(_reach(side, m) > WINDOW_REACH for m in mids):
-            continue
-
-        vl, vh = windows[0][0] - margins[0], windows[-1][1] + margins[1]
-        edges = [vl, *(e for win in windows for e in win[:2]), vh]
-        slabs: list[_Slab] = []
-        for i in range(len(edges) - 1):
-            a, c = edges[i], edges[i + 1]
-            if i % 2 == 0:  # wall between windows, floor to top
-                slabs.append((f"wall_{len(slabs)}", (u, a, 0.0), (u + t, c, height)))
-            else:
-                _, _, z0, z1 = windows[i // 2]
-                slabs.append((f"wall_{len(slabs)}", (u, a, 0.0), (u + t, c, z0)))
-                slabs.append((f"wall_{len(slabs)}", (u, a, z1), (u + t, c, height)))
-        if back:
-            sill = min(win[2] for win in windows)
-            top = max(0.35, sill - _grid(rng, 0.08, 0.30))
-            u0 = u + t + _grid(rng, 0.0, 0.1)
-            u1 = u0 + _grid(rng, 0.40, 0.70)
-            v0 = max(vl, windows[0][0] - _grid(rng, 0.0, 0.3))
-            v1 = min(vh, windows[-1][1] + _grid(rng, 0.0, 0.3))
-            block = bool(rng.random() < 0.5)
-            thickness = _grid(rng, 0.03, 0.05)
-            table = (u0, u1, v0, v1)
-            slabs += _table("back_table", table, top, thickness, leg=0.05, block=block)
-            items = int(rng.integers(0, 4))
-            slabs += _clutter(rng, "clutter", [table], top, items, sill - top - 0.03)
-        return _Part("window", side, tuple(slabs), tuple(holes))
-    return None
-
-
-def _slot(rng: np.random.Generator, side: str) -> _Part | None:
-    for _ in range(_PART_TRIES):
-        u = _grid(rng, 0.40, 0.60)
-        depth = _grid(rng, 0.45, 0.75)
-        top = _grid(rng, 0.60, 0.80)
-        t_top = _grid(rng, 0.03, 0.05)
-        apron_h, apron_t = _grid(rng, 0.05, 0.12), _grid(rng, 0.02, 0.04)
-        rail_t = _grid(rng, apron_t, 0.06)
-        under = round(top - t_top - apron_h, 6)  # bottom of the apron
-        slot = _grid(rng, 0.25, min(0.45, under - 0.10))
-        rail_h = round(under - slot, 6)
-        length = _grid(rng, 0.70, 1.30)
-        centre = _grid(rng, *_LATERAL[side])
-        panels = bool(rng.random() < 0.5)
-        panel_t = _grid(rng, 0.03, 0.05) if panels else 0.0
-        back_t = _grid(rng, 0.05, 0.15) if rng.random() < 0.5 else 0.0
-
-        v0, v1 = centre - length / 2, centre + length / 2
-        vi0, vi1 = v0 + panel_t, v1 - panel_t
-        hole = _Hole(
-            "slot",
-            "slot",
-            (u, vi0, rail_h),
-            (u + min(apron_t, rail_t), vi1, under),
-            (1, 2) if panels else (2,),
-        )
-        if _reach(side, hole.lo, hole.hi) > SLOT_REACH:
-            continue
-        slabs: list[_Slab] = [
-            ("top", (u, v0, top - t_top), (u + depth, v1, top)),
-            ("apron", (u, vi0, under), (u + apron_t, vi1, top - t_top)),
-            ("rail", (u, vi0, 0.0), (u + rail_t, vi1, rail_h)),
-        ]
-        if panels:
-            slabs.append(("panel_0", (u, v0, 0.0), (u + depth, vi0, top - t_top)))
-            slabs.append(("panel_1", (u, vi1, 0.0), (u + depth, v1, top - t_top)))
-        if back_t > 0:
-            slabs.append(("back", (u + depth - back_t, vi0, 0.0), (u + depth, vi1, top - t_top)))
-        else:
-            leg = 0.05
-            for i, v in enumerate((vi0, vi1 - leg)):
-                lo = (u + depth - leg - 0.02, v, 0.0)
-                slabs.append((f"leg_{i}", lo, (u + depth - 0.02, v + leg, top - t_top)))
-        area = (u, u + depth, v0, v1)
-        slabs += _clutter(rng, "clutter", [area], top, int(rng.integers(0, 3)), 0.25)
-        return _Part("slot", side, tuple(slabs), (hole,))
-    return None
-
-
-def _plain_table(rng: np.random.Generator, side: str) -> _Part | None:
-    for _ in range(_PART_TRIES):
-        u = _grid(rng, 0.45, 0.70)
-        depth, width = _grid(rng, 0.40, 0.80), _grid(rng, 0.60, 1.40)
-        top, thickness = _grid(rng, 0.40, 0.80), _grid(rng, 0.03, 0.05)
-        centre = _grid(rng, *_LATERAL[side])
-        rect = (u, u + depth, centre - width / 2, centre + width / 2)
-        if _reach(side, (rect[0], rect[2], top), (rect[1], rect[3], top)) > 0.8:
-            continue
-        slabs = _table("table", rect, top, thickness, leg=_grid(rng, 0.04, 0.06))
-        slabs += _clutter(rng, "clutter", [rect], top, int(rng.integers(1, 5)), 0.25)
-        return _Part("table", side, tuple(slabs))
-    return None
-
-
-_BUILDERS: dict[str, Callable[[np.random.Generator, str], _Part | None]] = {
-    "cabinet": _cabinet,
-    "window": _window,
-    "slot": _slot,
-    "table": _plain_table,
-}
-
-
 # -- assembly --------------------------------------------------------------------------------------
-def _boxes(parts: Sequence[_Part]) -> tuple[Box, ...]:
+def _boxes(parts: Sequence[Part]) -> tuple[Box, ...]:
     return tuple(
-        _box(f"{p.side}_{p.kind}_{name}", *_world(p.side, lo, hi))
+        make_box(f"{p.side}_{p.kind}_{name}", *to_world(p.side, lo, hi))
         for p in parts
         for name, lo, hi in p.slabs
     )
 
 
-def _opening(part: _Part, hole: _Hole) -> Opening:
-    lo, hi = _world(part.side, hole.lo, hole.hi)
-    box = _box("", lo, hi)
-    axes = _AXES[part.side]
+def _opening(part: Part, hole: Hole) -> Opening:
+    lo, hi = to_world(part.side, hole.lo, hole.hi)
+    box = make_box("", lo, hi)
+    axes = AXES[part.side]
     return Opening(
         f"{part.side}_{part.kind}_{hole.name}",
         hole.kind,
         box.center,
         box.half_size,
-        _INWARD[part.side],
+        INWARD[part.side],
         tuple(sorted(axes[a] for a in hole.framed)),
     )
 
 
-def _footprint(part: _Part) -> _Rect:
+def _footprint(part: Part) -> Rect:
     """World ``(xmin, xmax, ymin, ymax)`` of a part and of the approaches to its openings."""
     boxes = [(lo, hi) for _, lo, hi in part.slabs]
     boxes += [((h.lo[0] - APPROACH, h.lo[1], h.lo[2]), h.hi) for h in part.holes]
-    corners = [_world(part.side, lo, hi) for lo, hi in boxes]
+    corners = [to_world(part.side, lo, hi) for lo, hi in boxes]
     return (
         min(c[0][0] for c in corners),
         max(c[1][0] for c in corners),
@@ -469,7 +152,7 @@ def _footprint(part: _Part) -> _Rect:
     )
 
 
-def _nominal_free(robot: Fetch, name: str, parts: Sequence[_Part]) -> bool:
+def _nominal_free(robot: Fetch, name: str, parts: Sequence[Part]) -> bool:
     scene = Scene(name, _boxes(parts), BOUNDS, enclose=False)
     return CollisionChecker(build_world(robot, scene), margin=NOMINAL_MARGIN).is_free(NOMINAL_Q)
 
@@ -488,10 +171,10 @@ def _fixed_digests() -> frozenset[str]:
 def _attempt(seed: int, kind: str, attempt: int, robot: Fetch) -> GeneratedScene | None:
     rng = np.random.default_rng(np.random.SeedSequence([_SALT, seed, attempt + 1]))
     name = f"gen_{seed}"
-    parts: list[_Part] = []
-    for _ in range(_PART_TRIES):
+    parts: list[Part] = []
+    for _ in range(PART_TRIES):
         side = SIDES[int(rng.choice(len(SIDES), p=_MAIN_SIDES[kind]))]
-        part = _BUILDERS[kind](rng, side)
+        part = BUILDERS[kind](rng, side)
         if part is not None and _nominal_free(robot, name, [part]):
             parts.append(part)
             break
@@ -501,8 +184,8 @@ def _attempt(seed: int, kind: str, attempt: int, robot: Fetch) -> GeneratedScene
         for _ in range(_EXTRA_TRIES):
             side = str(rng.choice([s for s in SIDES if s != parts[0].side]))
             extra = EXTRA_PARTS[int(rng.choice(len(EXTRA_PARTS), p=_EXTRA_WEIGHTS))]
-            part = _BUILDERS[extra](rng, side)
-            if part is None or _overlap(_footprint(part), _footprint(parts[0]), 0.05):
+            part = BUILDERS[extra](rng, side)
+            if part is None or overlap(_footprint(part), _footprint(parts[0]), 0.05):
                 continue
             if _nominal_free(robot, name, [*parts, part]):
                 parts.append(part)

@@ -22,6 +22,9 @@ a collision-free configuration within tolerance, :class:`~sharp_mj.core.exceptio
 with the best residual reached; a bad target never comes back as a solution.
 
 How fast and how often it succeeds on the Fetch: docs/manipulation.md, "Inverse kinematics".
+The module is one class, past 400 lines: its single and batched solves share the solver's state
+(the mink configuration, tasks and limits, the checker); the checks of what it is asked and the
+messages of a failure are in :mod:`sharp_mj.motion.ik_targets`.
 """
 
 from __future__ import annotations
@@ -41,6 +44,15 @@ from sharp_mj.core.exceptions import ArgumentError, IKError, ModelError
 from sharp_mj.core.seeding import as_generator
 from sharp_mj.core.validation import float_array
 from sharp_mj.core.world import World
+from sharp_mj.motion.ik_targets import (
+    ORIENTATION_WEIGHT,
+    Attempt,
+    check_options,
+    check_position,
+    check_rotation,
+    failure,
+    rotation_angle,
+)
 from sharp_mj.robots_xml.fetch import EE_SITE, NOMINAL_Q
 
 SOLVER = "daqp"  # the only QP backend installed with mink
@@ -58,9 +70,7 @@ _MAX_STEP = 0.5  # [rad] per IK step for hinges; slides get a fifth of it in [m]
 # a far target makes full Newton steps jump chaotically between joint limits.
 _STALL_ITERATIONS = 10  # an attempt stops after this many steps without progress ...
 _STALL_PROGRESS = 1e-5  # [m] ... of at least this much in the score below
-_ORIENTATION_WEIGHT = 0.1  # [m/rad], weight of the orientation error in the stall score
 _RESTART_DRAWS = 100  # draws per restart to find a collision-free start (else the last draw)
-_ROTATION_TOLERANCE = 1e-5  # largest |R^T R - I| entry of an accepted rotation matrix
 _ONE_DOF_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
 
@@ -84,19 +94,6 @@ class IKSolution:
     orientation_error: float | None
     iterations: int
     attempts: int
-
-
-@dataclass(frozen=True)
-class _Attempt:
-    q: NDArray[np.float64]
-    position_error: float
-    orientation_error: float | None
-    converged: bool
-    in_collision: bool
-    iterations: int
-
-    def score(self) -> float:
-        return self.position_error + _ORIENTATION_WEIGHT * (self.orientation_error or 0.0)
 
 
 class ArmIK:
@@ -220,9 +217,9 @@ class ArmIK:
             IKError: No attempt reached the target collision-free within tolerance.
             ValueError: A malformed target, initial configuration or option.
         """
-        target = _check_position(position)
-        target_rotation = _check_rotation(rotation)
-        _check_options(max_attempts, max_iterations, position_tolerance, orientation_tolerance)
+        target = check_position(position)
+        target_rotation = check_rotation(rotation)
+        check_options(max_attempts, max_iterations, position_tolerance, orientation_tolerance)
         start = self.nominal if initial is None else self._check_configuration(initial, "initial")
         return self._solve(
             target,
@@ -317,8 +314,8 @@ class ArmIK:
         else:
             if len(rotations) != n:
                 raise ArgumentError(f"got {len(rotations)} rotations for {n} positions")
-            target_rotations = [_check_rotation(r) for r in rotations]
-        _check_options(max_attempts, max_iterations, position_tolerance, orientation_tolerance)
+            target_rotations = [check_rotation(r) for r in rotations]
+        check_options(max_attempts, max_iterations, position_tolerance, orientation_tolerance)
         first = self.nominal if initial is None else self._check_configuration(initial, "initial")
         gen = as_generator(rng)
 
@@ -369,8 +366,8 @@ class ArmIK:
             0.0 if target_rotation is None else self.orientation_cost
         )
         starts = [start] if np.array_equal(start, self.nominal) else [start, self.nominal]
-        best: _Attempt | None = None
-        best_free: _Attempt | None = None
+        best: Attempt | None = None
+        best_free: Attempt | None = None
         iterations = 0
         for attempt in range(max_attempts):
             q0 = starts[attempt] if attempt < len(starts) else self._random_start(rng)
@@ -399,7 +396,7 @@ class ArmIK:
             ):
                 best_free = result
         assert best is not None  # max_attempts >= 1 was checked
-        raise _failure(
+        raise failure(
             target,
             target_rotation is not None,
             best,
@@ -419,7 +416,7 @@ class ArmIK:
         max_iterations: int,
         position_tolerance: float,
         orientation_tolerance: float,
-    ) -> _Attempt:
+    ) -> Attempt:
         cfg = self.configuration
         tasks = [self.frame_task, self.posture_task]
         cfg.update(self._qpos(q0))
@@ -430,7 +427,7 @@ class ArmIK:
             perr, oerr = self._errors(target, target_rotation)
             if perr <= position_tolerance and (oerr is None or oerr <= orientation_tolerance):
                 break
-            score = perr + _ORIENTATION_WEIGHT * (oerr or 0.0)
+            score = perr + ORIENTATION_WEIGHT * (oerr or 0.0)
             if score < best_score - _STALL_PROGRESS:
                 best_score, stalled = score, 0
             else:
@@ -452,7 +449,7 @@ class ArmIK:
             cfg.update(self._qpos(q))
             perr, oerr = self._errors(target, target_rotation)
         converged = perr <= position_tolerance and (oerr is None or oerr <= orientation_tolerance)
-        return _Attempt(q, perr, oerr, converged, self.checker.in_collision(q), steps)
+        return Attempt(q, perr, oerr, converged, self.checker.in_collision(q), steps)
 
     def _errors(
         self, target: NDArray[np.float64], target_rotation: NDArray[np.float64] | None
@@ -522,97 +519,4 @@ def inverse_kinematics(
         max_iterations=max_iterations,
         position_tolerance=position_tolerance,
         orientation_tolerance=orientation_tolerance,
-    )
-
-
-def rotation_angle(a: ArrayLike, b: ArrayLike) -> float:
-    """Angle in [rad] of the rotation between two 3x3 rotation matrices (``a^T b``), in [0, pi]."""
-    rel = np.asarray(a, dtype=float).T @ np.asarray(b, dtype=float)
-    sin = 0.5 * math.hypot(rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1])
-    cos = 0.5 * (float(np.trace(rel)) - 1.0)
-    return math.atan2(sin, cos)
-
-
-# -- validation and messages ---------------------------------------------------------------------
-def _check_position(position: ArrayLike) -> NDArray[np.float64]:
-    arr = float_array(position, "an IK target position")
-    if arr.shape != (3,):
-        raise ArgumentError(f"an IK target position must have shape (3,), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ArgumentError(f"an IK target position must be finite, got {arr.tolist()}")
-    return arr
-
-
-def _check_rotation(rotation: ArrayLike | None) -> NDArray[np.float64] | None:
-    if rotation is None:
-        return None
-    arr = float_array(rotation, "an IK target rotation")
-    if arr.shape != (3, 3):
-        raise ArgumentError(f"an IK target rotation must be a 3x3 matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ArgumentError(f"an IK target rotation must be finite, got {arr.tolist()}")
-    deviation = float(np.max(np.abs(arr.T @ arr - np.eye(3))))
-    if deviation > _ROTATION_TOLERANCE or np.linalg.det(arr) <= 0:
-        raise ArgumentError(
-            f"an IK target rotation must be a rotation matrix (orthonormal, det +1); got "
-            f"|R^T R - I| = {deviation:.2g} and det {np.linalg.det(arr):.3g}"
-        )
-    return arr
-
-
-def _check_options(
-    max_attempts: int, max_iterations: int, position_tolerance: float, orientation_tolerance: float
-) -> None:
-    for label, count in (("max_attempts", max_attempts), ("max_iterations", max_iterations)):
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-            raise ArgumentError(f"{label} must be an int >= 1, got {count!r}")
-    for label, tol in (
-        ("position_tolerance", position_tolerance),
-        ("orientation_tolerance", orientation_tolerance),
-    ):
-        if not (math.isfinite(tol) and tol > 0):
-            raise ArgumentError(f"{label} must be a positive finite number, got {tol}")
-
-
-def _failure(
-    target: NDArray[np.float64],
-    oriented: bool,
-    best: _Attempt,
-    best_free: _Attempt | None,
-    attempts: int,
-    iterations: int,
-    position_tolerance: float,
-    orientation_tolerance: float,
-    margin: float,
-) -> IKError:
-    where = "(" + ", ".join(f"{v:.3f}" for v in target) + ") m"
-    kind = "position and orientation" if oriented else "position-only"
-    residual = f"{best.position_error * 1e3:.1f} mm"
-    tolerance = f"{position_tolerance * 1e3:.1f} mm"
-    if best.orientation_error is not None:
-        residual += f" / {best.orientation_error:.3f} rad"
-        tolerance += f" / {orientation_tolerance:.3f} rad"
-    clearance = f" (clearance margin {margin * 1e3:.0f} mm)" if margin > 0 else ""
-    if best.in_collision:
-        state = f"in collision{clearance}"
-        if best_free is None:
-            state += "; every attempt ended in collision"
-        else:
-            state += f"; best collision-free residual {best_free.position_error * 1e3:.1f} mm"
-    else:
-        state = "collision-free"
-    message = (
-        f"IK found no collision-free configuration for the {kind} end-effector target {where}: "
-        f"best residual {residual} (tolerance {tolerance}), {state}; "
-        f"{attempts} attempts, {iterations} iterations"
-    )
-    return IKError(
-        message,
-        target=tuple(float(v) for v in target),
-        residual=best.position_error,
-        in_collision=best.in_collision,
-        orientation_residual=best.orientation_error,
-        free_residual=None if best_free is None else best_free.position_error,
-        attempts=attempts,
-        iterations=iterations,
     )
