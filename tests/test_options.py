@@ -311,7 +311,7 @@ def test_option_episodes_start_clear_of_obstacles_with_any_yaw(tmp_path) -> None
 
 
 def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel() -> None:
-    from sharp_mj.options.guide import _headings_along_travel
+    from sharp_mj.options.headings import headings_along_travel
 
     # An SE(2) plan along a straight line that swings the heading round by 300 degrees.
     n = 20
@@ -322,12 +322,12 @@ def test_a_turning_in_place_base_drives_its_guide_along_the_direction_of_travel(
             np.remainder(np.linspace(2.2, 2.2 - 5.3, n), 2 * np.pi),
         ]
     )
-    free = _headings_along_travel(path, lambda q: True)
+    free = headings_along_travel(path, lambda q: True)
     np.testing.assert_allclose(free[:, :2], path[:, :2])
     assert np.allclose(np.abs(np.sin(free[:, 2])), 0.0, atol=1e-9)  # along x, either way
     assert len(set(np.round(np.cos(free[:, 2]), 6))) == 1  # one way all along: no half turn
     # Where no heading along the travel is valid, the plan's own is kept.
-    blocked = _headings_along_travel(
+    blocked = headings_along_travel(
         path, lambda q: not (1.0 < q[0] < 2.0 and abs(np.sin(q[2])) < 0.1)
     )
     inside = (path[:, 0] > 1.0) & (path[:, 0] < 2.0)
