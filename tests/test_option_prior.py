@@ -169,7 +169,7 @@ def test_options_start_from_the_prior_zero_shot_or_fine_tuned(tmp_path: Path) ->
         assert result.success_rate == 1.0
         learning = result.learning.values()
         assert learning and all(r["origin"] == expected and r["steps"] == 0 for r in learning)
-        setting = Solver(env, settings)._setting(abstraction)
+        setting = Solver(env, settings).library_setting(abstraction)
         library = OptionLibrary(next((tmp_path / name).iterdir()), setting)
         assert {library[k].origin for k in result.options_learned} == {expected}
 

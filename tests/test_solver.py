@@ -12,6 +12,7 @@ import pytest
 from sharp_mj import tasks
 from sharp_mj.core.maps import save_map
 from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.solver import Solver, SolveSettings
 from tests.planner_maps import three_room_abstraction, three_room_map
 
@@ -68,7 +69,9 @@ def test_point_robot_solves_a_two_room_task_and_reuses_options(
     # The reused option's arrivals were not kept from an earlier solve: collected once.
     assert len(collected) == 1 and collected[0] > 0
     library = next((tmp_path / "library").iterdir())
-    assert set(middle) <= set(OptionLibrary(library, Solver(env2, settings)._setting(abstraction)))
+    assert set(middle) <= set(
+        OptionLibrary(library, Solver(env2, settings).library_setting(abstraction))
+    )
 
 
 def test_unreachable_goal_gives_no_plan(tmp_path: Path) -> None:
@@ -129,8 +132,8 @@ def test_the_guides_of_a_plan_are_planned_before_any_option_is_learned(tmp_path:
     assert refiner.plan_guides([into_room, into_wall], result) == [into_wall]
     assert result.options_infeasible == ["b"] and library["b"].status == "infeasible"
     assert not result.options_learned and "a" not in library  # planned, not learned
-    guide = refiner._guide(into_room, result)
-    assert guide is not None and refiner._guide(into_room, result) is guide  # planned once
+    guide = refiner.guide(into_room, result)
+    assert guide is not None and refiner.guide(into_room, result) is guide  # planned once
     assert refiner.plan_guides([into_room, into_wall], result) == []  # both known now
 
 
@@ -167,10 +170,10 @@ def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughl
     excluded = {needed[0].id}
     assert astar(excluded=excluded) is None and not library[needed[0].id].thorough
 
-    solver = Solver(refiner.env, SolveSettings(library_dir=tmp_path / "s"), abstraction=abstraction)
-    solver.library, solver.refiner = library, refiner
-    assert solver._search_again(astar, excluded, result)
-    assert excluded == set() and result.options_infeasible == []
+    rules = Replanning(library, SolveSettings(library_dir=tmp_path / "s"))
+    rules.excluded = excluded
+    assert rules.search_again(astar, refiner, result)
+    assert rules.excluded == set() and result.options_infeasible == []
     assert needed[0].id not in library  # learned as a new option from here
     assert refiner.plan_guides(needed, result) == []  # their guides are known
 
@@ -184,8 +187,9 @@ def test_with_no_plan_left_the_options_it_needs_are_searched_for_again_thoroughl
     assert OptionLibrary(library.root, {"test": 1})["b"].thorough  # kept in the manifest
     # An option searched thoroughly is not searched again: nothing changes, no plan.
     library.add(LibraryEntry(needed[0].id, "infeasible", thorough=True))
-    excluded = {needed[0].id}
-    assert not solver._search_again(astar, excluded, result) and excluded == {needed[0].id}
+    rules.excluded = {needed[0].id}
+    assert not rules.search_again(astar, refiner, result)
+    assert rules.excluded == {needed[0].id}
 
 
 def test_a_deferred_option_is_used_as_it_is_until_a_plan_keeps_it(tmp_path: Path) -> None:
@@ -273,35 +277,29 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     from sharp_mj.planning.costs import planning_cost
     from sharp_mj.planning.result import SolveResult
 
-    path = save_map(three_room_map(), tmp_path / "three.yaml")
-    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
     abstraction = three_room_abstraction()
-    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
-    paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", failure_cost=0.0))
     weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85)
     sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0)
     assert planning_cost(weak, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
     assert planning_cost(sure, 1000.0) == planning_cost(weak, 0.0) == 50.0
 
     option = centroid_options(abstraction, 0.5)[0]
-    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
-    solver.library._entries[option.id] = weak  # as if just learned at 85 %
-    result, replanned = SolveResult(status="running"), set()
-    assert not solver._replan_after(option, result, replanned)  # reused, not learned now
+    library = {option.id: weak}  # as if just learned at 85 %
+    settings = SolveSettings(library_dir=tmp_path / "lib")
+    rules, result = Replanning(library, settings), SolveResult(status="running")
+    assert not rules.replan_after(option, result)  # reused, not learned now
     result.options_learned.append(option.id)
-    assert solver._replan_after(option, result, replanned)
-    assert not solver._replan_after(option, result, replanned)  # once per option
+    assert rules.replan_after(option, result)
+    assert not rules.replan_after(option, result)  # once per option
     # A handover measured lower makes the option less reliable, one measured higher does not.
     handed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.95,
                           handovers={"a": {"success_rate": 1.0}, "b": {"success_rate": 0.8}})  # fmt: skip
     assert planning_cost(handed, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.8))
-    solver.library._entries[option.id] = handed
-    assert solver._replan_after(option, result, set())
-    solver.library._entries[option.id] = weak
-    paper.library = solver.library
-    assert not paper._replan_after(
-        option, SolveResult("running", options_learned=[option.id]), set()
-    )
+    library[option.id] = handed
+    assert Replanning(library, settings).replan_after(option, result)
+    library[option.id] = weak
+    paper = Replanning(library, replace(settings, failure_cost=0.0))
+    assert not paper.replan_after(option, SolveResult("running", options_learned=[option.id]))
 
 
 def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_path: Path) -> None:
@@ -314,15 +312,10 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
     from sharp_mj.planning.composed_policy import Stage
     from sharp_mj.planning.result import SolveResult
 
-    path = save_map(three_room_map(), tmp_path / "three.yaml")
-    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
     abstraction = three_room_abstraction()
-    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
     first, option = centroid_options(abstraction, 0.5)[:2]
-    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
-    solver.library._entries[option.id] = LibraryEntry(
-        option.id, "learned", cost=50.0, success_rate=0.85
-    )
+    library = {option.id: LibraryEntry(option.id, "learned", cost=50.0, success_rate=0.85)}
+    settings = SolveSettings(library_dir=tmp_path / "lib")
     previous = Stage(first, None, None)  # type: ignore[arg-type]
     this = Stage(option, None, None)  # type: ignore[arg-type]
     checked: list[str] = []
@@ -337,23 +330,27 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
         learn_deferred.append(kwargs["learn_deferred"])
         return this
 
-    solver.refiner = SimpleNamespace(stage=stage, handover=handover)  # type: ignore[assignment]
-    result, replanned = SolveResult("running", options_learned=[option.id]), set[str]()
+    refiner = SimpleNamespace(stage=stage, handover=handover)
+    rules, result = (
+        Replanning(library, settings),
+        SolveResult("running", options_learned=[option.id]),
+    )
     start = np.zeros(2)
-    assert solver._take(option, [previous], start, result, replanned) == (this, True)
+    assert rules.take(option, [previous], start, result, refiner) == (this, True)  # type: ignore[arg-type]
     assert checked == []  # no handover fine-tuning for an option the next plan may go around
-    assert solver._take(option, [previous], start, result, replanned) == (this, False)
+    assert rules.take(option, [previous], start, result, refiner) == (this, False)  # type: ignore[arg-type]
     assert checked == [f"{first.id} -> {option.id}"]
     # A deferred option is used as it is until it has had its new plan, then learned; one
     # from an earlier solve is learned at once (the plan that keeps it knew its success).
     assert learn_deferred == [False, True]
-    solver._take(option, [previous], start, SolveResult("running"), set())
+    Replanning(library, settings).take(option, [previous], start, SolveResult("running"), refiner)  # type: ignore[arg-type]
     assert learn_deferred[-1] is True
     # A reliable option has its handover checked at once and asks for no new plan.
-    solver.library._entries[option.id] = LibraryEntry(
-        option.id, "learned", cost=50.0, success_rate=0.95
+    library[option.id] = LibraryEntry(option.id, "learned", cost=50.0, success_rate=0.95)
+    assert Replanning(library, settings).take(option, [previous], start, result, refiner) == (  # type: ignore[arg-type]
+        this,
+        False,
     )
-    assert solver._take(option, [previous], start, result, set()) == (this, False)
     assert len(checked) == 3  # (the option from an earlier solve had its handover checked)
 
 
@@ -365,28 +362,26 @@ def test_options_learned_ahead_decide_the_next_plan_before_any_is_refined(tmp_pa
     from sharp_mj.planning.high_level_plan import HighLevelPlan
     from sharp_mj.planning.result import SolveResult
 
-    path = save_map(three_room_map(), tmp_path / "three.yaml")
-    env = tasks.load("point", path, task_kwargs={"start": (1.5, 1.5), "goal": (6.5, 2.5)})
     abstraction = three_room_abstraction()
-    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"), abstraction=abstraction)
-    solver.library = OptionLibrary(tmp_path / "lib", {"robot": "point"})
+    library: dict[str, LibraryEntry] = {}
+    settings = SolveSettings(library_dir=tmp_path / "lib")
     options = centroid_options(abstraction, 0.5)[:3]
     plan = HighLevelPlan(tuple(options), 0.0)
     result = SolveResult("running", options_learned=[o.id for o in options])
 
     def learned(*successes: float) -> None:
         for o, p in zip(options, successes, strict=True):
-            solver.library._entries[o.id] = LibraryEntry(o.id, "learned", cost=9.0, success_rate=p)
+            library[o.id] = LibraryEntry(o.id, "learned", cost=9.0, success_rate=p)
 
     learned(1.0, 0.95, 1.0)
-    excluded, replanned = set[str](), set[str]()
-    assert solver._usable_after_learning(options, plan, excluded, result, replanned)
+    rules = Replanning(library, settings)
+    assert rules.usable_after_learning(options, plan, result)
     learned(1.0, 0.3, 0.8)
-    assert not solver._usable_after_learning(options, plan, excluded, result, replanned)
-    assert excluded == {options[1].id} and replanned == {options[2].id}
+    assert not rules.usable_after_learning(options, plan, result)
+    assert rules.excluded == {options[1].id} and rules.replanned == {options[2].id}
     # A reused option (an earlier solve's) was planned with its measured cost already.
     reused = SolveResult("running", options_reused=[options[2].id])
-    assert solver._usable_after_learning(options[2:], plan, set(), reused, set())
+    assert Replanning(library, settings).usable_after_learning(options[2:], plan, reused)
 
 
 def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -> None:
@@ -407,11 +402,11 @@ def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -
         o.id: LibraryEntry(o.id, "learned", cost=2.0 * o.euclidean_cost / step, success_rate=p)
         for o, p in zip(options, (1.0, 0.9, 0.81, 0.3), strict=False)
     }
-    solver = Solver(env, SolveSettings(library_dir=tmp_path / "lib"))
-    scale, offset = solver._unlearned_estimate(options, learned, step)
+    rules = Replanning({}, SolveSettings(library_dir=tmp_path / "lib"))
+    scale, offset = rules.estimates(options, learned, step)
     assert scale == pytest.approx(2.0)
     assert offset == pytest.approx(-1000.0 * (math.log(0.9) + math.log(0.81)) / 3)
     few = dict(list(learned.items())[:2])
-    assert solver._unlearned_estimate(options, few, step) == (1.0, 0.0)
-    paper = Solver(env, SolveSettings(library_dir=tmp_path / "lib", calibrate_estimates=False))
-    assert paper._unlearned_estimate(options, learned, step) == (1.0, 0.0)
+    assert rules.estimates(options, few, step) == (1.0, 0.0)
+    paper = Replanning({}, SolveSettings(library_dir=tmp_path / "lib", calibrate_estimates=False))
+    assert paper.estimates(options, learned, step) == (1.0, 0.0)

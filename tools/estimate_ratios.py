@@ -50,10 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     occupancy = env.physics.world.scene.occupancy
     abstraction = build_abstraction(robot=solver.robot, env=occupancy, use_cache=True)
     options = synthesize_options(abstraction, settings.options, solver.radius)
-    folder = solver._library_folder(abstraction)
+    folder = solver.library_folder(abstraction)
     if not folder.is_dir():
         parser.error(f"no library for this robot, map and profile under {args.library}")
-    library = OptionLibrary(folder, solver._setting(abstraction))
+    library = OptionLibrary(folder, solver.library_setting(abstraction))
     step = float(solver.robot.step_bound[0])
     by_id = {o.id: o for o in options}
     # As in a solve: every learned entry, the task's own first and last legs included.

@@ -179,7 +179,7 @@ class OptionRefiner:
             start_evaluation = self._deferred.pop(option.id, None)
         else:
             self.clock.check()
-            found = self._guide(option, result)
+            found = self.guide(option, result)
             if found is None:
                 return None
             planned = found
@@ -218,7 +218,7 @@ class OptionRefiner:
             if option.id in self.library or option.id in self._guides:
                 continue
             self.clock.check()
-            if self._guide(option, result) is None:
+            if self.guide(option, result) is None:
                 missing.append(option)
         return missing
 
@@ -232,7 +232,7 @@ class OptionRefiner:
         for option in options:
             self.clock.check()
             self.progress(f"  {option.id}: searching for a guide again, thoroughly")
-            if self._guide(option, result, thorough=True) is None:
+            if self.guide(option, result, thorough=True) is None:
                 break
             self.library.discard(option.id)
             if option.id in result.options_infeasible:
@@ -240,9 +240,7 @@ class OptionRefiner:
             found.append(option.id)
         return found
 
-    def _guide(
-        self, option: Option, result: SolveResult, *, thorough: bool = False
-    ) -> Guide | None:
+    def guide(self, option: Option, result: SolveResult, *, thorough: bool = False) -> Guide | None:
         """The option's guide; ``None`` (and the option recorded infeasible, ``thorough`` as the
         search was) when there is none."""
         if option.id in self._guides:
@@ -485,7 +483,7 @@ class OptionRefiner:
             if option.id in self.library:
                 continue
             self.clock.check()
-            guide = self._guide(option, result)
+            guide = self.guide(option, result)
             if guide is None:
                 continue
             jobs.append(

@@ -36,7 +36,7 @@ from sharp_mj.core.events import (
 )
 from sharp_mj.core.exceptions import TaskError
 from sharp_mj.learning.evaluation import EvaluationPool, Evaluator, evaluate
-from sharp_mj.learning.library import LibraryEntry, OptionLibrary, file_sha256
+from sharp_mj.learning.library import OptionLibrary, file_sha256
 from sharp_mj.learning.pool import PRIOR_REWARD
 from sharp_mj.learning.prior import load_prior, prior_path
 from sharp_mj.learning.profile import profile
@@ -51,25 +51,18 @@ from sharp_mj.options.endpoints import (
     DEFAULT_RADIUS,
     AnyAbstraction,
     Option,
-    Region,
-    centroid_region,
-    final_option,
-    initial_option,
-    interface_region,
     synthesize_options,
 )
 from sharp_mj.options.guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.options.termination import HandoverTest, arm_guide_planner
+from sharp_mj.planning.chain import TaskLegs, task_chain
 from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.costs import (
-    RELIABLE_SUCCESS,
-    plan_avoiding,
     planning_cost,
-    reliability,
-    unlearned_estimate,
 )
-from sharp_mj.planning.high_level_plan import HighLevelPlan, plan_options
+from sharp_mj.planning.high_level_plan import plan_options
 from sharp_mj.planning.refinement import BudgetExceeded, Clock, OptionRefiner
+from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.result import SolveResult, record_executions
 from sharp_mj.planning.settings import SolveSettings
 from sharp_mj.tasks.environment import SharpEnvironment
@@ -164,7 +157,9 @@ class Solver:
         t = time.monotonic()
         options = synthesize_options(abstraction, self.settings.options, self.radius)
         self.clock.timed("options", t)
-        self.library = OptionLibrary(self._library_folder(abstraction), self._setting(abstraction))
+        self.library = OptionLibrary(
+            self.library_folder(abstraction), self.library_setting(abstraction)
+        )
         with ExitStack() as stack:
             pool: EvaluationPool | None = None
             if self.settings.evaluation_workers > 0 and not arm:
@@ -237,48 +232,34 @@ class Solver:
         return PlanarGuidePlanner(abstraction, self.robot, world=world, epsilon=epsilon)
 
     def _refine(self, options: list[Option], result: SolveResult) -> ComposedPolicy | None:
-        abstraction = self.abstraction
+        """Algorithm 1's loop: plan with A*, refine the plan option by option, plan again where
+        the replanning rules (:class:`~sharp_mj.planning.replanning.Replanning`) ask."""
+        abstraction, refiner = self.abstraction, self.refiner
         start_q = np.asarray(self.env.task.start, dtype=float)
         goal_q = np.asarray(self.env.task.goal.configuration, dtype=float)
         start_p, goal_p = abstraction.position(start_q), abstraction.position(goal_q)
         s_i, s_g = abstraction.alpha(start_q), abstraction.alpha(goal_q)
         if s_i < 0 or s_g < 0:
-            result.status, result.reason = (
-                "no_plan",
-                "start or goal lies outside the abstraction's free space",
-            )
+            result.status = "no_plan"
+            result.reason = "start or goal lies outside the abstraction's free space"
             return None
-        excluded = {
-            k
-            for k, e in self.library.items()
-            if e.status == "infeasible" or e.success_rate < self.settings.min_success
-        }
+        rules = Replanning(self.library, self.settings, progress=self.progress)
         step = ARM_EE_STEP if self.robot.kind == "arm" else float(self.robot.step_bound[0])
-        replanned: set[str] = set()  # options that called for a new plan (_replan_after)
-        avoided: set[str] = set()  # those of them a plan went around
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
             self.clock.check()
             t = time.monotonic()
             learned = {k: e for k, e in self.library.items() if e.status == "learned"}
             costs = {k: planning_cost(e, self.settings.failure_cost) for k, e in learned.items()}
-            scale, offset = self._unlearned_estimate(options, learned, step)
+            scale, offset = rules.estimates(options, learned, step)
             astar = partial(
-                plan_options,
-                options,
-                start_state=s_i,
-                goal_state=s_g,
-                start_position=start_p,
-                goal_position=goal_p,
-                costs=costs,
-                step_length=step,
-                interfaces=interfaces,
-                estimate_scale=scale,
-                estimate_offset=offset,
-            )
-            plan = plan_avoiding(astar, excluded, avoided, replanned)
+                plan_options, options, start_state=s_i, goal_state=s_g,
+                start_position=start_p, goal_position=goal_p, costs=costs, step_length=step,
+                interfaces=interfaces, estimate_scale=scale, estimate_offset=offset,
+            )  # fmt: skip
+            plan = rules.next_plan(astar)
             self.clock.timed("planning", t)
-            if plan is None and self._search_again(astar, excluded, result):
+            if plan is None and rules.search_again(astar, refiner, result):
                 continue
             if plan is None:
                 result.status = "no_plan"
@@ -287,33 +268,33 @@ class Solver:
                 )
                 return None
             self.recorder.emit(PlanComputed(tuple(o.id for o in plan.options), plan.cost))
-            chain = self._chain(plan, start_q, start_p, s_i, goal_p, s_g)
+            chain = task_chain(self._task_legs(), plan, start_p, s_i, goal_p, s_g)
             scaled = f", estimates x{scale:.2f} + {offset:.0f}" if scale > 1.0 or offset else ""
             self.progress(
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated"
                 f"{scaled})"
             )
-            without_guide = self.refiner.plan_guides(chain, result)
+            without_guide = refiner.plan_guides(chain, result)
             if without_guide:
-                if not all(self._leave_out(o, plan, excluded, result) for o in without_guide):
+                if not all(rules.leave_out(o, plan, result) for o in without_guide):
                     return None
                 continue
             if self.settings.workers > 1:
-                self.refiner.learn_ahead(chain, start_q, result)
+                refiner.learn_ahead(chain, start_q, result)
                 # What the workers measured decides the next plan before any option of this one
                 # is fine-tuned or checked from its predecessor (docs/planning.md).
-                if not self._usable_after_learning(chain, plan, excluded, result, replanned):
+                if not rules.usable_after_learning(chain, plan, result):
                     if result.status == "no_plan":
                         return None
                     continue
             stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
-                stage, replan = self._take(option, stages, start_q, result, replanned)
+                stage, replan = rules.take(option, stages, start_q, result, refiner)
                 if replan:
                     break
                 if stage is None:
-                    if not self._leave_out(option, plan, excluded, result):
+                    if not rules.leave_out(option, plan, result):
                         return None
                     break
                 stages.append(stage)
@@ -322,184 +303,19 @@ class Solver:
                 settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
 
-    def _search_again(
-        self, astar: Callable[..., HighLevelPlan | None], excluded: set[str], result: SolveResult
-    ) -> bool:
-        """With no plan left over the feasible options: search thoroughly for the guides of the
-        options, infeasible after an ordinary search, that the best plan with them takes;
-        ``False`` where there are none (nothing changed). Those found leave ``excluded``; one not
-        found so is not searched again (docs/planning.md). The task's own first and last
-        legs are not searched again: a planar one's failure leaves out its neighbouring option,
-        which is not infeasible (an arm's legs are always searched thoroughly)."""
-        again = {
-            k
-            for k in excluded
-            if (e := self.library.get(k)) is not None
-            and e.status == "infeasible"
-            and not e.thorough
-        }
-        plan = astar(excluded=excluded - again) if again else None
-        if plan is None:
-            return False
-        options = [o for o in plan.options if o.id in again]
-        excluded -= set(self.refiner.search_again(options, result))
-        return True
-
-    def _take(
-        self,
-        option: Option,
-        stages: list[Stage],
-        start_q: np.ndarray,
-        result: SolveResult,
-        replanned: set[str],
-    ) -> tuple[Stage | None, bool]:
-        """The stage of ``option`` after ``stages`` (``None``: it cannot be refined), and
-        whether its measured reliability calls for a new plan first.
-
-        An option learned below :data:`RELIABLE_SUCCESS` calls for the new plan before its
-        handover is checked: fine-tuning the pair is wasted where the new plan goes around the
-        option (docs/planning.md). Where the new plan keeps the option, the handover is checked
-        then.
-        """
-        # A deferred option is learned once it has had its new plan, or when a plan made with
-        # its measured success (an earlier solve's) keeps it.
-        learn_deferred = option.id in replanned or option.id not in result.options_learned
-        stage = self.refiner.stage(
-            option,
-            start_q if option.kind == "initial" else None,
-            result,
-            learn_deferred=learn_deferred,
+    def _task_legs(self) -> TaskLegs:
+        """What the task's own first and last legs are made of."""
+        return TaskLegs(
+            abstraction=self.abstraction,
+            radius=self.radius,
+            goal_tolerance=self.env.task.goal.tolerance,
+            interface=self.settings.options == "interface",
         )
-        if stage is None:
-            return None, False
-        if self._replan_after(option, result, replanned):
-            return stage, True
-        if stages and self.settings.handover:
-            stage = self.refiner.handover(stages[-1], stage, start_q, result)
-        return stage, stage is not None and self._replan_after(option, result, replanned)
-
-    def _usable_after_learning(
-        self,
-        chain: list[Option],
-        plan: HighLevelPlan,
-        excluded: set[str],
-        result: SolveResult,
-        replanned: set[str],
-    ) -> bool:
-        """Whether ``chain`` stands after its options were learned ahead: ``False`` where one of
-        them came out below ``min_success`` (left out) or below :data:`RELIABLE_SUCCESS` (a new
-        plan with its measured cost, as :meth:`_replan_after` asks for one learned in turn)."""
-        usable = True
-        for option in chain:
-            entry = self.library.get(option.id)
-            if entry is None or entry.status != "learned" or option.id in result.options_reused:
-                continue
-            if entry.success_rate < self.settings.min_success:
-                self.progress(
-                    f"  {option.id}: success below {self.settings.min_success:.0%}; "
-                    "replanning without it"
-                )
-                if not self._leave_out(option, plan, excluded, result):
-                    return False  # (result: no_plan)
-                usable = False
-            elif self._replan_after(option, result, replanned):
-                usable = False
-        return usable
-
-    def _unlearned_estimate(
-        self, options: list[Option], learned: dict[str, LibraryEntry], step: float
-    ) -> tuple[float, float]:
-        if not self.settings.calibrate_estimates:
-            return 1.0, 0.0
-        return unlearned_estimate(
-            options,
-            learned,
-            step,
-            failure_cost=self.settings.failure_cost,
-            min_success=self.settings.min_success,
-        )
-
-    def _replan_after(self, option: Option, result: SolveResult, replanned: set[str]) -> bool:
-        """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,
-        calls for a new plan with its measured cost (once per option; not for the task's own
-        first and last legs)."""
-        if (
-            self.settings.failure_cost <= 0
-            or option.kind in ("initial", "final")
-            or option.id in replanned
-            or option.id not in result.options_learned
-            or reliability(self.library[option.id]) >= RELIABLE_SUCCESS
-        ):
-            return False
-        replanned.add(option.id)
-        self.progress(
-            f"  {option.id}: {reliability(self.library[option.id]):.0%} reliable; "
-            "planning again with its measured cost"
-        )
-        return True
-
-    def _leave_out(
-        self, option: Option, plan: HighLevelPlan, excluded: set[str], result: SolveResult
-    ) -> bool:
-        """Exclude what ``option``, which cannot be refined, blocks from the next plans; when
-        nothing can be left out, mark ``result`` ``no_plan`` and return ``False``."""
-        blocked = self._blocked_by(option, plan)
-        if blocked is None:
-            result.status = "no_plan"
-            result.reason = f"the task-specific option {option.id} cannot be refined"
-            return False
-        excluded.add(blocked)
-        return True
-
-    @staticmethod
-    def _blocked_by(option: Option, plan: HighLevelPlan) -> str | None:
-        """The abstract option to leave out when ``option`` cannot be refined: the option itself,
-        or for ``pi_0`` / ``pi_{n+1}`` the plan's first / last option (there is then another way
-        into or out of the abstract path); ``None`` when nothing can be left out."""
-        if option.kind == "initial":
-            return plan.options[0].id if plan.options else None
-        if option.kind == "final":
-            return plan.options[-1].id if plan.options else None
-        return option.id
-
-    def _chain(
-        self,
-        plan: HighLevelPlan,
-        start_q: np.ndarray,
-        start_p: np.ndarray,
-        s_i: int,
-        goal_p: np.ndarray,
-        s_g: int,
-    ) -> list[Option]:
-        """``pi_0, o_1..o_n, pi_{n+1}`` for a plan."""
-        t = self.radius
-        abstraction = self.abstraction
-        if plan.options:
-            first, last = plan.options[0].initiation, plan.options[-1].termination
-        elif self.settings.options == "interface" and plan.nodes:
-            node = plan.nodes[0]
-            assert isinstance(node, tuple)
-            first = last = interface_region(abstraction, int(node[0]), int(node[1]), t)
-        elif s_i == s_g:
-            first = last = Region(tuple(goal_p.tolist()), self.env.task.goal.tolerance, (s_g,))
-        else:
-            first = last = centroid_region(abstraction, s_g, t)
-        pi_0 = initial_option(start_p, s_i, first, t)
-        pi_0 = _renamed(pi_0, f"start[{start_p[0]:.2f},{start_p[1]:.2f}]>{_region_key(first)}")
-        chain = [pi_0, *plan.options]
-        if s_i == s_g and not plan.options:
-            goal_region = Region(tuple(goal_p.tolist()), self.env.task.goal.tolerance, (s_g,))
-            chain[0] = _renamed(
-                initial_option(start_p, s_i, goal_region, t),
-                f"start[{start_p[0]:.2f},{start_p[1]:.2f}]>goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]",
-            )
-            return chain
-        pi_n1 = final_option(last, goal_p, s_g, self.env.task.goal.tolerance)
-        chain.append(_renamed(pi_n1, f"{_region_key(last)}>goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"))
-        return chain
 
     # -- library ---------------------------------------------------------------------------------
-    def _setting(self, abstraction: AnyAbstraction) -> dict[str, Any]:
+    def library_setting(self, abstraction: AnyAbstraction) -> dict[str, Any]:
+        """What identifies the option library of this solve's setting (robot, abstraction,
+        noise, options, radius, reward, profile, clearance, termination, prior)."""
         noise = self.env.task.noise
         return {
             "robot": self.robot.name,
@@ -516,18 +332,10 @@ class Solver:
             **({"prior": file_sha256(self.prior)} if self.prior is not None else {}),
         }
 
-    def _library_folder(self, abstraction: AnyAbstraction) -> Path:
+    def library_folder(self, abstraction: AnyAbstraction) -> Path:
+        """The folder of this setting's option library under ``settings.library_dir``."""
         digest = hashlib.sha256(
-            json.dumps(self._setting(abstraction), sort_keys=True).encode()
+            json.dumps(self.library_setting(abstraction), sort_keys=True).encode()
         ).hexdigest()[:12]
         name = self.env.physics.world.scene.name or "map"
         return self.settings.library_dir / f"{self.robot.name}-{name}-{digest}"
-
-
-def _region_key(region: Region) -> str:
-    states = "-".join(str(s) for s in region.states)
-    return states + "@" + ",".join(f"{v:.2f}" for v in region.center)
-
-
-def _renamed(option: Option, new_id: str) -> Option:
-    return replace(option, id=new_id)

@@ -1,0 +1,90 @@
+"""The options a plan is executed with: the task's own first leg ``pi_0``, the plan's options and
+the last leg ``pi_{n+1}`` (Algorithm 1).
+
+``pi_0`` runs from the task's start to the first option's initiation set, ``pi_{n+1}`` from the
+last option's termination set to the goal; with start and goal in one abstract state and no
+option between them, ``pi_0`` runs from start to goal. Their ids say where they run, so that the
+library tells one task's legs from another's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sharp_mj.options.endpoints import (
+    AnyAbstraction,
+    Option,
+    Region,
+    centroid_region,
+    final_option,
+    initial_option,
+    interface_region,
+)
+from sharp_mj.planning.high_level_plan import HighLevelPlan
+
+
+@dataclass(frozen=True, eq=False)
+class TaskLegs:
+    """What the task's own legs are made of.
+
+    Attributes:
+        abstraction: The abstraction the plan was made on.
+        radius: The threshold distance ``t`` of the options' sets.
+        goal_tolerance: The task's goal region [m].
+        interface: Interface options (else centroid options).
+    """
+
+    abstraction: AnyAbstraction
+    radius: float
+    goal_tolerance: float
+    interface: bool = False
+
+
+def task_chain(
+    legs: TaskLegs,
+    plan: HighLevelPlan,
+    start_p: np.ndarray,
+    s_i: int,
+    goal_p: np.ndarray,
+    s_g: int,
+) -> list[Option]:
+    """``pi_0, o_1..o_n, pi_{n+1}`` for ``plan`` from position ``start_p`` in state ``s_i`` to
+    ``goal_p`` in ``s_g``."""
+    t, abstraction = legs.radius, legs.abstraction
+    if plan.options:
+        first, last = plan.options[0].initiation, plan.options[-1].termination
+    elif legs.interface and plan.nodes:
+        node = plan.nodes[0]
+        assert isinstance(node, tuple)
+        first = last = interface_region(abstraction, int(node[0]), int(node[1]), t)
+    elif s_i == s_g:
+        first = last = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
+    else:
+        first = last = centroid_region(abstraction, s_g, t)
+    start = f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
+    goal = f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
+    pi_0 = renamed(initial_option(start_p, s_i, first, t), f"{start}>{region_key(first)}")
+    chain = [pi_0, *plan.options]
+    if s_i == s_g and not plan.options:
+        goal_region = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
+        chain[0] = renamed(initial_option(start_p, s_i, goal_region, t), f"{start}>{goal}")
+        return chain
+    pi_n1 = final_option(last, goal_p, s_g, legs.goal_tolerance)
+    chain.append(renamed(pi_n1, f"{region_key(last)}>{goal}"))
+    return chain
+
+
+def region_key(region: Region) -> str:
+    """``<states>@<centre>``: a region's name in the ids of the task's legs."""
+    states = "-".join(str(s) for s in region.states)
+    return states + "@" + ",".join(f"{v:.2f}" for v in region.center)
+
+
+def renamed(option: Option, new_id: str) -> Option:
+    """``option`` under another id."""
+    return replace(option, id=new_id)
+
+
+__all__ = ["TaskLegs", "region_key", "renamed", "task_chain"]

@@ -1,0 +1,227 @@
+"""When Algorithm 1 plans again, and around what: the replanning rules of a solve, in one object.
+
+A solve plans with A* over the options not excluded, refines the plan option by option, and plans
+again when an option cannot be refined (no guide, or learned below ``min_success``: it is left
+out) or when one is learned below :data:`~sharp_mj.planning.costs.RELIABLE_SUCCESS` (a new plan
+with its measured cost, once per option). :class:`Replanning` holds what those rules have decided
+so far in the solve: the options excluded, those that called for a new plan, and those of them a
+plan went around (which stay avoided while there is a way without them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Protocol
+
+import numpy as np
+
+from sharp_mj.learning.library import LibraryEntry
+from sharp_mj.options.endpoints import Option
+from sharp_mj.planning.composed_policy import Stage
+from sharp_mj.planning.costs import (
+    RELIABLE_SUCCESS,
+    plan_avoiding,
+    reliability,
+    unlearned_estimate,
+)
+from sharp_mj.planning.high_level_plan import HighLevelPlan
+from sharp_mj.planning.result import SolveResult
+from sharp_mj.planning.settings import SolveSettings
+
+Progress = Callable[[str], None]
+AStar = Callable[..., HighLevelPlan | None]  # ``astar(excluded=...)``
+
+
+class Refiner(Protocol):
+    """What the rules ask of the refinement of a plan
+    (:class:`~sharp_mj.planning.refinement.OptionRefiner`)."""
+
+    def stage(
+        self,
+        option: Option,
+        start_q: np.ndarray | None,
+        result: SolveResult,
+        *,
+        learn_deferred: bool = ...,
+    ) -> Stage | None: ...
+
+    def handover(
+        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+    ) -> Stage | None: ...
+
+    def search_again(self, options: list[Option], result: SolveResult) -> list[str]: ...
+
+
+class Replanning:
+    """The replanning rules of one solve.
+
+    Args:
+        library: The options learned or found infeasible so far (read, never written).
+        settings: The solve's settings (``min_success``, ``failure_cost``, ``handover``,
+            ``calibrate_estimates``).
+        progress: Called with one-line progress messages.
+
+    Attributes:
+        excluded: Options no plan may use: infeasible, or learned below ``min_success``, or
+            blocking a task's own leg that cannot be refined.
+        replanned: Options that called for a new plan with their measured cost.
+        avoided: Those of them a plan went around.
+    """
+
+    def __init__(
+        self,
+        library: Mapping[str, LibraryEntry],
+        settings: SolveSettings,
+        *,
+        progress: Progress | None = None,
+    ) -> None:
+        self.library = library
+        self.settings = settings
+        self.progress = progress or (lambda message: None)
+        self.excluded = {
+            k
+            for k, e in library.items()
+            if e.status == "infeasible" or e.success_rate < settings.min_success
+        }
+        self.replanned: set[str] = set()
+        self.avoided: set[str] = set()
+
+    def estimates(
+        self, options: list[Option], learned: Mapping[str, LibraryEntry], step: float
+    ) -> tuple[float, float]:
+        """A*'s scale and offset for options not learned yet (1 and 0: the paper's)."""
+        if not self.settings.calibrate_estimates:
+            return 1.0, 0.0
+        return unlearned_estimate(
+            options,
+            learned,
+            step,
+            failure_cost=self.settings.failure_cost,
+            min_success=self.settings.min_success,
+        )
+
+    def next_plan(self, astar: AStar) -> HighLevelPlan | None:
+        """The best plan without the excluded options, and without the avoided ones where
+        there is one."""
+        return plan_avoiding(astar, self.excluded, self.avoided, self.replanned)
+
+    def search_again(self, astar: AStar, refiner: Refiner, result: SolveResult) -> bool:
+        """With no plan left over the feasible options: search thoroughly for the guides of the
+        options, infeasible after an ordinary search, that the best plan with them takes;
+        ``False`` where there are none (nothing changed). Those found leave ``excluded``; one not
+        found so is not searched again (docs/planning.md). The task's own first and last legs
+        are not searched again: a planar one's failure leaves out its neighbouring option, which
+        is not infeasible (an arm's legs are always searched thoroughly)."""
+        again = {
+            k
+            for k in self.excluded
+            if (e := self.library.get(k)) is not None
+            and e.status == "infeasible"
+            and not e.thorough
+        }
+        plan = astar(excluded=self.excluded - again) if again else None
+        if plan is None:
+            return False
+        options = [o for o in plan.options if o.id in again]
+        self.excluded -= set(refiner.search_again(options, result))
+        return True
+
+    def take(
+        self,
+        option: Option,
+        stages: list[Stage],
+        start_q: np.ndarray,
+        result: SolveResult,
+        refiner: Refiner,
+    ) -> tuple[Stage | None, bool]:
+        """The stage of ``option`` after ``stages`` (``None``: it cannot be refined), and
+        whether its measured reliability calls for a new plan first.
+
+        An option learned below :data:`RELIABLE_SUCCESS` calls for the new plan before its
+        handover is checked: fine-tuning the pair is wasted where the new plan goes around the
+        option (docs/planning.md). Where the new plan keeps the option, the handover is checked
+        then.
+        """
+        # A deferred option is learned once it has had its new plan, or when a plan made with
+        # its measured success (an earlier solve's) keeps it.
+        learn_deferred = option.id in self.replanned or option.id not in result.options_learned
+        stage = refiner.stage(
+            option,
+            start_q if option.kind == "initial" else None,
+            result,
+            learn_deferred=learn_deferred,
+        )
+        if stage is None:
+            return None, False
+        if self.replan_after(option, result):
+            return stage, True
+        if stages and self.settings.handover:
+            stage = refiner.handover(stages[-1], stage, start_q, result)
+        return stage, stage is not None and self.replan_after(option, result)
+
+    def usable_after_learning(
+        self, chain: list[Option], plan: HighLevelPlan, result: SolveResult
+    ) -> bool:
+        """Whether ``chain`` stands after its options were learned ahead: ``False`` where one of
+        them came out below ``min_success`` (left out) or below :data:`RELIABLE_SUCCESS` (a new
+        plan with its measured cost, as :meth:`replan_after` asks for one learned in turn)."""
+        usable = True
+        for option in chain:
+            entry = self.library.get(option.id)
+            if entry is None or entry.status != "learned" or option.id in result.options_reused:
+                continue
+            if entry.success_rate < self.settings.min_success:
+                self.progress(
+                    f"  {option.id}: success below {self.settings.min_success:.0%}; "
+                    "replanning without it"
+                )
+                if not self.leave_out(option, plan, result):
+                    return False  # (result: no_plan)
+                usable = False
+            elif self.replan_after(option, result):
+                usable = False
+        return usable
+
+    def replan_after(self, option: Option, result: SolveResult) -> bool:
+        """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,
+        calls for a new plan with its measured cost (once per option; not for the task's own
+        first and last legs)."""
+        if (
+            self.settings.failure_cost <= 0
+            or option.kind in ("initial", "final")
+            or option.id in self.replanned
+            or option.id not in result.options_learned
+            or reliability(self.library[option.id]) >= RELIABLE_SUCCESS
+        ):
+            return False
+        self.replanned.add(option.id)
+        self.progress(
+            f"  {option.id}: {reliability(self.library[option.id]):.0%} reliable; "
+            "planning again with its measured cost"
+        )
+        return True
+
+    def leave_out(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool:
+        """Exclude what ``option``, which cannot be refined, blocks from the next plans; when
+        nothing can be left out, mark ``result`` ``no_plan`` and return ``False``."""
+        blocked = blocked_by(option, plan)
+        if blocked is None:
+            result.status = "no_plan"
+            result.reason = f"the task-specific option {option.id} cannot be refined"
+            return False
+        self.excluded.add(blocked)
+        return True
+
+
+def blocked_by(option: Option, plan: HighLevelPlan) -> str | None:
+    """The abstract option to leave out when ``option`` cannot be refined: the option itself,
+    or for ``pi_0`` / ``pi_{n+1}`` the plan's first / last option (there is then another way
+    into or out of the abstract path); ``None`` when nothing can be left out."""
+    if option.kind == "initial":
+        return plan.options[0].id if plan.options else None
+    if option.kind == "final":
+        return plan.options[-1].id if plan.options else None
+    return option.id
+
+
+__all__ = ["Refiner", "Replanning", "blocked_by"]
