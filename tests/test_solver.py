@@ -102,7 +102,8 @@ def _three_room_refiner(tmp_path: Path, prof: Any) -> tuple[Any, OptionLibrary]:
     (6.5, 2.5)) with an empty library, and that library."""
     from sharp_mj.core.events import NULL_RECORDER
     from sharp_mj.options.guide import PlanarGuidePlanner
-    from sharp_mj.planning.refinement import Clock, OptionRefiner
+    from sharp_mj.planning.clock import Clock
+    from sharp_mj.planning.refinement import OptionRefiner
 
     abstraction = three_room_abstraction()
     env = tasks.load(

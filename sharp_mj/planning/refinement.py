@@ -1,12 +1,15 @@
 """Refining the options of a plan (Alg. 1 lines 16-24): reuse, or guide and learning; handovers.
 
 :class:`OptionRefiner` turns one abstract (or task-specific) option into a stage of the composed
-policy: from the option library when it holds the option, otherwise by planning its guide (no
-guide marks it infeasible) and learning its policy, here or, for several options of a plan at
-once, on worker processes (:mod:`sharp_mj.learning.jobs`). It also checks every stage from the
-states its predecessor hands over (:mod:`sharp_mj.learning.handover`). Everything it learns goes to the
-library at once, so a run whose budget runs out keeps it. :class:`Clock` holds the budget and the
-time spent per stage.
+policy: from the option library when it holds the option, otherwise by its guide (planned by
+:class:`~sharp_mj.planning.guide_search.GuideSearch`; none marks it infeasible) and learning its
+policy, here or, for several options of a plan at once, on worker processes
+(:mod:`sharp_mj.learning.jobs`). It also checks every stage from the states its predecessor hands
+over (:mod:`sharp_mj.learning.handover`). Everything it learns goes to the library at once, so a
+run whose budget runs out keeps it. The module runs past 400 lines because learning an option
+and checking its handover share one solve's state: where each learned option's successful
+episodes ended (the states a handover check starts from) and the evaluations of options whose
+SAC waits for a plan.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sharp_mj.core.events import GuideComputed, Recorder
+from sharp_mj.core.events import Recorder
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.learning.evaluation import Evaluator, evaluate
 from sharp_mj.learning.handover import ARRIVALS, arrival_states, check_handover
@@ -40,35 +43,15 @@ from sharp_mj.options.endpoints import Option
 from sharp_mj.options.guide import Guide, GuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
+from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import Stage
+from sharp_mj.planning.guide_search import GuideSearch, endpoints
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.tasks.environment import SharpEnvironment
 
 if TYPE_CHECKING:
     from sharp_mj.options.endpoints import AnyAbstraction
     from sharp_mj.planning.settings import SolveSettings
-
-
-class BudgetExceeded(Exception):
-    """The wall-clock budget ran out."""
-
-
-class Clock:
-    """The wall-clock budget of a solve and the time spent per stage."""
-
-    def __init__(self, budget_s: float | None) -> None:
-        self.start = time.monotonic()
-        self.deadline = None if budget_s is None else self.start + budget_s
-        self.times: dict[str, float] = {}
-
-    def timed(self, stage: str, start: float) -> None:
-        """Add the time since ``start`` (a ``time.monotonic()`` value) to ``stage``."""
-        self.times[stage] = self.times.get(stage, 0.0) + time.monotonic() - start
-
-    def check(self) -> None:
-        """Raise :class:`BudgetExceeded` once the budget is spent."""
-        if self.deadline is not None and time.monotonic() >= self.deadline:
-            raise BudgetExceeded
 
 
 class OptionRefiner:
@@ -107,7 +90,9 @@ class OptionRefiner:
         self.evaluator = evaluator
         self.abstraction = abstraction
         self.library = library
-        self.guides = guides
+        self.search = GuideSearch(
+            guides, library, seed=settings.seed, clock=clock, recorder=recorder, progress=progress
+        )
         self.settings = settings
         self.profile = prof
         self.clock = clock
@@ -126,7 +111,6 @@ class OptionRefiner:
         # evaluation's successful episodes (its own policy's), which a handover check from it
         # takes instead of running the policy again.
         self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
-        self._guides: dict[str, Guide] = {}  # planned in this solve, not yet learned
         # The evaluation of each option deferred in this solve: SAC starts from it once a plan
         # keeps the option, without evaluating the same policy on the same episodes again.
         self._deferred: dict[str, Evaluation] = {}
@@ -209,61 +193,27 @@ class OptionRefiner:
             observation=self._observation,
         )
 
+    # -- guides: planned by the guide search, which the replanning rules ask too --------------
     def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
-        """Plan the guides of the chain's options that the library lacks, before any of them is
-        learned, and return those that have none (recorded infeasible): a plan through one is
-        replaced before options are learned for it (docs/planning.md)."""
-        missing = []
-        for option in chain:
-            if option.id in self.library or option.id in self._guides:
-                continue
-            self.clock.check()
-            if self.guide(option, result) is None:
-                missing.append(option)
-        return missing
+        """See :meth:`GuideSearch.plan_guides`."""
+        return self.search.plan_guides(chain, result)
 
     def search_again(self, options: list[Option], result: SolveResult) -> list[str]:
-        """Search thoroughly for the guides of ``options`` (one plan's, infeasible after an
-        ordinary search) in turn, up to the first that has none, and return the ids of those
-        found: they leave the library and are learned as new options. The one not found stays
-        infeasible, recorded as searched thoroughly; the plan is then lost, and the options
-        after it are left for the next plan."""
-        found = []
-        for option in options:
-            self.clock.check()
-            self.progress(f"  {option.id}: searching for a guide again, thoroughly")
-            if self.guide(option, result, thorough=True) is None:
-                break
-            self.library.discard(option.id)
-            if option.id in result.options_infeasible:
-                result.options_infeasible.remove(option.id)
-            found.append(option.id)
-        return found
+        """See :meth:`GuideSearch.search_again`."""
+        return self.search.search_again(options, result)
 
     def guide(self, option: Option, result: SolveResult, *, thorough: bool = False) -> Guide | None:
-        """The option's guide; ``None`` (and the option recorded infeasible, ``thorough`` as the
-        search was) when there is none."""
-        if option.id in self._guides:
-            return self._guides[option.id]
-        t = time.monotonic()
-        seed = derive_seed(self.settings.seed, f"guide:{option.id}")
-        guide = self.guides.plan(option, seed=seed, thorough=thorough)
-        self.clock.timed("guides", t)
-        if guide is None:
-            entry = LibraryEntry(
-                option.id, "infeasible", endpoints=_endpoints(option), thorough=thorough
-            )
-            self.library.add(entry)
-            if option.id not in result.options_infeasible:
-                result.options_infeasible.append(option.id)
-            self.progress(f"  {option.id}: no guide, option infeasible; replanning")
-            return None
-        # The event carries configurations (the sinks place them); a guide planned in the plane
-        # only has positions, which are the point robot's configurations.
-        configurations = guide.configurations if guide.configurations is not None else guide.points
-        self.recorder.emit(GuideComputed(option.id, configurations))
-        self._guides[option.id] = guide
-        return guide
+        """See :meth:`GuideSearch.guide`."""
+        return self.search.guide(option, result, thorough=thorough)
+
+    @property
+    def guides(self) -> GuidePlanner:
+        """The guide planner."""
+        return self.search.planner
+
+    @guides.setter
+    def guides(self, planner: GuidePlanner) -> None:
+        self.search.planner = planner
 
     def _record_learned(
         self,
@@ -290,7 +240,7 @@ class OptionRefiner:
             LibraryEntry(
                 option.id,
                 "learned",
-                endpoints=_endpoints(option),
+                endpoints=endpoints(option),
                 guide=guide.points.tolist(),
                 guide_configurations=(
                     [] if guide.configurations is None else guide.configurations.tolist()
@@ -422,7 +372,7 @@ class OptionRefiner:
 
     def _defer_from(self, option: Option) -> float | None:
         """From which start success the option's SAC waits for a new plan (``None``: never;
-        only an option whose result can call for one: ``Solver._replan_after``)."""
+        only an option whose result can call for one: ``Replanning.replan_after``)."""
         if (
             not self.settings.defer_learning
             or self.settings.failure_cost <= 0
@@ -533,14 +483,3 @@ class OptionRefiner:
             )  # fmt: skip
         if any(learned.stopped == "deadline" for learned in done):
             raise BudgetExceeded
-
-
-def _endpoints(option: Option) -> dict[str, Any]:
-    return {
-        "kind": option.kind,
-        "states": list(option.states),
-        "initiation": list(option.initiation.center),
-        "termination": list(option.termination.center),
-        "radius": option.termination.radius,
-        "allowed": list(option.allowed),
-    }

@@ -56,12 +56,13 @@ from sharp_mj.options.endpoints import (
 from sharp_mj.options.guide import DEFAULT_EPSILON, PlanarGuidePlanner
 from sharp_mj.options.termination import HandoverTest, arm_guide_planner
 from sharp_mj.planning.chain import TaskLegs, task_chain
+from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.costs import (
     planning_cost,
 )
 from sharp_mj.planning.high_level_plan import plan_options
-from sharp_mj.planning.refinement import BudgetExceeded, Clock, OptionRefiner
+from sharp_mj.planning.refinement import OptionRefiner
 from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.result import SolveResult, record_executions
 from sharp_mj.planning.settings import SolveSettings
