@@ -26,6 +26,7 @@ from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.learning.evaluation import Evaluation, Evaluator, evaluate
 from sharp_mj.learning.profile import SETTLE_CRITIC_STEPS, LearningProfile
 from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.kinds import kind_of
 from sharp_mj.options.task import OptionTask
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.gym import SharpGymEnv
@@ -231,7 +232,7 @@ def _learn(
     if evaluation is None and prof.action == "residual":
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
     met_already = evaluation is not None and _met(prof, evaluation)
-    hopeless_below = prof.hopeless_below if train_env.physics.robot.kind == "planar" else None
+    hopeless_below = prof.hopeless_below if kind_of(train_env.physics.robot).hopeless_bar else None
     hopeless = (
         evaluation is not None
         and not met_already

@@ -23,38 +23,26 @@ from typing import Any
 
 import numpy as np
 
-from sharp_mj.abstraction.planar import Abstraction, build_abstraction
-from sharp_mj.abstraction.workspace_abstraction import (
-    WorkspaceAbstraction,
-    build_workspace_abstraction,
-)
+from sharp_mj.abstraction.planar import Abstraction
 from sharp_mj.core.events import (
     NULL_RECORDER,
     AbstractionDescribed,
     PlanComputed,
     Recorder,
 )
-from sharp_mj.core.exceptions import TaskError
 from sharp_mj.learning.evaluation import EvaluationPool, Evaluator, evaluate
 from sharp_mj.learning.library import OptionLibrary, file_sha256
 from sharp_mj.learning.pool import PRIOR_REWARD
 from sharp_mj.learning.prior import load_prior, prior_path
 from sharp_mj.learning.profile import profile
-from sharp_mj.options.arm_guide import (
-    ARM_EE_STEP,
-    ARM_EPSILON,
-    ARM_RADIUS,
-    ARM_TARGET_TOLERANCE,
-    ArmGuidePlanner,
-)
 from sharp_mj.options.endpoints import (
     DEFAULT_RADIUS,
     AnyAbstraction,
     Option,
     synthesize_options,
 )
-from sharp_mj.options.guide import DEFAULT_EPSILON, PlanarGuidePlanner
-from sharp_mj.options.termination import HandoverTest, arm_guide_planner
+from sharp_mj.options.kinds import kind_of
+from sharp_mj.options.termination import HandoverTest
 from sharp_mj.planning.chain import TaskLegs, task_chain
 from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
@@ -101,15 +89,11 @@ class Solver:
         if settings.reward is None:
             reward = PRIOR_REWARD if self.profile.prior else "paper"
             settings = self.settings = replace(settings, reward=reward)
-        arm = self.robot.kind == "arm"
+        self.kind = kind_of(self.robot)
         if settings.radius is None:
-            settings = self.settings = replace(
-                settings, radius=ARM_RADIUS if arm else DEFAULT_RADIUS
-            )
+            settings = self.settings = replace(settings, radius=self.kind.radius)
         if settings.epsilon is None:
-            settings = self.settings = replace(
-                settings, epsilon=ARM_EPSILON if arm else DEFAULT_EPSILON
-            )
+            settings = self.settings = replace(settings, epsilon=self.kind.epsilon)
         self.prior = (settings.prior or prior_path(self.robot.name)) if self.profile.prior else None
         if self.prior is not None:
             load_prior(self.prior)  # fail now, with the file's name, not after the abstraction
@@ -119,29 +103,14 @@ class Solver:
     def solve(self) -> SolveResult:
         self.clock = Clock(self.settings.budget_s)
         world = self.env.physics.world
-        occupancy = world.scene.occupancy
-        arm = self.robot.kind == "arm"
-        if occupancy is None and not arm:
-            raise TaskError("this solver handles arms and map-based (navigation) environments")
         t = time.monotonic()
         self.progress("abstraction: predicting critical regions, building the RBVD")
         abstraction: AnyAbstraction
         if self._given_abstraction is not None:
             abstraction = self._given_abstraction
-        elif arm:
-            abstraction = build_workspace_abstraction(
-                robot=self.robot,
-                scene=world.scene,
-                use_cache=self.settings.use_cache,
-                weights=self.settings.weights,
-            )
         else:
-            assert occupancy is not None
-            abstraction = build_abstraction(
-                robot=self.robot,
-                env=occupancy,
-                use_cache=self.settings.use_cache,
-                weights=self.settings.weights,
+            abstraction = self.kind.build_abstraction(
+                world, self.robot, use_cache=self.settings.use_cache, weights=self.settings.weights
             )
         self.clock.timed("abstraction", t)
         self.abstraction = abstraction
@@ -163,7 +132,7 @@ class Solver:
         )
         with ExitStack() as stack:
             pool: EvaluationPool | None = None
-            if self.settings.evaluation_workers > 0 and not arm:
+            if self.settings.evaluation_workers > 0 and self.kind.workers_evaluate:
                 pool = EvaluationPool(
                     self.env, abstraction, workers=self.settings.evaluation_workers
                 )
@@ -184,7 +153,14 @@ class Solver:
             env=self.env,
             abstraction=abstraction,
             library=self.library,
-            guides=self._guide_planner(abstraction),
+            guides=self.kind.guide_planner(
+                abstraction,
+                self.env.physics.world,
+                self.robot,
+                epsilon=float(self.settings.epsilon or 0.0),
+                start=self.env.task.start,
+                goal=self.env.task.goal.configuration,
+            ),
             settings=self.settings,
             prof=self.profile,
             clock=clock,
@@ -222,16 +198,6 @@ class Solver:
         """The threshold distance ``t`` in use [m]."""
         return float(self.settings.radius if self.settings.radius is not None else DEFAULT_RADIUS)
 
-    def _guide_planner(self, abstraction: AnyAbstraction) -> PlanarGuidePlanner | ArmGuidePlanner:
-        world = self.env.physics.world
-        epsilon = float(self.settings.epsilon or 0.0)
-        if isinstance(abstraction, WorkspaceAbstraction):
-            planner = arm_guide_planner(abstraction, world, epsilon=epsilon)
-            planner.pin(self.env.task.start)  # pi_0 starts and pi_{n+1} ends at the task's own
-            planner.pin(self.env.task.goal.configuration)
-            return planner
-        return PlanarGuidePlanner(abstraction, self.robot, world=world, epsilon=epsilon)
-
     def _refine(self, options: list[Option], result: SolveResult) -> ComposedPolicy | None:
         """Algorithm 1's loop: plan with A*, refine the plan option by option, plan again where
         the replanning rules (:class:`~sharp_mj.planning.replanning.Replanning`) ask."""
@@ -245,7 +211,7 @@ class Solver:
             result.reason = "start or goal lies outside the abstraction's free space"
             return None
         rules = Replanning(self.library, self.settings, progress=self.progress)
-        step = ARM_EE_STEP if self.robot.kind == "arm" else float(self.robot.step_bound[0])
+        step = self.kind.estimate_step(self.robot)
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
         while True:
             self.clock.check()
@@ -327,9 +293,7 @@ class Solver:
             "reward": self.settings.reward,
             "profile": self.settings.profile,
             "epsilon": self.settings.epsilon,
-            "termination": "handover-test"  # handover_test.HandoverTest
-            if self.robot.kind != "arm"
-            else f"arm-target-{ARM_TARGET_TOLERANCE}",
+            "termination": self.kind.termination,
             **({"prior": file_sha256(self.prior)} if self.prior is not None else {}),
         }
 
