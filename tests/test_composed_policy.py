@@ -112,10 +112,12 @@ def test_a_residual_stage_adds_the_learned_correction_to_the_guide_follower(tmp_
         if residual == "sac":  # an SAC actor with a zeroed output layer, acting without a network
             from stable_baselines3 import SAC
 
-            from sharp_mj.learning.policy import _gym, zero_correction
+            from sharp_mj.learning.policy import option_gym, zero_correction
             from sharp_mj.options.task import make_option_environment
 
-            space = _gym(make_option_environment(env, abstraction, reward, seed=0, residual=True))
+            space = option_gym(
+                make_option_environment(env, abstraction, reward, seed=0, residual=True)
+            )
             policy = zero_correction(SAC("MlpPolicy", space, seed=0, device="cpu"))
         elif residual:
             policy = Zero()
@@ -226,7 +228,7 @@ def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:
 
 
 def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tmp_path) -> None:
-    from sharp_mj.options.follower import _follower_action
+    from sharp_mj.options.follower import follower_action
 
     abstraction = three_room_abstraction()
     path = save_map(three_room_map(), tmp_path / "three.yaml")
@@ -240,15 +242,15 @@ def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tm
     for q in ([1.0, 1.0], [1.0, 1.0], [1.5, 1.2], [1.0, 1.0]):
         for reward in rewards:
             u = guide_follower_action(robot, abstraction, reward, np.array(q))
-            np.testing.assert_array_equal(u, _follower_action(robot, abstraction, reward, q))
+            np.testing.assert_array_equal(u, follower_action(robot, abstraction, reward, q))
             u += 5.0  # the caller's copy: the next answer is not changed by it
     again = guide_follower_action(robot, abstraction, rewards[1], np.array([1.0, 1.0]))
     np.testing.assert_array_equal(
-        again, _follower_action(robot, abstraction, rewards[1], [1.0, 1.0])
+        again, follower_action(robot, abstraction, rewards[1], [1.0, 1.0])
     )
     other = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
     far = PseudoReward(other, PlanarGuidePlanner(abstraction, robot).plan(other, seed=0))
     np.testing.assert_array_equal(
         guide_follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
-        _follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
+        follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
     )

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sharp_mj import tasks
-from sharp_mj.cli.solve import _evaluation_workers
+from sharp_mj.cli.solve import evaluation_workers
 from sharp_mj.core.events import EpisodeEnded, EpisodeStarted, Event, EventSink, Recorder, StepTaken
 from sharp_mj.core.exceptions import TaskError
 from sharp_mj.core.maps import save_map
@@ -144,12 +144,12 @@ def test_episodes_run_on_workers_are_recorded_here_in_full(
 
 
 def test_eval_workers_takes_a_count_or_auto() -> None:
-    assert _evaluation_workers("0") == 0
-    assert _evaluation_workers("2") == 2
-    assert 0 <= _evaluation_workers("auto") <= 3
+    assert evaluation_workers("0") == 0
+    assert evaluation_workers("2") == 2
+    assert 0 <= evaluation_workers("auto") <= 3
     for bad in ("-1", "two", "1.5"):
         with pytest.raises(TaskError, match="--eval-workers"):
-            _evaluation_workers(bad)
+            evaluation_workers(bad)
     with pytest.raises(ValueError, match="at least 1 worker"):
         EvaluationPool(None, None, workers=0)  # type: ignore[arg-type]
 
@@ -198,7 +198,7 @@ def test_a_worker_that_dies_leaves_its_episodes_to_this_process(option_setup) ->
         make_option_environment(base, abstraction, reward, seed=9, residual=True) for _ in range(2)
     )
     with _ready(EvaluationPool(base, abstraction, workers=1)) as pool:
-        for pid in list(pool._pool._processes):  # the executor's worker processes
+        for pid in list(pool.worker_pids):  # the executor's worker processes
             os.kill(pid, signal.SIGKILL)
         with pytest.warns(RuntimeWarning, match="evaluation worker stopped"):
             shared = pool(model, split, 6)
@@ -219,7 +219,7 @@ if __name__ == "__main__":
     path = save_map(three_room_map(), sys.argv[1])
     base = tasks.load("point", path, task_kwargs={"start": (1.0, 1.0), "goal": (11.0, 3.0)})
     pool = _ready(EvaluationPool(base, three_room_abstraction(), workers=1))
-    print(*pool._pool._processes, flush=True)  # the worker's pid
+    print(*pool.worker_pids, flush=True)  # the worker's pid
     time.sleep(300)
 """
 

@@ -233,12 +233,12 @@ def test_an_option_mixture_draws_options_and_has_their_spaces(tmp_path: Path) ->
     for _ in range(4):  # weight 0 for the first option: every episode is the second one
         obs, _ = mixture.reset()
         assert obs.shape == mixture.observation_space.shape
-        assert mixture._active.env.sharp_env.task.option.id == "o1"
+        assert mixture.active_option == "o1"
     uniform = OptionMixture(specs, seed=0)
     drawn = set()
     for _ in range(20):
         uniform.reset()
-        drawn.add(uniform._active.env.sharp_env.task.option.id)
+        drawn.add(uniform.active_option)
     assert drawn == {"o0", "o1"}
     with pytest.raises(ValueError, match="weights"):
         OptionMixture(specs, seed=0, weights=[0.0, 0.0])

@@ -147,7 +147,7 @@ def _task_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return kwargs
 
 
-def _evaluation_workers(value: str) -> int:
+def evaluation_workers(value: str) -> int:
     """``--eval-workers``: a count, or ``auto`` (one fewer than this process's cores, at most 3:
     this process runs a share of every evaluation too)."""
     if value == "auto":
@@ -182,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         raise TaskError(f"--failure-cost must not be negative, got {args.failure_cost}")
     if args.workers < 1:
         raise TaskError(f"--workers must be at least 1, got {args.workers}")
-    evaluation_workers = _evaluation_workers(args.eval_workers)
+    eval_workers = evaluation_workers(args.eval_workers)
     settings = SolveSettings(
         options=args.options,
         radius=args.radius,
@@ -195,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
         calibrate_estimates=not args.paper_estimates,
         defer_learning=not args.learn_at_once,
         workers=args.workers,
-        evaluation_workers=evaluation_workers,
+        evaluation_workers=eval_workers,
         backend=args.backend,
         ray_address=args.address,
         failure_cost=args.failure_cost,

@@ -331,6 +331,11 @@ class EvaluationPool:
         """Stop the workers."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
+    @property
+    def worker_pids(self) -> tuple[int, ...]:
+        """The process ids of the pool's workers."""
+        return tuple(self._pool._processes)  # the executor's own record of them
+
     def __enter__(self) -> EvaluationPool:
         return self
 

@@ -49,7 +49,8 @@ class LearningResult:
     start: int = 0  # which starting model learning went on from (see ``learn_option``)
 
 
-def _gym(env: SharpEnvironment) -> RescaleAction:
+def option_gym(env: SharpEnvironment) -> RescaleAction:
+    """An option environment as SAC learns in it: actions rescaled to ``[-1, 1]``."""
     return RescaleAction(SharpGymEnv(env), np.float64(-1.0), np.float64(1.0))
 
 
@@ -170,7 +171,7 @@ def _learn(
     defer_from: float | None,
     start_evaluation: Evaluation | None,
 ) -> LearningResult:
-    gym_env = _gym(train_env)
+    gym_env = option_gym(train_env)
     start = time.monotonic()
     initial_model = None
     chosen = 0

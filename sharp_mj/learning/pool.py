@@ -90,6 +90,12 @@ class OptionMixture(gymnasium.Env):
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         return self._active.step(action)
 
+    @property
+    def active_option(self) -> str:
+        """The id of the option the current episode learns."""
+        sharp = self._active.get_wrapper_attr("sharp_env")
+        return str(sharp.task.option.id)
+
 
 def option_pool(
     robot: str,

@@ -51,14 +51,15 @@ def guide_follower_action(
         and last[3] == key
     ):
         return last[4].copy()
-    u = _follower_action(robot, abstraction, reward, q)
+    u = follower_action(robot, abstraction, reward, q)
     _last = (robot, abstraction, reward, key, u.copy())
     return u
 
 
-def _follower_action(
+def follower_action(
     robot: Robot, abstraction: StateAbstraction, reward: PseudoReward, q: NDArray[np.float64]
 ) -> NDArray[np.float64]:
+    """:func:`guide_follower_action` computed afresh (not given again from the last call)."""
     guide = reward.guide
     if guide.configurations is not None and robot.kind == "planar":
         # The final option ends at the task's goal, whose heading may count.
