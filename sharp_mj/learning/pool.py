@@ -20,14 +20,27 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from sharp_mj.core.exceptions import ArgumentError, SharpError
+from sharp_mj import tasks
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.abstraction.workspace_abstraction import build_workspace_abstraction
+from sharp_mj.core.exceptions import ArgumentError, SharpError, TaskError
+from sharp_mj.core.maps import save_map
 from sharp_mj.core.seeding import derive_seed
+from sharp_mj.environments.floorgen import generate_floorplan
+from sharp_mj.environments.floorplan import rasterize
+from sharp_mj.environments.scenegen import generate_scene
 from sharp_mj.learning.policy import Evaluation, evaluate
 from sharp_mj.options.arm_guide import ARM_RADIUS
-from sharp_mj.options.guide import Guide
+from sharp_mj.options.endpoints import synthesize_options
+from sharp_mj.options.guide import Guide, PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
+from sharp_mj.options.termination import arm_guide_planner
+from sharp_mj.robots_xml.fetch import NOMINAL_Q
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.gym import SharpGymEnv
+from sharp_mj.tasks.registry import EnvironmentSpec
+from sharp_mj.tasks.suite import build_environment
 
 # The pseudo-reward priors are trained with, and options starting from a prior are fine-tuned
 # with: the potential variant, with r_t and r_p of the size of a few metres of progress.
@@ -109,9 +122,6 @@ def option_pool(
 ) -> list[OptionSpec]:
     """Centroid options, with guides, of the generated floor plans of ``seeds`` (for an arm, of
     the generated scenes of :mod:`sharp_mj.environments.scenegen`)."""
-    from sharp_mj import tasks
-    from sharp_mj.options.endpoints import synthesize_options
-    from sharp_mj.options.pseudo_reward import PseudoReward
 
     arm = tasks.get_robot(robot).kind == "arm"
     specs: list[OptionSpec] = []
@@ -151,11 +161,6 @@ def option_pool(
 
 def _floor_plan(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any, Any]:
     """A generated floor plan's environment, abstraction and guide planner."""
-    from sharp_mj.abstraction.planar import build_abstraction
-    from sharp_mj.core.maps import save_map
-    from sharp_mj.environments.floorgen import generate_floorplan
-    from sharp_mj.environments.floorplan import rasterize
-    from sharp_mj.options.guide import PlanarGuidePlanner
 
     name = f"prior_{seed}"
     yaml_path = data_dir / "maps" / f"{name}.yaml"
@@ -171,13 +176,6 @@ def _scene(robot: str, seed: int, data_dir: Path) -> tuple[SharpEnvironment, Any
     """A generated scene's environment (the arm at its nominal pose), abstraction and guide
     planner, with the handover test holding the planner's configuration targets (as in a
     solve)."""
-    from sharp_mj import tasks
-    from sharp_mj.abstraction.workspace_abstraction import build_workspace_abstraction
-    from sharp_mj.environments.scenegen import generate_scene
-    from sharp_mj.options.termination import arm_guide_planner
-    from sharp_mj.robots_xml.fetch import NOMINAL_Q
-    from sharp_mj.tasks.registry import EnvironmentSpec
-    from sharp_mj.tasks.suite import build_environment
 
     scene = generate_scene(seed)
     arm = tasks.get_robot(robot)
@@ -233,8 +231,6 @@ class _GuideCache:
 def _base_environment(robot: str, yaml_path: Path, centroids: np.ndarray) -> SharpEnvironment:
     """The map's task environment (its start and goal only make it loadable: two region
     centroids at which the robot is free)."""
-    from sharp_mj import tasks
-    from sharp_mj.core.exceptions import TaskError
 
     dim = tasks.get_robot(robot).dim
     free = []
