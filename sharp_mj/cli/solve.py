@@ -12,6 +12,7 @@ from typing import Any
 
 from sharp_mj.core.exceptions import TaskError
 from sharp_mj.core.files import atomic_write_text, writable_file, writable_folder
+from sharp_mj.learning.profile import PROFILES
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -47,7 +48,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--options", choices=("centroid", "interface"), default="centroid")
     p.add_argument(
         "--profile",
-        choices=("fast", "fast-direct", "paper", "prior", "prior-zero-shot"),
+        choices=tuple(PROFILES),
         default="fast",
         help="option learning profile (docs/option_learning.md)",
     )

@@ -78,6 +78,7 @@ def learn_planned_option(
             start_configuration=start_configuration,
             residual=prof.action == "residual",
             observation=prof.observation,
+            residual_scale=prof.residual_scale,
         )
         for s in (seed, seed + 1)
     ]

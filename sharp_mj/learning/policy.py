@@ -8,8 +8,10 @@ separate environment whose episodes use their own seeds.
 
 from __future__ import annotations
 
+import json
 import math
 import time
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +27,7 @@ from stable_baselines3.common.logger import Logger
 from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.learning.evaluation import Evaluation, Evaluator, evaluate
 from sharp_mj.learning.profile import SETTLE_CRITIC_STEPS, LearningProfile
+from sharp_mj.learning.reference_sac import ReferenceSAC
 from sharp_mj.options.follower import guide_follower_action
 from sharp_mj.options.kinds import kind_of
 from sharp_mj.options.task import OptionTask
@@ -207,7 +210,8 @@ def _learn(
         chosen = max(candidates, key=lambda k: _Best.key(evaluations[k]))
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
-        model = SAC(
+        algorithm = ReferenceSAC if prof.reference else SAC
+        model = algorithm(
             "MlpPolicy",
             gym_env,
             learning_rate=prof.learning_rate,
@@ -409,5 +413,17 @@ def save_model(model: SAC, path: Path) -> Path:
 
 
 def load_model(path: Path) -> SAC:
-    """Read a policy written by :func:`save_model`."""
-    return SAC.load(path, device="cpu")
+    """Read a policy written by :func:`save_model` (a :class:`ReferenceSAC` where it was one)."""
+    cls = ReferenceSAC if _saved_reference(path) else SAC
+    return cls.load(path, device="cpu")
+
+
+def _saved_reference(path: Path) -> bool:
+    """Whether the model saved at ``path`` is a :class:`ReferenceSAC` (its ``reference``
+    attribute, in the zip's ``data`` record)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return False  # SAC.load reports what is wrong with the file
+    return isinstance(data, dict) and "reference" in data

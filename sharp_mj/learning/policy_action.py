@@ -24,6 +24,8 @@ import torch
 from numpy.typing import NDArray
 from stable_baselines3 import SAC
 
+from sharp_mj.learning.reference_sac import ReferenceSAC
+
 
 class Policy(Protocol):
     """What an option policy must offer (an SB3 model does)."""
@@ -46,6 +48,8 @@ def constant_action(policy: Any) -> NDArray[np.float64] | None:
         if mu.weight.any():
             return None
         mean = torch.zeros(mu.out_features) if mu.bias is None else mu.bias.detach().clone()
+        if isinstance(policy, ReferenceSAC) and mean.any():
+            return None  # chosen against the reference by the critics, state by state
         action = torch.tanh(mean).cpu().numpy()
     return np.asarray(policy.policy.unscale_action(action.reshape(policy.action_space.shape)))
 
@@ -60,5 +64,8 @@ def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArr
         net.set_training_mode(False)
     with torch.no_grad():
         x = torch.as_tensor(observation, dtype=torch.float32, device=net.device).reshape(1, -1)
-        action = net.actor(x, deterministic=True).cpu().numpy()
+        chosen = net.actor(x, deterministic=True)
+        if isinstance(policy, ReferenceSAC):
+            chosen = policy.select(x, chosen)
+        action = chosen.cpu().numpy()
     return np.asarray(net.unscale_action(action.reshape(policy.action_space.shape)))

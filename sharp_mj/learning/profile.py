@@ -74,6 +74,14 @@ class LearningProfile:
             evaluation meets it too (else it goes on, the pooled evaluation in its history).
             SAC is evaluated every ``eval_every`` steps and stops at the first evaluation that
             passes, so that one tends to overstate the policy (docs/option_learning.md).
+        residual_scale: The largest correction of the follower by a residual policy, in step
+            bounds (``None``: the observation's own; a planar ``"paper"`` residual is then
+            unbounded, the arm's and the ``"local"`` one 0.3).
+        reference: Learn with :class:`~sharp_mj.learning.reference_sac.ReferenceSAC`: the
+            follower (a zero correction) competes with the actor's action by the critics'
+            value when acting, in the TD target and when the policy is used.
+        reward: The pseudo-reward variant the profile learns with (``None``: the solver's
+            default, ``"paper"``, or ``"potential"`` for a profile with ``prior``).
     """
 
     name: str
@@ -100,6 +108,9 @@ class LearningProfile:
     hopeless_below: float | None = None
     settle_steps: int = SETTLE_CRITIC_STEPS
     confirm: bool = False
+    residual_scale: float | None = None
+    reference: bool = False
+    reward: str | None = None
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -154,6 +165,12 @@ PROFILES["prior"] = replace(
 )
 # The prior first, so that it is used as it is wherever it is flawless.
 PROFILES["prior-zero-shot"] = replace(PROFILES["prior"], name="prior-zero-shot", prior_first=True)
+# ``fast`` with the follower kept as a reference (ReferenceSAC), a bounded residual and the
+# potential-based pseudo-reward: an experiment against fine-tuning that undoes the follower
+# (docs/option_learning.md, "Fine-tuning from the follower").
+PROFILES["fast-reference"] = replace(
+    PROFILES["fast"], name="fast-reference", reference=True, residual_scale=0.3, reward="potential"
+)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:

@@ -92,6 +92,7 @@ def intended_change(
     *,
     residual: bool,
     kind: str = "paper",
+    scale: float | None = None,
 ) -> NDArray[np.float64]:
     """The intended change for a policy action ``u`` (in physical units) at ``q``.
 
@@ -100,16 +101,19 @@ def intended_change(
     ``LOCAL_RESIDUAL_SCALE`` of the step bound (residual policy learning keeps the correction
     small, so that neither exploration nor an early policy undoes the follower); an arm's residual
     likewise at most ``ARM_RESIDUAL_SCALE`` (at the full step bound SAC undid the follower;
-    docs/option_learning.md).
+    docs/option_learning.md). ``scale``, where given, bounds a residual correction instead, in
+    step bounds (a planar ``"paper"`` residual is not bounded otherwise).
     """
     u = np.asarray(u, dtype=float)
     if robot.kind == "arm":  # joint changes, the same in the shoulder frame as in the world's
         if residual:
-            u = u * ARM_RESIDUAL_SCALE
+            u = u * (ARM_RESIDUAL_SCALE if scale is None else scale)
     elif kind == "local":
         u = to_map_frame(u, frame_heading(robot, reward, q))
         if residual:
-            u = u * LOCAL_RESIDUAL_SCALE
+            u = u * (LOCAL_RESIDUAL_SCALE if scale is None else scale)
+    elif residual and scale is not None:
+        u = u * scale
     if residual:
         prior = guide_follower_action(robot, abstraction, reward, q)
         if u.shape == prior.shape:  # a bad shape fails later, with the robot's message
@@ -154,6 +158,8 @@ class OptionTask(ReachTask):
             instead of a sampled configuration at rest.
         observation: ``"paper"`` (:func:`option_observation`) or ``"local"`` (the robot-frame
             observation of an option prior; actions are then in the robot's frame too).
+        residual_scale: The largest residual correction in step bounds (``None``: the
+            observation's own, see :func:`intended_change`).
     """
 
     def __init__(
@@ -170,6 +176,7 @@ class OptionTask(ReachTask):
         arrivals: Sequence[NDArray[np.float64]] = (),
         arrival_share: float = 0.0,
         observation: str = "paper",
+        residual_scale: float | None = None,
     ) -> None:
         if observation not in OBSERVATIONS:
             raise UnknownNameError("option observation", observation, OBSERVATIONS)
@@ -210,6 +217,7 @@ class OptionTask(ReachTask):
         self._pending_state: NDArray[np.float64] | None = None
         self._potential = 0.0
         self._observation = observation
+        self._residual_scale = residual_scale
         self._obs_dim = len(policy_observation(robot, abstraction, reward, start, observation))
         # Off while a policy that ignores its observation acts (the guide follower, see
         # :func:`~sharp_mj.learning.policy_action.constant_action`): observations are then zeros.
@@ -244,6 +252,10 @@ class OptionTask(ReachTask):
     def observation(self) -> str:
         return self._observation
 
+    @property
+    def residual_scale(self) -> float | None:
+        return self._residual_scale
+
     def environment_kwargs(self) -> dict[str, Any]:
         """What :func:`make_option_environment` needs besides the base environment and the
         abstraction to build this task again (another process's copy runs the same episodes)."""
@@ -255,6 +267,7 @@ class OptionTask(ReachTask):
             "arrivals": self._arrivals,
             "arrival_share": self._arrival_share,
             "observation": self._observation,
+            "residual_scale": self._residual_scale,
         }
 
     def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
@@ -263,7 +276,7 @@ class OptionTask(ReachTask):
             if u.shape == (self._robot.dim,):  # a bad shape fails in super()
                 action = intended_change(
                     self._robot, self._abstraction, self._reward_fn, physics.configuration(), u,
-                    residual=self._residual, kind=self._observation,
+                    residual=self._residual, kind=self._observation, scale=self._residual_scale,
                 )  # fmt: skip
         super().before_step(action, physics)
 
@@ -388,10 +401,11 @@ def make_option_environment(
     arrivals: Sequence[NDArray[np.float64]] = (),
     arrival_share: float = 0.0,
     observation: str = "paper",
+    residual_scale: float | None = None,
 ) -> SharpEnvironment:
     """An environment for one option, sharing ``base``'s world, robot and noise (and, for an
-    initial option, its start perturbation); ``residual``, ``arrivals``, ``arrival_share`` and
-    ``observation`` as in :class:`OptionTask`."""
+    initial option, its start perturbation); ``residual``, ``arrivals``, ``arrival_share``,
+    ``observation`` and ``residual_scale`` as in :class:`OptionTask`."""
     world = base.physics.world
     task = OptionTask(
         checker=CollisionChecker(world),
@@ -405,6 +419,7 @@ def make_option_environment(
         arrivals=arrivals,
         arrival_share=arrival_share,
         observation=observation,
+        residual_scale=residual_scale,
     )
     robot = world.robot
     return SharpEnvironment(

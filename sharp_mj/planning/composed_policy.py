@@ -35,7 +35,8 @@ class Stage:
     ``residual`` policies were learned as corrections of the guide follower (see
     :class:`~sharp_mj.options.task.OptionTask`); their action is added to the follower's.
     ``observation`` is the policy's observation kind (``"local"``: the robot-frame observation
-    and actions of :mod:`sharp_mj.options.local_observation`).
+    and actions of :mod:`sharp_mj.options.local_observation`); ``residual_scale`` the largest
+    correction it was learned with (``None``: the observation's own).
     """
 
     option: Option
@@ -43,6 +44,7 @@ class Stage:
     policy: Policy
     residual: bool = False
     observation: str = "paper"
+    residual_scale: float | None = None
 
 
 class ComposedPolicy:
@@ -115,7 +117,7 @@ class ComposedPolicy:
         if stage.residual or stage.observation != "paper":
             u = intended_change(
                 self.robot, self.abstraction, stage.reward, q, u,
-                residual=stage.residual, kind=stage.observation,
+                residual=stage.residual, kind=stage.observation, scale=stage.residual_scale,
             )  # fmt: skip
         return u
 

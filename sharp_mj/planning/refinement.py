@@ -155,6 +155,7 @@ class OptionRefiner:
                     model,  # type: ignore[arg-type]
                     residual=self._residual,
                     observation=self._observation,
+                    residual_scale=self.profile.residual_scale,
                 )
             self.progress(
                 f"  {option.id}: kept by the plan at {entry.success_rate:.0%}; learning it"
@@ -191,6 +192,7 @@ class OptionRefiner:
             learned.model,  # type: ignore[arg-type]
             residual=self._residual,
             observation=self._observation,
+            residual_scale=self.profile.residual_scale,
         )
 
     # -- guides: planned by the guide search, which the replanning rules ask too --------------
@@ -319,6 +321,7 @@ class OptionRefiner:
                 start_configuration=start_q if previous.option.kind == "initial" else None,
                 residual=self._residual,
                 observation=self._observation,
+                residual_scale=self.profile.residual_scale,
             )
             arrivals = arrival_states(delivering, previous.policy)
 
@@ -330,6 +333,7 @@ class OptionRefiner:
                 seed=seed,
                 residual=self._residual,
                 observation=self._observation,
+                residual_scale=self.profile.residual_scale,
                 arrivals=arrivals,
                 arrival_share=share,
             )

@@ -87,7 +87,7 @@ class Solver:
         self.robot = env.physics.robot
         self.profile = profile(settings.profile)
         if settings.reward is None:
-            reward = PRIOR_REWARD if self.profile.prior else "paper"
+            reward = self.profile.reward or (PRIOR_REWARD if self.profile.prior else "paper")
             settings = self.settings = replace(settings, reward=reward)
         self.kind = kind_of(self.robot)
         if settings.radius is None:
