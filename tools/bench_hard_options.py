@@ -1,0 +1,274 @@
+"""A fixed benchmark of hard options: those whose guide follower succeeds in 30-89 % of noisy
+episodes, and how each learning method lifts them (or does not).
+
+    python tools/bench_hard_options.py collect [--settings limo/s1 limo/s1@1.0 ...]
+    python tools/bench_hard_options.py run --methods fast fast-reference [--only limo/s1]
+    python tools/bench_hard_options.py report
+
+``collect`` plans the guides of every centroid option of each setting (robot/map, ``@noise`` for
+a noise other than the robot's default) as a solve does (the same seeds) and keeps the options
+whose follower succeeds in 30-89 % of 20 evaluation episodes: ``options.json``. ``run`` learns
+each of them with each method (a learning profile) for 10,000 SAC steps without stopping early,
+and evaluates the policy as it is after 2,000, 5,000 and 10,000 steps on 100 fresh episodes, and
+the policy the method delivers (the best of its own 20-episode evaluations) on the same 100;
+every (option, method) is one line of ``results.jsonl``, so a killed run resumes where it
+stopped. ``report`` writes ``README.md`` with the table and ``curves.png`` (median and quartiles
+over the options of the success by SAC steps, per method), all in ``--dir``
+(default ``docs/results/hard_options``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+import sharp_mj
+from sharp_mj import tasks
+from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.bench.harness import append_result, read_results
+from sharp_mj.core.seeding import derive_seed
+from sharp_mj.learning.evaluation import evaluate
+from sharp_mj.learning.jobs import prior_starts
+from sharp_mj.learning.policy import learn_option
+from sharp_mj.learning.pool import PRIOR_REWARD
+from sharp_mj.learning.prior import prior_path
+from sharp_mj.learning.profile import profile
+from sharp_mj.options.endpoints import centroid_options
+from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.task import make_option_environment
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = ("limo/s1", "limo/s2", "limo/s1@1.0", "limo/s2@1.0", "husky/s1@1.0", "husky/s2@1.0")
+CHECKPOINTS = (2000, 5000, 10000)
+HARD = (0.3, 0.9)  # follower success in [low, high)
+FOLLOWER_EPISODES = 20
+FINAL_EPISODES = 100
+
+
+def _setting(text: str) -> tuple[str, str, float | None]:
+    robot, _, rest = text.partition("/")
+    env, _, noise = rest.partition("@")
+    return robot, env, float(noise) if noise else None
+
+
+class Setting:
+    """One robot on one map at one noise, with its abstraction and guide planner."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        robot, env, noise = _setting(name)
+        kwargs: dict[str, Any] = {"task_id": 0, "seed": 0}
+        if noise is not None:
+            kwargs["noise"] = noise
+        self.base = tasks.load(robot, env, task_kwargs=kwargs)
+        self.abstraction = build_abstraction(robot=robot, env=env)
+        self.options = {o.id: o for o in centroid_options(self.abstraction, 0.5)}
+        self.planner = PlanarGuidePlanner(
+            self.abstraction, self.base.physics.robot, world=self.base.physics.world
+        )
+
+    def environments(self, option_id: str, *, observation: str, reward: str, scale: float | None):
+        """Training, evaluation (a solve's seeds) and final-evaluation environments, or ``None``
+        for an option without a guide."""
+        option = self.options[option_id]
+        guide = self.planner.plan(option, seed=derive_seed(0, f"guide:{option_id}"))
+        if guide is None:
+            return None
+        pseudo = PseudoReward(option, guide, variant=reward)
+        seed = derive_seed(0, f"learn:{option_id}")
+        return seed, [
+            make_option_environment(
+                self.base, self.abstraction, pseudo, seed=s, residual=True,
+                observation=observation, residual_scale=scale,
+            )
+            for s in (seed, seed + 1, seed + 7)
+        ]  # fmt: skip
+
+
+def collect(settings: list[str], out: Path) -> None:
+    follower = profile("fast")
+    found = []
+    for name in settings:
+        setting = Setting(name)
+        for option_id in setting.options:
+            made = setting.environments(option_id, observation="paper", reward="paper", scale=None)
+            if made is None:
+                continue
+            seed, (train, evaluation, _) = made
+            ev = evaluate(_follower(train), evaluation, FOLLOWER_EPISODES)
+            print(f"{name} {option_id}: follower {ev.success_rate:.0%}", flush=True)
+            if HARD[0] <= ev.success_rate < HARD[1]:
+                found.append({"setting": name, "option": option_id, "follower": ev.success_rate})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"hard": list(HARD), "episodes": FOLLOWER_EPISODES, "options": found}
+    out.write_text(json.dumps(payload, indent=1) + "\n")
+    print(f"wrote {out}: {len(found)} options ({follower.name} follower, {len(settings)} settings)")
+
+
+def _follower(train):  # type: ignore[no-untyped-def]
+    from stable_baselines3 import SAC
+
+    from sharp_mj.learning.policy import option_gym, zero_correction
+
+    return zero_correction(SAC("MlpPolicy", option_gym(train), seed=0, device="cpu"))
+
+
+def run_one(setting: Setting, option_id: str, method: str) -> dict[str, Any]:
+    """Learn one option with one method; its line of the results file."""
+    prof = profile(method)
+    reward = prof.reward or (PRIOR_REWARD if prof.prior else "paper")
+    made = setting.environments(
+        option_id, observation=prof.observation, reward=reward, scale=prof.residual_scale
+    )
+    assert made is not None, option_id
+    seed, (train, evaluation, final) = made
+    bench = replace(
+        prof, threshold=math.inf, patience=None, give_up_after=None, hopeless_below=None,
+        confirm=False, max_steps=CHECKPOINTS[-1], eval_every=1000,
+    )  # fmt: skip
+    curve: dict[int, float] = {}
+
+    def evaluator(model: Any, env: Any, n: int, **kwargs: Any) -> Any:
+        steps = int(model.num_timesteps)
+        if steps in CHECKPOINTS and steps not in curve:  # the policy as it is now
+            curve[steps] = evaluate(model, final, FINAL_EPISODES).success_rate
+        return evaluate(model, env, n, **kwargs)
+
+    starts = prior_starts(prior_path(setting.base.physics.robot.name)) if prof.prior else {}
+    t = time.perf_counter()
+    learned = learn_option(train, evaluation, bench, seed=seed, evaluator=evaluator, **starts)
+    delivered = evaluate(learned.model, final, FINAL_EPISODES).success_rate
+    start = learned.evaluations[0][1] if learned.evaluations else float("nan")
+    return {
+        "key": f"{setting.name}/{option_id}/{method}",
+        "setting": setting.name,
+        "option": option_id,
+        "method": method,
+        "start": start,
+        "curve": {str(k): v for k, v in sorted(curve.items())},
+        "delivered": delivered,
+        "evaluations": [[int(s), float(x)] for s, x, _ in learned.evaluations],
+        "wall_s": time.perf_counter() - t,
+        "commit": _commit(),
+        "numerics": sharp_mj.numerics.current().applied,
+    }
+
+
+def _commit() -> str | None:
+    from sharp_mj.replay.metadata import git_describe
+
+    return git_describe()
+
+
+def run(options: Path, results: Path, methods: list[str], only: list[str] | None) -> None:
+    torch.set_num_threads(1)
+    hard = json.loads(options.read_text())["options"]
+    done = {r["key"] for r in read_results(results, repair=True)}
+    settings: dict[str, Setting] = {}
+    for entry in hard:
+        if only and entry["setting"] not in only:
+            continue
+        for method in methods:
+            key = f"{entry['setting']}/{entry['option']}/{method}"
+            if key in done:
+                continue
+            setting = settings.get(entry["setting"]) or settings.setdefault(
+                entry["setting"], Setting(entry["setting"])
+            )
+            line = run_one(setting, entry["option"], method)
+            append_result(results, line)
+            print(f"{key}: start {line['start']:.0%}, curve {line['curve']}, "
+                  f"delivered {line['delivered']:.0%}, {line['wall_s']:.0f} s", flush=True)  # fmt: skip
+
+
+def report(results: Path, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = read_results(results)
+    methods = sorted({r["method"] for r in runs})
+    lines = [
+        "# Hard options: learning from a follower that succeeds in 30-89 %",
+        "",
+        "Generated by `python tools/bench_hard_options.py report` from `results.jsonl` "
+        f"({len(runs)} runs; every line names its commit). Success on {FINAL_EPISODES} fresh "
+        "episodes of the policy as it is after 2k / 5k / 10k SAC steps, and of the policy the "
+        "method delivers (the best of its own 20-episode evaluations); `start` is the starting "
+        "policy's 20-episode evaluation.",
+        "",
+        "| method | options | start (median) | 2k | 5k | 10k | delivered | >= 90 % delivered | "
+        "delivered below start | median wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method in methods:
+        rows = [r for r in runs if r["method"] == method]
+        start = np.array([r["start"] for r in rows])
+        curves = {c: np.array([r["curve"].get(str(c), np.nan) for r in rows]) for c in CHECKPOINTS}
+        delivered = np.array([r["delivered"] for r in rows])
+        med = {c: np.nanmedian(v) for c, v in curves.items()}
+        lines.append(
+            f"| {method} | {len(rows)} | {np.median(start):.0%} | {med[2000]:.0%} | "
+            f"{med[5000]:.0%} | {med[10000]:.0%} | {np.median(delivered):.0%} | "
+            f"{np.mean(delivered >= 0.9):.0%} | {int(np.sum(delivered < start))} | "
+            f"{np.median([r['wall_s'] for r in rows]):.0f} |"
+        )
+        x = [0, *CHECKPOINTS]
+        stack = np.vstack([start, *(curves[c] for c in CHECKPOINTS)])
+        q1, q2, q3 = (np.nanpercentile(stack, q, axis=1) for q in (25, 50, 75))
+        ax.plot(x, q2, marker="o", label=method)
+        ax.fill_between(x, q1, q3, alpha=0.2)
+    ax.set_xlabel("SAC steps")
+    ax.set_ylabel(f"success ({FINAL_EPISODES} episodes)")
+    ax.set_ylim(0, 1)
+    ax.legend()
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / "curves.png", dpi=100, bbox_inches="tight")
+    lines += ["", "![learning curves](curves.png)", ""]
+    lines += [
+        "| setting | option | method | start | 2k | 5k | 10k | delivered |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(runs, key=lambda r: (r["setting"], r["option"], r["method"])):
+        c = r["curve"]
+        lines.append(
+            f"| {r['setting']} | {r['option']} | {r['method']} | {r['start']:.0%} | "
+            + " | ".join(f"{c[str(k)]:.0%}" if str(k) in c else "-" for k in CHECKPOINTS)
+            + f" | {r['delivered']:.0%} |"
+        )
+    (out / "README.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {out / 'README.md'} and {out / 'curves.png'}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("command", choices=("collect", "run", "report"))
+    parser.add_argument("--settings", nargs="+", default=list(SETTINGS))
+    parser.add_argument("--methods", nargs="+", default=["fast", "fast-reference"])
+    parser.add_argument("--only", nargs="*", help="settings to run (default: all collected)")
+    parser.add_argument("--dir", type=Path, default=ROOT / "docs" / "results" / "hard_options")
+    args = parser.parse_args(argv)
+    options, results = args.dir / "options.json", args.dir / "results.jsonl"
+    if args.command == "collect":
+        collect(args.settings, options)
+    elif args.command == "run":
+        run(options, results, args.methods, args.only)
+    else:
+        report(results, args.dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
