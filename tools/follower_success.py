@@ -19,6 +19,7 @@ import numpy as np
 from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.core.seeding import derive_seed
+from sharp_mj.options import follower
 from sharp_mj.options.endpoints import centroid_options
 from sharp_mj.options.guide import PlanarGuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward
@@ -45,7 +46,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--options", type=int, default=None, help="only the first N options")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--car-follower", choices=("step", "pursuit"), default=follower.CAR_FOLLOWER,
+        help="a car's follower: step toward the look-ahead point, or regulated pure pursuit",
+    )  # fmt: skip
+    parser.add_argument("--lookahead", type=float, default=None, help="look-ahead [m]")
     args = parser.parse_args(argv)
+    follower.CAR_FOLLOWER = args.car_follower
+    if args.lookahead is not None:
+        follower.FOLLOW_LOOKAHEAD = args.lookahead
 
     env = tasks.load(args.robot, args.env, task_kwargs={"task_id": 0})
     occupancy = env.physics.world.scene.occupancy

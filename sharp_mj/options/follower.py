@@ -18,8 +18,11 @@ from sharp_mj.core.robot import Robot
 from sharp_mj.options.arm_guide import follow_configuration_path
 from sharp_mj.options.endpoints import StateAbstraction
 from sharp_mj.options.pseudo_reward import PseudoReward
+from sharp_mj.options.pursuit import pursue_path
 
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
+# The follower of a car: "step" (toward the look-ahead point, as every base) or "pursuit".
+CAR_FOLLOWER = "step"
 
 
 # The last follower action asked for: an option task with the robot-frame observation asks for it
@@ -64,7 +67,9 @@ def follower_action(
     if guide.configurations is not None and robot.kind == "planar":
         # The final option ends at the task's goal, whose heading may count.
         reversible = robot.turning_radius == 0.0 and reward.option.kind != "final"
-        return follow_path(robot, guide.configurations, q, reversible=reversible)
+        return follow_path(
+            robot, guide.configurations, q, lookahead=FOLLOW_LOOKAHEAD, reversible=reversible
+        )
     if guide.configurations is not None and robot.kind == "arm":
         return follow_configuration_path(robot, guide.configurations, q)
     p = abstraction.position(q)
@@ -90,6 +95,11 @@ def follow_path(
 ) -> NDArray[np.float64]:
     """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
 
+    A car follows the same way: stepping toward the look-ahead point makes its controller steer
+    hard for a small heading error, and under the injected noise that beats regulated pure
+    pursuit (:func:`~sharp_mj.options.pursuit.pursue_path`, selected with
+    ``CAR_FOLLOWER = "pursuit"``; docs/option_learning.md has the measurements).
+
     The nearest configuration minimises ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF;
     with ``reversible``, ``dyaw`` to the nearer of a heading and its reverse, which is then also
     the turn the step asks for: a base that turns in place drives both ways, and its footprint
@@ -99,6 +109,8 @@ def follow_path(
     bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
     base's heading. ``path`` holds configurations of a planar robot.
     """
+    if CAR_FOLLOWER == "pursuit" and robot.turning_radius > 0 and "yaw" in robot.dof_names:
+        return pursue_path(robot, path, q, lookahead=lookahead)
     d = path - q
     dxy = np.linalg.norm(d[:, :2], axis=1)
     score = dxy
