@@ -90,3 +90,24 @@ def test_a_bounded_residual_scales_the_correction_of_the_follower(tmp_path: Path
     bounded = intended_change(robot, abstraction, reward, q, u, residual=True, scale=0.3)
     np.testing.assert_allclose(bounded - follower, 0.3 * (full - follower), atol=1e-12)
     assert profile("fast-reference").reference and profile("fast-reference").residual_scale == 0.3
+
+
+def test_the_anchor_keeps_the_actor_at_the_follower_where_sac_moves_it(tmp_path: Path) -> None:
+    """The same data and seed: SAC's own actor update moves the mean correction away from zero,
+    the anchored one keeps it closer (and the anchor is saved with the model)."""
+    _, _, _, env = _option_env(tmp_path)
+    drift = {}
+    for anchor in (0.0, 10.0):
+        model = ReferenceSAC(
+            "MlpPolicy", option_gym(env), policy_kwargs={"net_arch": [16, 16]}, seed=0,
+            device="cpu", learning_starts=0, anchor=anchor,
+        )  # fmt: skip
+        zero_correction(model)
+        model.learn(300)
+        obs = torch.as_tensor(model.replay_buffer.observations[:300, 0])
+        with torch.no_grad():
+            mean, _, _ = model.actor.get_action_dist_params(obs)
+        drift[anchor] = float(torch.tanh(mean).abs().mean())
+        if anchor:
+            assert load_model(save_model(model, tmp_path / "anchored.zip")).anchor == anchor
+    assert drift[10.0] < 0.5 * drift[0.0], drift

@@ -210,8 +210,8 @@ def _learn(
         chosen = max(candidates, key=lambda k: _Best.key(evaluations[k]))
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
-        algorithm = ReferenceSAC if prof.reference else SAC
-        model = algorithm(
+        extra = {"anchor": prof.anchor} if prof.reference else {}
+        model = (ReferenceSAC if prof.reference else SAC)(
             "MlpPolicy",
             gym_env,
             learning_rate=prof.learning_rate,
@@ -225,6 +225,7 @@ def _learn(
             seed=seed,
             device="cpu",
             verbose=0,
+            **extra,
         )
         if prof.action == "residual":
             zero_correction(model)

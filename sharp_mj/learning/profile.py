@@ -80,6 +80,8 @@ class LearningProfile:
         reference: Learn with :class:`~sharp_mj.learning.reference_sac.ReferenceSAC`: the
             follower (a zero correction) competes with the actor's action by the critics'
             value when acting, in the TD target and when the policy is used.
+        anchor: With ``reference``, the weight of the actor's pull toward the reference (a zero
+            correction), relative to the critics' mean magnitude (``0``: SAC's actor update).
         reward: The pseudo-reward variant the profile learns with (``None``: the solver's
             default, ``"paper"``, or ``"potential"`` for a profile with ``prior``).
     """
@@ -110,6 +112,7 @@ class LearningProfile:
     confirm: bool = False
     residual_scale: float | None = None
     reference: bool = False
+    anchor: float = 0.0
     reward: str | None = None
 
 
@@ -171,6 +174,8 @@ PROFILES["prior-zero-shot"] = replace(PROFILES["prior"], name="prior-zero-shot",
 PROFILES["fast-reference"] = replace(
     PROFILES["fast"], name="fast-reference", reference=True, residual_scale=0.3, reward="potential"
 )
+# ``fast-reference`` with the actor anchored to the follower (TD3+BC's weight 1 / 2.5).
+PROFILES["fast-anchored"] = replace(PROFILES["fast-reference"], name="fast-anchored", anchor=0.4)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:

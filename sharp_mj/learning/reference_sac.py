@@ -8,7 +8,10 @@ chooses, per state, between the actor's action and the reference's by the lower 
 critics' values: when it acts (so exploration keeps the follower where the actor is not better),
 in the TD target (the value of the better of the two next actions), and when the policy is used
 (:meth:`select`, which :func:`~sharp_mj.learning.policy_action.deterministic_action` calls). The
-actor's own update is SAC's.
+actor's own update is SAC's, with an optional ``anchor`` toward the reference, as TD3+BC
+(Fujimoto and Gu 2021) keeps an offline actor near its data: the squared distance of the actor's
+mean action from the reference, weighted by ``anchor`` times the critics' mean magnitude, so that
+the actor leaves the follower only where the critics' gradient outweighs it.
 """
 
 from __future__ import annotations
@@ -27,6 +30,10 @@ REFERENCE = "zero_correction"  # the reference action: a residual policy's zero 
 class ReferenceSAC(SAC):
     """SAC with the reference action (a zero residual) chosen wherever the critics rate it
     higher than the actor's."""
+
+    def __init__(self, *args: Any, anchor: float = 0.0, **kwargs: Any) -> None:
+        self.anchor = float(anchor)  # before SAC's __init__, which sets the model up
+        super().__init__(*args, **kwargs)
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -90,9 +97,12 @@ class ReferenceSAC(SAC):
             self.critic.optimizer.zero_grad()
             critic_loss.backward()  # type: ignore[union-attr]
             self.critic.optimizer.step()
-            actor_loss = (
-                ent_coef * log_prob - self._min_q(self.critic, data.observations, actions_pi)
-            ).mean()
+            q_pi = self._min_q(self.critic, data.observations, actions_pi)
+            actor_loss = (ent_coef * log_prob - q_pi).mean()
+            if self.anchor > 0.0:
+                mean, _, _ = self.actor.get_action_dist_params(data.observations)
+                weight = self.anchor * q_pi.detach().abs().mean()
+                actor_loss = actor_loss + weight * th.tanh(mean).pow(2).sum(dim=1).mean()
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
