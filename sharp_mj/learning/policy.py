@@ -210,7 +210,7 @@ def _learn(
         chosen = max(candidates, key=lambda k: _Best.key(evaluations[k]))
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
-        extra = {"anchor": prof.anchor} if prof.reference else {}
+        extra: dict[str, Any] = {"anchor": prof.anchor} if prof.reference else {}
         model = (ReferenceSAC if prof.reference else SAC)(
             "MlpPolicy",
             gym_env,
