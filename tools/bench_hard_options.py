@@ -3,6 +3,7 @@ episodes, and how each learning method lifts them (or does not).
 
     python tools/bench_hard_options.py collect [--settings limo/s1 limo/s1@1.0 ...]
     python tools/bench_hard_options.py run --methods fast fast-reference [--only limo/s1]
+    python tools/bench_hard_options.py starts [--only limo/s1]
     python tools/bench_hard_options.py report
 
 ``collect`` plans the guides of every centroid option of each setting (robot/map, ``@noise`` for
@@ -10,9 +11,10 @@ a noise other than the robot's default) as a solve does (the same seeds) and kee
 whose follower succeeds in 30-89 % of 20 evaluation episodes: ``options.json``. ``run`` learns
 each of them with each method (a learning profile) for 10,000 SAC steps without stopping early,
 and evaluates the policy as it is after 2,000, 5,000 and 10,000 steps on 100 fresh episodes, and
-the policy the method delivers (the best of its own 20-episode evaluations) on the same 100;
+the policy the method delivers (the best of its own 20-episode evaluations) on another 100;
 every (option, method) is one line of ``results.jsonl``, so a killed run resumes where it
-stopped. ``report`` writes ``README.md`` with the table and ``curves.png`` (median and quartiles
+stopped. ``starts`` evaluates each option's follower on 100 final-evaluation episodes too
+(``starts.jsonl``), the start the curves are compared with. ``report`` writes ``README.md`` with the table and ``curves.png`` (median and quartiles
 over the options of the success by SAC steps, per method), all in ``--dir``
 (default ``docs/results/hard_options``).
 """
@@ -30,6 +32,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy.stats import binomtest
 
 import sharp_mj
 from sharp_mj import tasks
@@ -164,6 +167,28 @@ def run_one(setting: Setting, option_id: str, method: str) -> dict[str, Any]:
     }
 
 
+def starts(options: Path, out: Path, only: list[str] | None) -> None:
+    """The follower of every hard option on ``FINAL_EPISODES`` final-evaluation episodes."""
+    hard = json.loads(options.read_text())["options"]
+    done = {r["key"] for r in read_results(out, repair=True)}
+    settings: dict[str, Setting] = {}
+    for entry in hard:
+        key = f"{entry['setting']}/{entry['option']}"
+        if (only and entry["setting"] not in only) or key in done:
+            continue
+        setting = settings.get(entry["setting"]) or settings.setdefault(
+            entry["setting"], Setting(entry["setting"])
+        )
+        made = setting.environments(
+            entry["option"], observation="paper", reward="paper", scale=None
+        )
+        assert made is not None, key
+        _, (train, _, final) = made
+        share = evaluate(_follower(train), final, FINAL_EPISODES).success_rate
+        append_result(out, {"key": key, "follower": share, "commit": _commit()})
+        print(f"{key}: follower {share:.0%} on {FINAL_EPISODES} episodes", flush=True)
+
+
 def _commit() -> str | None:
     from sharp_mj.replay.metadata import git_describe
 
@@ -191,6 +216,19 @@ def run(options: Path, results: Path, methods: list[str], only: list[str] | None
                   f"delivered {line['delivered']:.0%}, {line['wall_s']:.0f} s", flush=True)  # fmt: skip
 
 
+def _interval(share: float, n: int = FINAL_EPISODES) -> tuple[float, float]:
+    """The 95 % Wilson interval of a success share over ``n`` episodes (NaN: no figure)."""
+    if not math.isfinite(share):
+        return (math.nan, math.nan)
+    ci = binomtest(round(share * n), n).proportion_ci(confidence_level=0.95, method="wilson")
+    return (float(ci.low), float(ci.high))
+
+
+def _with_interval(share: float) -> str:
+    low, high = _interval(share)
+    return f"{share:.0%} [{low:.0%}, {high:.0%}]"
+
+
 def report(results: Path, out: Path) -> None:
     import matplotlib
 
@@ -199,6 +237,9 @@ def report(results: Path, out: Path) -> None:
 
     runs = read_results(results)
     methods = sorted({r["method"] for r in runs})
+    followers = {r["key"]: r["follower"] for r in read_results(results.with_name("starts.jsonl"))}
+    for r in runs:  # the start on the final episodes where measured, else the 20-episode one
+        r["start100"] = followers.get(f"{r['setting']}/{r['option']}", math.nan)
     lines = [
         "# Hard options: learning from a follower that succeeds in 30-89 %",
         "",
@@ -206,23 +247,37 @@ def report(results: Path, out: Path) -> None:
         f"({len(runs)} runs; every line names its commit). Success on {FINAL_EPISODES} fresh "
         "episodes of the policy as it is after 2k / 5k / 10k SAC steps, and of the policy the "
         "method delivers (the best of its own 20-episode evaluations); `start` is the starting "
-        "policy's 20-episode evaluation.",
+        "policy's 20-episode evaluation and `start100` the follower's on 100 final-evaluation "
+        "episodes (`starts.jsonl`), which the acceptance columns compare with where measured.",
         "",
-        "| method | options | start (median) | 2k | 5k | 10k | delivered | >= 90 % delivered | "
-        "delivered below start | median wall [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "The issue's acceptance, per method: the share of options that reach >= 90 % within 10k "
+        "steps (at a checkpoint or delivered), the options whose success after 10k steps lies "
+        "below their start (the 95 % Wilson interval of the 100 episodes entirely below it), and "
+        "the median curve's deepest dip below the median start.",
+        "",
+        "| method | options | start (median) | 2k | 5k | 10k | delivered | reach >= 90 % | "
+        "10k below start | deepest median dip | median wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     fig, ax = plt.subplots(figsize=(6, 4))
     for method in methods:
         rows = [r for r in runs if r["method"] == method]
         start = np.array([r["start"] for r in rows])
+        start100 = np.array([r["start100"] for r in rows])
+        start = np.where(np.isfinite(start100), start100, start)
         curves = {c: np.array([r["curve"].get(str(c), np.nan) for r in rows]) for c in CHECKPOINTS}
         delivered = np.array([r["delivered"] for r in rows])
         med = {c: np.nanmedian(v) for c, v in curves.items()}
+        best = np.nanmax(np.vstack([delivered, *curves.values()]), axis=0)
+        below = sum(
+            _interval(r["curve"].get("10000", np.nan))[1] < s
+            for r, s in zip(rows, start, strict=True)
+        )
+        dip = max(0.0, float(np.median(start)) - min(med.values()))
         lines.append(
             f"| {method} | {len(rows)} | {np.median(start):.0%} | {med[2000]:.0%} | "
             f"{med[5000]:.0%} | {med[10000]:.0%} | {np.median(delivered):.0%} | "
-            f"{np.mean(delivered >= 0.9):.0%} | {int(np.sum(delivered < start))} | "
+            f"{np.mean(best >= 0.9):.0%} | {below} | {dip:.0%} | "
             f"{np.median([r['wall_s'] for r in rows]):.0f} |"
         )
         x = [0, *CHECKPOINTS]
@@ -238,15 +293,19 @@ def report(results: Path, out: Path) -> None:
     fig.savefig(out / "curves.png", dpi=100, bbox_inches="tight")
     lines += ["", "![learning curves](curves.png)", ""]
     lines += [
-        "| setting | option | method | start | 2k | 5k | 10k | delivered |",
-        "|---|---|---|---|---|---|---|---|",
+        "Per option (95 % Wilson intervals of the 100-episode figures in brackets):",
+        "",
+        "| setting | option | method | start | start100 | 2k | 5k | 10k | delivered | wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(runs, key=lambda r: (r["setting"], r["option"], r["method"])):
         c = r["curve"]
         lines.append(
             f"| {r['setting']} | {r['option']} | {r['method']} | {r['start']:.0%} | "
-            + " | ".join(f"{c[str(k)]:.0%}" if str(k) in c else "-" for k in CHECKPOINTS)
-            + f" | {r['delivered']:.0%} |"
+            + (_with_interval(r["start100"]) if math.isfinite(r["start100"]) else "-")
+            + " | "
+            + " | ".join(_with_interval(c[str(k)]) if str(k) in c else "-" for k in CHECKPOINTS)
+            + f" | {_with_interval(r['delivered'])} | {r['wall_s']:.0f} |"
         )
     (out / "README.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'README.md'} and {out / 'curves.png'}")
@@ -254,7 +313,7 @@ def report(results: Path, out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("collect", "run", "report"))
+    parser.add_argument("command", choices=("collect", "run", "starts", "report"))
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS))
     parser.add_argument("--methods", nargs="+", default=["fast", "fast-reference"])
     parser.add_argument("--only", nargs="*", help="settings to run (default: all collected)")
@@ -265,6 +324,8 @@ def main(argv: list[str] | None = None) -> int:
         collect(args.settings, options)
     elif args.command == "run":
         run(options, results, args.methods, args.only)
+    elif args.command == "starts":
+        starts(options, args.dir / "starts.jsonl", args.only)
     else:
         report(results, args.dir)
     return 0
