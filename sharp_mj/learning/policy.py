@@ -85,6 +85,8 @@ def _guided_warmup(
             )
             action = np.clip(u / robot.step_bound + rng.normal(0.0, 0.2, robot.dim), -1.0, 1.0)
         next_obs, reward, terminated, truncated, info = gym_env.step(action)
+        # A truncated episode is marked as SB3's VecEnv marks it: n-step returns stop there.
+        info = {**info, "TimeLimit.truncated": bool(truncated and not terminated)}
         buffer.add(
             obs[None],
             next_obs[None],
@@ -222,6 +224,7 @@ def _learn(
             gradient_steps=prof.gradient_steps,
             learning_starts=0 if prof.warmup == "guided" else prof.warmup_steps,
             policy_kwargs={"net_arch": list(prof.net_arch)},
+            n_steps=prof.n_steps,
             seed=seed,
             device="cpu",
             verbose=0,

@@ -82,6 +82,9 @@ class LearningProfile:
             value when acting, in the TD target and when the policy is used.
         anchor: With ``reference``, the weight of the actor's pull toward the reference (a zero
             correction), relative to the critics' mean magnitude (``0``: SAC's actor update).
+        n_steps: The critics' TD targets sum this many rewards before they bootstrap (SB3's
+            n-step returns): an option's termination reward then reaches the states before it in
+            ``1 / n_steps`` of the updates.
         reward: The pseudo-reward variant the profile learns with (``None``: the solver's
             default, ``"paper"``, or ``"potential"`` for a profile with ``prior``).
     """
@@ -113,6 +116,7 @@ class LearningProfile:
     residual_scale: float | None = None
     reference: bool = False
     anchor: float = 0.0
+    n_steps: int = 1
     reward: str | None = None
 
 
@@ -176,6 +180,8 @@ PROFILES["fast-reference"] = replace(
 )
 # ``fast-reference`` with the actor anchored to the follower (TD3+BC's weight 1 / 2.5).
 PROFILES["fast-anchored"] = replace(PROFILES["fast-reference"], name="fast-anchored", anchor=0.4)
+# ``fast-reference`` with 10-step TD targets.
+PROFILES["fast-nstep"] = replace(PROFILES["fast-reference"], name="fast-nstep", n_steps=10)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:

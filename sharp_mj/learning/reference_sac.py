@@ -91,7 +91,8 @@ class ReferenceSAC(SAC):
                 zero = th.zeros_like(next_actions)
                 reference = self._min_q(self.critic_target, data.next_observations, zero)
                 next_value = th.max(soft, reference)
-                target = data.rewards + (1 - data.dones) * self.gamma * next_value
+                discounts = self.gamma if data.discounts is None else data.discounts
+                target = data.rewards + (1 - data.dones) * discounts * next_value
             current = self.critic(data.observations, data.actions)
             critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in current)
             self.critic.optimizer.zero_grad()
