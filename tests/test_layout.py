@@ -100,3 +100,29 @@ def test_stages_import_only_from_the_stages_below() -> None:
         if low is not None and high is not None and low > high:
             upward.append(f"{source} ({LAYERS[high]}) -> {target} ({LAYERS[low]})")
     assert not upward, "imports from a higher stage:\n" + "\n".join(sorted(upward))
+
+
+# Libraries whose numerical kernels the portable profile pins (sharp_mj.core.numerics), and the
+# libraries that load them.
+NUMERICAL = {"numpy", "torch", "scipy", "mujoco", "stable_baselines3", "matplotlib", "mink"}
+
+
+def _first_library(path: Path) -> str | None:
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        else:
+            continue
+        for name in names:
+            top = name.split(".")[0]
+            if top in NUMERICAL or top in ("sharp_mj", "tasks", "replay", "robots_xml"):
+                return top
+    return None
+
+
+def test_every_tool_imports_sharp_mj_before_the_numerical_libraries() -> None:
+    """The portable numerics apply only to libraries loaded after ``sharp_mj``."""
+    late = [p.name for p in sorted((ROOT / "tools").glob("*.py")) if _first_library(p) in NUMERICAL]
+    assert late == []

@@ -10,6 +10,9 @@ each noise level; the table gives the share of episodes that reach the terminati
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import time
 

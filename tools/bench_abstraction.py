@@ -12,6 +12,9 @@ buffers are not traced) are printed, with the process's peak resident memory at 
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import os
 import resource

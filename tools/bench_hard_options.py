@@ -21,6 +21,9 @@ over the options of the success by SAC steps, per method), all in ``--dir``
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import json
 import math
@@ -34,7 +37,6 @@ import numpy as np
 import torch
 from scipy.stats import binomtest
 
-import sharp_mj
 from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.bench.harness import append_result, read_results

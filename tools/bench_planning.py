@@ -11,6 +11,9 @@ Usage: ``python tools/bench_planning.py [--plans 20] [--planners rrt_connect rrt
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import math
 import statistics

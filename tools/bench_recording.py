@@ -14,6 +14,9 @@ fully recorded run of 10k steps.
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import statistics
 import sys

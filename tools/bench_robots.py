@@ -27,6 +27,9 @@ Robots whose module cannot be imported are listed as unavailable. Usage:
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import math
 import time

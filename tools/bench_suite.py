@@ -14,6 +14,9 @@ Usage: ``python tools/bench_suite.py [--steps 3000] [--repeats 3] [--options 4]
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import time
 

@@ -15,6 +15,9 @@ from it is reported.
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import json
 import math

@@ -13,6 +13,9 @@ before they were learned.
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import math
 from pathlib import Path

@@ -12,6 +12,9 @@ each abstraction for the robot (Husky by default) and prints the figures of
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import json
 import os

@@ -10,6 +10,9 @@ number of abstract states and neighbour pairs and, per task, the states of start
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 from pathlib import Path
 

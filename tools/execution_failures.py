@@ -10,6 +10,9 @@ Usage: ``python tools/execution_failures.py runs/bench/standard/recordings/*.mca
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 from collections import Counter
 from pathlib import Path

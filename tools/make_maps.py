@@ -10,6 +10,9 @@ sharp_mj/environments/buildings.py.
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 import json
 import sys

@@ -12,6 +12,9 @@ Usage: ``python tools/noise_calibration.py [--robots point husky] [--seeds 5]``.
 
 from __future__ import annotations
 
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
 import argparse
 from collections import Counter
 
