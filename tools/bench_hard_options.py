@@ -128,7 +128,7 @@ def _follower(train):  # type: ignore[no-untyped-def]
     return zero_correction(SAC("MlpPolicy", option_gym(train), seed=0, device="cpu"))
 
 
-def run_one(setting: Setting, option_id: str, method: str) -> dict[str, Any]:
+def run_one(setting: Setting, option_id: str, method: str, commit: str | None) -> dict[str, Any]:
     """Learn one option with one method; its line of the results file."""
     prof = profile(method)
     reward = prof.reward or (PRIOR_REWARD if prof.prior else "paper")
@@ -164,7 +164,7 @@ def run_one(setting: Setting, option_id: str, method: str) -> dict[str, Any]:
         "delivered": delivered,
         "evaluations": [[int(s), float(x)] for s, x, _ in learned.evaluations],
         "wall_s": time.perf_counter() - t,
-        "commit": _commit(),
+        "commit": commit,
         "numerics": sharp_mj.numerics.current().applied,
     }
 
@@ -172,6 +172,7 @@ def run_one(setting: Setting, option_id: str, method: str) -> dict[str, Any]:
 def starts(options: Path, out: Path, only: list[str] | None) -> None:
     """The follower of every hard option on ``FINAL_EPISODES`` final-evaluation episodes."""
     hard = json.loads(options.read_text())["options"]
+    commit = _commit()
     done = {r["key"] for r in read_results(out, repair=True)}
     settings: dict[str, Setting] = {}
     for entry in hard:
@@ -187,7 +188,7 @@ def starts(options: Path, out: Path, only: list[str] | None) -> None:
         assert made is not None, key
         _, (train, _, final) = made
         share = evaluate(_follower(train), final, FINAL_EPISODES).success_rate
-        append_result(out, {"key": key, "follower": share, "commit": _commit()})
+        append_result(out, {"key": key, "follower": share, "commit": commit})
         print(f"{key}: follower {share:.0%} on {FINAL_EPISODES} episodes", flush=True)
 
 
@@ -199,6 +200,7 @@ def _commit() -> str | None:
 
 def run(options: Path, results: Path, methods: list[str], only: list[str] | None) -> None:
     torch.set_num_threads(1)
+    commit = _commit()  # the code this process runs, whatever is committed while it does
     hard = json.loads(options.read_text())["options"]
     done = {r["key"] for r in read_results(results, repair=True)}
     settings: dict[str, Setting] = {}
@@ -212,7 +214,7 @@ def run(options: Path, results: Path, methods: list[str], only: list[str] | None
             setting = settings.get(entry["setting"]) or settings.setdefault(
                 entry["setting"], Setting(entry["setting"])
             )
-            line = run_one(setting, entry["option"], method)
+            line = run_one(setting, entry["option"], method, commit)
             append_result(results, line)
             print(f"{key}: start {line['start']:.0%}, curve {line['curve']}, "
                   f"delivered {line['delivered']:.0%}, {line['wall_s']:.0f} s", flush=True)  # fmt: skip
