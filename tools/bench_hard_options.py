@@ -3,6 +3,7 @@ episodes, and how each learning method lifts them (or does not).
 
     python tools/bench_hard_options.py collect [--settings limo/s1 limo/s1@1.0 ...]
     python tools/bench_hard_options.py run --methods fast fast-reference [--only limo/s1]
+    python tools/bench_hard_options.py run --methods fast:n_steps=10 --shard 0/2   # and 1/2
     python tools/bench_hard_options.py starts [--only limo/s1]
     python tools/bench_hard_options.py report
 
@@ -128,9 +129,21 @@ def _follower(train):  # type: ignore[no-untyped-def]
     return zero_correction(SAC("MlpPolicy", option_gym(train), seed=0, device="cpu"))
 
 
+def method_profile(method: str) -> Any:
+    """A method: a profile's name, optionally with fields replaced, ``fast:n_steps=10,gamma=0.98``."""
+    name, _, fields = method.partition(":")
+    base = profile(name)
+    overrides: dict[str, Any] = {}
+    for item in filter(None, fields.split(",")):
+        key, _, text = item.partition("=")
+        current = getattr(base, key)  # an unknown field is an AttributeError naming it
+        overrides[key] = type(current)(text) if current is not None else float(text)
+    return replace(base, name=method, **overrides) if overrides else base
+
+
 def run_one(setting: Setting, option_id: str, method: str, commit: str | None) -> dict[str, Any]:
     """Learn one option with one method; its line of the results file."""
-    prof = profile(method)
+    prof = method_profile(method)
     reward = prof.reward or (PRIOR_REWARD if prof.prior else "paper")
     made = setting.environments(
         option_id, observation=prof.observation, reward=reward, scale=prof.residual_scale
@@ -198,14 +211,17 @@ def _commit() -> str | None:
     return git_describe()
 
 
-def run(options: Path, results: Path, methods: list[str], only: list[str] | None) -> None:
+def run(
+    options: Path, results: Path, methods: list[str], only: list[str] | None, shard: str
+) -> None:
     torch.set_num_threads(1)
     commit = _commit()  # the code this process runs, whatever is committed while it does
     hard = json.loads(options.read_text())["options"]
     done = {r["key"] for r in read_results(results, repair=True)}
     settings: dict[str, Setting] = {}
-    for entry in hard:
-        if only and entry["setting"] not in only:
+    index, _, count = shard.partition("/")
+    for position, entry in enumerate(hard):
+        if (only and entry["setting"] not in only) or position % int(count) != int(index):
             continue
         for method in methods:
             key = f"{entry['setting']}/{entry['option']}/{method}"
@@ -321,13 +337,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS))
     parser.add_argument("--methods", nargs="+", default=["fast", "fast-reference"])
     parser.add_argument("--only", nargs="*", help="settings to run (default: all collected)")
+    parser.add_argument(
+        "--shard", default="0/1", help="i/n: run only every n-th option from the i-th (0-based)"
+    )
     parser.add_argument("--dir", type=Path, default=ROOT / "docs" / "results" / "hard_options")
     args = parser.parse_args(argv)
     options, results = args.dir / "options.json", args.dir / "results.jsonl"
     if args.command == "collect":
         collect(args.settings, options)
     elif args.command == "run":
-        run(options, results, args.methods, args.only)
+        run(options, results, args.methods, args.only, args.shard)
     elif args.command == "starts":
         starts(options, args.dir / "starts.jsonl", args.only)
     else:
