@@ -27,6 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sharp_mj.learning.profile import PROFILES
+
 
 def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
     steps = result.get("mean_steps", math.nan)
@@ -72,9 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="s1")
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--options", choices=("centroid", "interface"), default="centroid")
-    parser.add_argument(
-        "--profile", choices=("fast", "paper", "prior", "prior-zero-shot"), default="fast"
-    )
+    parser.add_argument("--profile", choices=sorted(PROFILES), default="fast")
     parser.add_argument("--budget", type=float, default=None, help="[s] per task")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--min-success", type=float, default=None, help="passed to sharp solve")
