@@ -20,9 +20,10 @@ def _tool() -> ModuleType:
     return module
 
 
-def test_the_committed_table_is_generated_from_the_committed_results() -> None:
-    folders = [RESULTS / f"limo-s1-{m}" for m in ("fast", "fast-nstep", "rrt-replan")]
-    assert _tool().table(folders) == (RESULTS / "limo-s1.md").read_text()
+def test_the_committed_tables_are_generated_from_the_committed_results() -> None:
+    for name in ("limo-s1", "husky-s1-noise1"):
+        folders = [RESULTS / f"{name}-{m}" for m in ("fast", "fast-nstep", "rrt-replan")]
+        assert _tool().table(folders) == (RESULTS / f"{name}.md").read_text(), name
 
 
 def test_a_missing_folder_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
