@@ -18,7 +18,7 @@ from sharp_mj.core.robot import Robot
 from sharp_mj.options.arm_guide import follow_configuration_path
 from sharp_mj.options.endpoints import StateAbstraction
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.pursuit import pursue_path
+from sharp_mj.options.pursuit import nearest_configuration, pursue_path
 
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 # The follower of a car: "step" (toward the look-ahead point, as every base) or "pursuit".
@@ -111,15 +111,7 @@ def follow_path(
     """
     if CAR_FOLLOWER == "pursuit" and robot.turning_radius > 0 and "yaw" in robot.dof_names:
         return pursue_path(robot, path, q, lookahead=lookahead)
-    d = path - q
-    dxy = np.linalg.norm(d[:, :2], axis=1)
-    score = dxy
-    if "yaw" in robot.dof_names:
-        k = robot.dof_names.index("yaw")
-        period = math.pi if reversible else 2 * math.pi
-        d[:, k] = np.remainder(d[:, k] + period / 2, period) - period / 2
-        score = dxy + 0.5 * np.abs(d[:, k])
-    nearest = int(np.argmin(score))
+    d, dxy, nearest = nearest_configuration(robot, path, q, reversible=reversible)
     ahead = np.flatnonzero(dxy[nearest:] >= lookahead)
     aim = nearest + int(ahead[0]) if ahead.size else len(path) - 1
     u = d[aim].copy()

@@ -29,6 +29,23 @@ MIN_RADIUS_SCALING = 0.9  # [m], below this turning radius the step shortens (Na
 MIN_STEP_SHARE = 0.5  # [-], the shortest regulated step as a share of the step bound
 
 
+def nearest_configuration(
+    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64], *, reversible: bool = False
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """``(path - q, |dxy|, nearest)``: the nearest configuration of a base's ``path`` minimises
+    ``|dxy| + 0.5 |dyaw|`` (``|dxy|`` without a yaw DOF), ``dyaw`` wrapped in the returned
+    differences to the nearer of a heading and, with ``reversible``, its reverse."""
+    d = path - q
+    dxy = np.linalg.norm(d[:, :2], axis=1)
+    score = dxy
+    if "yaw" in robot.dof_names:
+        k = robot.dof_names.index("yaw")
+        period = math.pi if reversible else 2 * math.pi
+        d[:, k] = np.remainder(d[:, k] + period / 2, period) - period / 2
+        score = dxy + 0.5 * np.abs(d[:, k])
+    return d, dxy, int(np.argmin(score))
+
+
 def travel_directions(path: NDArray[np.float64]) -> NDArray[np.float64]:
     """+1 where the path runs forward from a configuration (along its heading), -1 in reverse.
 
@@ -68,15 +85,11 @@ def pursue_path(
 ) -> NDArray[np.float64]:
     """The step along the pure-pursuit arc toward ``lookahead`` [m] ahead on ``path``.
 
-    ``path`` holds ``(x, y, yaw)`` configurations of a car (``robot.turning_radius > 0``); the
-    nearest one minimises ``|dxy| + 0.5 |dyaw|`` as in
-    :func:`~sharp_mj.options.follower.follow_path`.
+    ``path`` holds ``(x, y, yaw)`` configurations of a car (``robot.turning_radius > 0``), the
+    nearest one as :func:`nearest_configuration` finds it.
     """
     k = robot.dof_names.index("yaw")
-    d = path - q
-    dxy = np.linalg.norm(d[:, :2], axis=1)
-    dyaw = np.remainder(d[:, k] + math.pi, 2 * math.pi) - math.pi
-    nearest = int(np.argmin(dxy + 0.5 * np.abs(dyaw)))
+    d, dxy, nearest = nearest_configuration(robot, path, q)
     directions = travel_directions(path)
     direction = directions[nearest]
     cusp = np.flatnonzero(directions[nearest:] != direction)
