@@ -73,7 +73,11 @@ class ReferenceSAC(SAC):
         assert self.replay_buffer is not None
         for step in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-            actions_pi, log_prob = self.actor.action_log_prob(data.observations)
+            # SAC's action_log_prob, with the mean kept for the anchor (one actor pass).
+            mean, log_std, dist_kwargs = self.actor.get_action_dist_params(data.observations)
+            actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(
+                mean, log_std, **dist_kwargs
+            )
             log_prob = log_prob.reshape(-1, 1)
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
                 ent_coef = th.exp(self.log_ent_coef.detach())
@@ -101,7 +105,6 @@ class ReferenceSAC(SAC):
             q_pi = self._min_q(self.critic, data.observations, actions_pi)
             actor_loss = (ent_coef * log_prob - q_pi).mean()
             if self.anchor > 0.0:
-                mean, _, _ = self.actor.get_action_dist_params(data.observations)
                 weight = self.anchor * q_pi.detach().abs().mean()
                 actor_loss = actor_loss + weight * th.tanh(mean).pow(2).sum(dim=1).mean()
             self.actor.optimizer.zero_grad()
