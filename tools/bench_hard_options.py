@@ -26,10 +26,12 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 
 # isort: split
 import argparse
+import functools
 import json
 import math
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -137,7 +139,10 @@ def method_profile(method: str) -> Any:
     for item in filter(None, fields.split(",")):
         key, _, text = item.partition("=")
         current = getattr(base, key)  # an unknown field is an AttributeError naming it
-        overrides[key] = type(current)(text) if current is not None else float(text)
+        if isinstance(current, bool):  # bool("False") is True
+            overrides[key] = text.lower() in ("1", "true", "yes")
+        else:
+            overrides[key] = type(current)(text) if current is not None else float(text)
     return replace(base, name=method, **overrides) if overrides else base
 
 
@@ -182,21 +187,32 @@ def run_one(setting: Setting, option_id: str, method: str, commit: str | None) -
     }
 
 
+def _hard_options(options: Path, only: list[str] | None, shard: str) -> Iterator[tuple[str, str]]:
+    """``(setting, option id)`` of the collected options, of the settings in ``only`` (all:
+    ``None``) and of the shard ``i/n`` (every n-th from the i-th)."""
+    index, _, count = shard.partition("/")
+    for position, entry in enumerate(json.loads(options.read_text())["options"]):
+        if (only and entry["setting"] not in only) or position % int(count) != int(index):
+            continue
+        yield entry["setting"], entry["option"]
+
+
+@functools.cache
+def _built_setting(name: str) -> Setting:
+    """A setting, built once, when its first option is to run."""
+    return Setting(name)
+
+
 def starts(options: Path, out: Path, only: list[str] | None) -> None:
     """The follower of every hard option on ``FINAL_EPISODES`` final-evaluation episodes."""
-    hard = json.loads(options.read_text())["options"]
     commit = _commit()
     done = {r["key"] for r in read_results(out, repair=True)}
-    settings: dict[str, Setting] = {}
-    for entry in hard:
-        key = f"{entry['setting']}/{entry['option']}"
-        if (only and entry["setting"] not in only) or key in done:
+    for name, option_id in _hard_options(options, only, "0/1"):
+        key = f"{name}/{option_id}"
+        if key in done:
             continue
-        setting = settings.get(entry["setting"]) or settings.setdefault(
-            entry["setting"], Setting(entry["setting"])
-        )
-        made = setting.environments(
-            entry["option"], observation="paper", reward="paper", scale=None
+        made = _built_setting(name).environments(
+            option_id, observation="paper", reward="paper", scale=None
         )
         assert made is not None, key
         _, (train, _, final) = made
@@ -216,21 +232,13 @@ def run(
 ) -> None:
     torch.set_num_threads(1)
     commit = _commit()  # the code this process runs, whatever is committed while it does
-    hard = json.loads(options.read_text())["options"]
     done = {r["key"] for r in read_results(results, repair=True)}
-    settings: dict[str, Setting] = {}
-    index, _, count = shard.partition("/")
-    for position, entry in enumerate(hard):
-        if (only and entry["setting"] not in only) or position % int(count) != int(index):
-            continue
+    for name, option_id in _hard_options(options, only, shard):
         for method in methods:
-            key = f"{entry['setting']}/{entry['option']}/{method}"
+            key = f"{name}/{option_id}/{method}"
             if key in done:
                 continue
-            setting = settings.get(entry["setting"]) or settings.setdefault(
-                entry["setting"], Setting(entry["setting"])
-            )
-            line = run_one(setting, entry["option"], method, commit)
+            line = run_one(_built_setting(name), option_id, method, commit)
             append_result(results, line)
             print(f"{key}: start {line['start']:.0%}, curve {line['curve']}, "
                   f"delivered {line['delivered']:.0%}, {line['wall_s']:.0f} s", flush=True)  # fmt: skip
