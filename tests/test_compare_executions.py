@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from types import ModuleType
 
 import pytest
 
+from tests.tool_scripts import load_tool
+
 
 def _tool() -> ModuleType:
-    path = Path(__file__).parents[1] / "tools" / "compare_executions.py"
-    spec = importlib.util.spec_from_file_location("compare_executions", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("compare_executions")
 
 
 def _result(steps: list[int | None], plan: list[str]) -> dict:

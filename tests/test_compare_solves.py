@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 from types import ModuleType
+
+from tests.tool_scripts import load_tool
 
 ROOT = Path(__file__).parents[1]
 RESULTS = ROOT / "docs" / "results" / "solve_profiles"
 
 
 def _tool() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "compare_solves", ROOT / "tools" / "compare_solves.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("compare_solves")
 
 
 def test_the_committed_tables_are_generated_from_the_committed_results() -> None:

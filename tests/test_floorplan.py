@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from functools import cache
 from pathlib import Path
@@ -33,6 +32,7 @@ from sharp_mj.environments.floorplan import (
     room_of,
 )
 from sharp_mj.environments.layout import Layout
+from tests.tool_scripts import load_tool
 
 N_TRAINING = 30
 ENVS = buildings.ENVIRONMENT_NAMES
@@ -257,10 +257,7 @@ def test_shipped_maps_equal_regenerated_ones(name: str, tmp_path: Path) -> None:
 
 
 def test_make_maps_check_detects_a_difference(tmp_path: Path) -> None:
-    spec = importlib.util.spec_from_file_location("make_maps", ROOT / "tools" / "make_maps.py")
-    assert spec is not None and spec.loader is not None
-    make_maps = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(make_maps)
+    make_maps = load_tool("make_maps")
     assert make_maps.main(["--check", "--env", "s1"]) == 0
     assert make_maps.main(["--out", str(tmp_path), "--env", "s1"]) == 0
     record = json.loads((tmp_path / "s1.json").read_text())
