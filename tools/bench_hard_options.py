@@ -15,9 +15,9 @@ and evaluates the policy as it is after 2,000, 5,000 and 10,000 steps on 100 fre
 the policy the method delivers (the best of its own 20-episode evaluations) on another 100;
 every (option, method) is one line of ``results.jsonl``, so a killed run resumes where it
 stopped. ``starts`` evaluates each option's follower on 100 final-evaluation episodes too
-(``starts.jsonl``), the start the curves are compared with. ``report`` writes ``README.md`` with the table and ``curves.png`` (median and quartiles
-over the options of the success by SAC steps, per method), all in ``--dir``
-(default ``docs/results/hard_options``).
+(``starts.jsonl``), the start the curves are compared with. ``report`` writes ``README.md``
+with the table and ``curves.png`` (median and quartiles over the options of the success by SAC
+steps, per method), all in ``--dir`` (default ``docs/results/hard_options``).
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from scipy.stats import binomtest
 from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.bench.harness import append_result, read_results
+from sharp_mj.core.exceptions import SharpError
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.learning.evaluation import evaluate
 from sharp_mj.learning.jobs import prior_starts
@@ -350,6 +351,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--dir", type=Path, default=ROOT / "docs" / "results" / "hard_options")
     args = parser.parse_args(argv)
+    index, _, count = args.shard.partition("/")
+    if not (index.isdigit() and count.isdigit() and int(index) < int(count)):
+        parser.error(f"--shard {args.shard}: expected i/n with 0 <= i < n")
+    for method in args.methods if args.command == "run" else ():
+        try:
+            method_profile(method)
+        except (AttributeError, ValueError, SharpError) as error:
+            parser.error(f"--methods {method}: {error}")
     options, results = args.dir / "options.json", args.dir / "results.jsonl"
     if args.command == "collect":
         collect(args.settings, options)
