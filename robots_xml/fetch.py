@@ -61,6 +61,8 @@ NOMINAL_Q: tuple[float, ...] = (0.2, -1.2, -0.7, 0.0, 1.8, 0.0, -1.0, 0.0)
 class FetchBinding(RobotBinding):
     """The Fetch robot in a compiled model: joint, actuator and site addresses resolved once."""
 
+    state_feedback = False  # position set-points: the servos close the loop inside MuJoCo
+
     def __init__(self, robot: Fetch, model: mujoco.MjModel) -> None:
         super().__init__(robot, model)
         self._qadr = np.array([model.joint(j).qposadr[0] for j in JOINTS])

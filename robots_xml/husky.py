@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.core.robot import Dof, Footprint, Robot, RobotKind
-from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs, wrap_angle
+from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs, to_body, wrap_angle
 
 ROOT_JOINT = "husky_root"
 WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
@@ -77,12 +77,17 @@ class HuskyBinding(FreeBaseBinding):
             nominal_height=NOMINAL_HEIGHT,
         )
         self._act = np.array([model.actuator(a).id for a in WHEEL_ACTUATORS], dtype=int)
+        self.bind_ctrl(self._act)
 
-    def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
-        st = self.state(data)
-        ahead, left = st.to_body(float(target[0]), float(target[1]))
+    def wheel_speeds(
+        self, data: mujoco.MjData, x: float, y: float, yaw: float
+    ) -> tuple[float, float]:
+        """``(left, right)`` wheel speeds in [rad/s] toward the target ``(x, y, yaw)``: the law of
+        the module docstring, in scalar arithmetic (it runs at every controller tick)."""
+        px, py, heading, forward_speed, _, measured_yaw_rate = self.measure(data)
+        ahead, left = to_body(px, py, heading, x, y)
         distance = math.hypot(ahead, left)
-        yaw_error = wrap_angle(float(target[2]) - st.yaw)
+        yaw_error = wrap_angle(yaw - heading)
 
         # Heading error toward the target point, driving forward or backward.
         heading_error = math.atan2(left, ahead)
@@ -97,10 +102,10 @@ class HuskyBinding(FreeBaseBinding):
         # base can still brake to a stop at the target.
         speed = min(SPEED_GAIN * abs(ahead), math.sqrt(2 * BRAKING * abs(ahead)), MAX_SPEED)
         speed = math.copysign(speed, ahead)
-        speed += SPEED_FEEDBACK_GAIN * (speed - st.forward_speed)
+        speed += SPEED_FEEDBACK_GAIN * (speed - forward_speed)
 
         # Scrub compensation: feed-forward through the effective track plus yaw-rate feedback.
-        yaw_cmd = yaw_rate + YAW_RATE_GAIN * (yaw_rate - st.yaw_rate)
+        yaw_cmd = yaw_rate + YAW_RATE_GAIN * (yaw_rate - measured_yaw_rate)
         half_diff = yaw_cmd * TRACK / (2 * SCRUB_EFFICIENCY)
         speed = min(max(speed, -MAX_SPEED), MAX_SPEED)
         if aligning:  # holding the position comes first
@@ -112,12 +117,17 @@ class HuskyBinding(FreeBaseBinding):
             half_diff = min(max(half_diff, -budget), budget)
             room = MAX_SPEED - abs(half_diff)
             speed = min(max(speed, -room), room)
+        return (speed - half_diff) / WHEEL_RADIUS, (speed + half_diff) / WHEEL_RADIUS
 
-        left_wheel = (speed - half_diff) / WHEEL_RADIUS
-        right_wheel = (speed + half_diff) / WHEEL_RADIUS
+    def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
+        left, right = self.wheel_speeds(data, *target[:3].tolist())
         ctrl = np.zeros(self.model.nu)
-        ctrl[self._act] = (left_wheel, right_wheel, left_wheel, right_wheel)  # WHEELS order
+        ctrl[self._act] = (left, right, left, right)  # WHEELS order
         return ctrl
+
+    def apply_control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> None:
+        left, right = self.wheel_speeds(data, *target[:3].tolist())
+        self.write_ctrl(data, (left, right, left, right))
 
 
 class Husky(Robot):

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.core.robot import Dof, Footprint, Robot, RobotKind
-from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs
+from sharp_mj.robots_xml.wheeled import FreeBaseBinding, planar_dofs, to_body
 
 ROOT_JOINT = "limo_root"
 STEER_JOINTS = ("limo_front_left_steer", "limo_front_right_steer")
@@ -88,12 +88,15 @@ class LimoBinding(FreeBaseBinding):
         )
         self._steer = np.array([model.actuator(a).id for a in STEER_ACTUATORS], dtype=int)
         self._wheel = np.array([model.actuator(a).id for a in WHEEL_ACTUATORS], dtype=int)
+        self.bind_ctrl(np.concatenate([self._steer, self._wheel]))
         # Top wheel-surface speed [m/s] the hub motors' ctrlrange allows.
         self._wheel_top = float(model.actuator_ctrlrange[self._wheel, 1].min()) * WHEEL_RADIUS
 
-    def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
-        st = self.state(data)
-        ahead, left = st.to_body(float(target[0]), float(target[1]))
+    def arc(self, data: mujoco.MjData, x: float, y: float) -> tuple[float, float]:
+        """``(curvature, speed)`` toward the target point ``(x, y)``: steps 1-4 of the module
+        docstring, in scalar arithmetic (it runs at every controller tick)."""
+        px, py, heading, forward_speed, _, _ = self.measure(data)
+        ahead, left = to_body(px, py, heading, x, y)
         distance = math.hypot(ahead, left)
 
         maneuvering = False
@@ -109,7 +112,7 @@ class LimoBinding(FreeBaseBinding):
                 depth = radius - math.hypot(ahead, radius - abs(left))
                 # Full lock passes close enough to keep going; hysteresis through the measured
                 # motion: only a car already rolling toward the target keeps going on full lock.
-                toward = st.forward_speed * ahead > 0 and abs(st.forward_speed) > ROLLING_SPEED
+                toward = forward_speed * ahead > 0 and abs(forward_speed) > ROLLING_SPEED
                 if toward and depth < MANEUVER_DEPTH:
                     curvature = math.copysign(MAX_CURVATURE, left)
                 else:  # back off on opposite lock, turning toward the target
@@ -118,25 +121,37 @@ class LimoBinding(FreeBaseBinding):
         top = MANEUVER_SPEED if maneuvering else MAX_SPEED
         speed = min(SPEED_GAIN * abs(reach), math.sqrt(2 * BRAKING * abs(reach)), top)
         speed = math.copysign(speed, reach)
-        speed += SPEED_FEEDBACK_GAIN * (speed - st.forward_speed)
-        speed = min(max(speed, -MAX_SPEED), MAX_SPEED)
-        return self.actuation(curvature, speed)
+        speed += SPEED_FEEDBACK_GAIN * (speed - forward_speed)
+        return curvature, min(max(speed, -MAX_SPEED), MAX_SPEED)
+
+    def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.actuation(*self.arc(data, float(target[0]), float(target[1])))
+
+    def apply_control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> None:
+        x, y = target[:2].tolist()
+        self.write_ctrl(data, self.commands(*self.arc(data, x, y)))
+
+    def commands(self, curvature: float, speed: float) -> tuple[float, ...]:
+        """What :meth:`actuation` returns, in the order of its actuators: the two steering
+        angles, then the four wheel speeds (:data:`STEER_ACTUATORS`, :data:`WHEEL_ACTUATORS`)."""
+        half = curvature * TRACK / 2
+        arm = curvature * WHEELBASE
+        ratios = (math.hypot(1 - half, arm), math.hypot(1 + half, arm), 1 - half, 1 + half)
+        # The outer wheel turns fastest; keep it within the hub motors' top speed.
+        top = self._wheel_top / max(ratios)
+        speed = min(max(speed, -top), top)
+        return (
+            math.atan2(arm, 1 - half),
+            math.atan2(arm, 1 + half),
+            *(speed * r / WHEEL_RADIUS for r in ratios),
+        )
 
     def actuation(self, curvature: float, speed: float) -> NDArray[np.float64]:
         """Actuator commands that drive the rear-axle centre at ``speed`` [m/s] along an arc of
         ``curvature`` [1/m] (positive to the left): Ackermann steering angles and per-wheel
         speeds."""
-        half = curvature * TRACK / 2
-        arm = curvature * WHEELBASE
-        ratios = np.array(
-            [math.hypot(1 - half, arm), math.hypot(1 + half, arm), 1 - half, 1 + half]
-        )
-        # The outer wheel turns fastest; keep it within the hub motors' top speed.
-        top = self._wheel_top / float(ratios.max())
-        speed = min(max(speed, -top), top)
         ctrl = np.zeros(self.model.nu)
-        ctrl[self._steer] = (math.atan2(arm, 1 - half), math.atan2(arm, 1 + half))
-        ctrl[self._wheel] = speed * ratios / WHEEL_RADIUS
+        ctrl[self._ctrl_ids] = self.commands(curvature, speed)
         return ctrl
 
 

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sharp_mj.core.exceptions import ModelError
 from sharp_mj.core.robot import Dof, Footprint, Robot, RobotBinding, RobotKind
 
 JOINTS = ("x", "y")
@@ -25,6 +26,9 @@ class PointBinding(RobotBinding):
         self._qadr = np.array([model.joint(j).qposadr[0] for j in JOINTS])
         self._vadr = np.array([model.joint(j).dofadr[0] for j in JOINTS])
         self._act = np.array([model.actuator(a).id for a in ACTUATORS])
+        self._pairs = [(int(i), int(a)) for i, a in zip(self._qadr, self._act, strict=True)]
+        if model.nu != len(ACTUATORS):
+            raise ModelError(f"robot 'point': the model has {model.nu} actuators, expected 2")
 
     def configuration(self, data: mujoco.MjData) -> NDArray[np.float64]:
         return data.qpos[self._qadr].copy()
@@ -41,6 +45,12 @@ class PointBinding(RobotBinding):
         error = target[:2] - data.qpos[self._qadr]
         ctrl[self._act] = np.clip(POSITION_GAIN * error, -MAX_SPEED, MAX_SPEED)
         return ctrl
+
+    def apply_control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> None:
+        qpos, ctrl = data.qpos, data.ctrl
+        for k, (i, a) in enumerate(self._pairs):
+            v = POSITION_GAIN * (float(target[k]) - float(qpos[i]))
+            ctrl[a] = MAX_SPEED if v > MAX_SPEED else -MAX_SPEED if v < -MAX_SPEED else v
 
 
 class Point(Robot):

@@ -38,6 +38,14 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def to_body(x: float, y: float, yaw: float, px: float, py: float) -> tuple[float, float]:
+    """World point ``(px, py)`` in the frame of a chassis at ``(x, y, yaw)``: ``(ahead, left)``
+    in [m]."""
+    dx, dy = px - x, py - y
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
 @dataclass(frozen=True)
 class PlanarState:
     """Measured planar state of a chassis.
@@ -60,9 +68,7 @@ class PlanarState:
 
     def to_body(self, x: float, y: float) -> tuple[float, float]:
         """World point ``(x, y)`` in the chassis frame: ``(ahead, left)`` in [m]."""
-        dx, dy = x - self.x, y - self.y
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return c * dx + s * dy, -s * dx + c * dy
+        return to_body(self.x, self.y, self.yaw, x, y)
 
 
 class FreeBaseBinding(RobotBinding):
@@ -97,8 +103,24 @@ class FreeBaseBinding(RobotBinding):
         self._rest_vadr = np.array([model.joint(j).dofadr[0] for j in rest_joints], dtype=int)
         self.nominal_height = float(nominal_height)
 
-    def state(self, data: mujoco.MjData) -> PlanarState:
-        """The measured planar state of the chassis."""
+    def bind_ctrl(self, actuators: NDArray[np.int64]) -> None:
+        """Let :meth:`write_ctrl` write values in the order of ``actuators`` (ids); the model's
+        other actuators, if any, are held at zero."""
+        self._ctrl_ids = [int(i) for i in actuators]
+        self._ctrl_rest = [i for i in range(self.model.nu) if i not in self._ctrl_ids]
+
+    def write_ctrl(self, data: mujoco.MjData, values: tuple[float, ...]) -> None:
+        """``data.ctrl`` as :meth:`control` returns it: ``values`` at the bound actuators, zero
+        elsewhere."""
+        ctrl = data.ctrl
+        for i, value in zip(self._ctrl_ids, values, strict=True):
+            ctrl[i] = value
+        for i in self._ctrl_rest:
+            ctrl[i] = 0.0
+
+    def measure(self, data: mujoco.MjData) -> tuple[float, float, float, float, float, float]:
+        """The fields of :meth:`state` as a tuple ``(x, y, yaw, forward_speed, lateral_speed,
+        yaw_rate)``: what a controller tick reads, without building the dataclass."""
         a, v = self._qadr, self._vadr
         x, y, _, w, qx, qy, qz = data.qpos[a : a + 7].tolist()
         vx, vy, _, wx, wy, wz = data.qvel[v : v + 6].tolist()
@@ -111,7 +133,11 @@ class FreeBaseBinding(RobotBinding):
             + (1.0 - 2.0 * (qx * qx + qy * qy)) * wz
         )
         c, s = math.cos(yaw), math.sin(yaw)
-        return PlanarState(x, y, yaw, c * vx + s * vy, -s * vx + c * vy, yaw_rate)
+        return x, y, yaw, c * vx + s * vy, -s * vx + c * vy, yaw_rate
+
+    def state(self, data: mujoco.MjData) -> PlanarState:
+        """The measured planar state of the chassis."""
+        return PlanarState(*self.measure(data))
 
     def configuration(self, data: mujoco.MjData) -> NDArray[np.float64]:
         a = self._qadr
@@ -120,9 +146,8 @@ class FreeBaseBinding(RobotBinding):
         return np.array([x, y, yaw])
 
     def velocity(self, data: mujoco.MjData) -> NDArray[np.float64]:
-        st = self.state(data)
         v = self._vadr
-        return np.array([data.qvel[v], data.qvel[v + 1], st.yaw_rate])
+        return np.array([data.qvel[v], data.qvel[v + 1], self.measure(data)[5]])
 
     def set_configuration(self, data: mujoco.MjData, q: ArrayLike) -> None:
         """Put the chassis at ``(x, y)`` and the nominal height, level, heading ``yaw``, at rest;

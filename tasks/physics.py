@@ -42,8 +42,7 @@ class RobotPhysics(dm_mujoco.Physics):
         self._world = world
         self._binding = world.robot.bind(self.model.ptr)
         self._divergence = None
-        self._not_floor = np.ones(self.model.ngeom, dtype=bool)
-        self._not_floor[world.floor_geom] = False
+        self._floor = frozenset(np.atleast_1d(world.floor_geom).tolist())
         self._state = np.empty(mujoco.mj_stateSize(self.model.ptr, _STATE))
         self._dim = world.robot.dim
 
@@ -77,9 +76,15 @@ class RobotPhysics(dm_mujoco.Physics):
 
         Each tick is dm_control's legacy step of ``controller_substeps`` physics steps (``mj_step2``,
         ``mj_step``, then ``mj_step1``, so position-dependent fields such as contacts are current
-        afterwards), called here directly; a new MuJoCo warning after a tick counts as a divergence, as
-        in dm_control's ``check_invalid_state``.
+        afterwards). Since ``mj_step1`` does not read the controls, a ``mj_step1`` followed by the
+        next tick's ``mj_step2`` is one ``mj_step`` with the new controls set before it: the ticks
+        of one call are ``mj_step2``, ``mj_step`` calls, and one ``mj_step1`` at the end, with the
+        same states bit for bit and a third of the calls. A controller of the target alone
+        (``state_feedback`` false) sets the controls once. A new MuJoCo warning after a tick
+        counts as a divergence, as in dm_control's ``check_invalid_state``.
         """
+        if nstep < 1:
+            return
         model, data = self.model.ptr, self.data.ptr
         mujoco.mj_getState(model, data, self._state, _STATE)
         warnings = data.warning.number
@@ -87,31 +92,57 @@ class RobotPhysics(dm_mujoco.Physics):
         unchanged = before.tobytes()
         k = self.robot.controller_substeps
         target = data.userdata[: self._dim]
-        control = self._binding.control
-        rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        binding = self._binding
+        apply_control = binding.apply_control if binding.state_feedback else None
+        if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:  # no split step for RK4
+            self._step_rk4(nstep, k, target)
+            return
+        binding.apply_control(data, target)
+        mujoco.mj_step2(model, data)
+        done = 1
+        while done < nstep:
+            if done % k == 0 and apply_control is not None:
+                if warnings.tobytes() != unchanged and self._diverged(before):
+                    return
+                apply_control(data, target)
+            n = min(k - done % k, nstep - done)
+            mujoco.mj_step(model, data, n)
+            done += n
+        mujoco.mj_step1(model, data)
+        if warnings.tobytes() != unchanged:
+            self._diverged(before)
+
+    def _step_rk4(self, nstep: int, k: int, target: NDArray[np.float64]) -> None:
+        model, data = self.model.ptr, self.data.ptr
+        before = data.warning.number.copy()
         done = 0
         while done < nstep:
             n = min(k, nstep - done)
-            data.ctrl[:] = control(data, target)
-            if rk4:
-                mujoco.mj_step(model, data, n)
-            else:
-                mujoco.mj_step2(model, data)
-                if n > 1:
-                    mujoco.mj_step(model, data, n - 1)
-            mujoco.mj_step1(model, data)
+            self._binding.apply_control(data, target)
+            mujoco.mj_step(model, data, n)
             done += n
-            if warnings.tobytes() == unchanged:
-                continue
-            new = warnings > before
-            if new.any():
-                names = [w for w, flag in zip(_WARNINGS, new, strict=True) if flag]
-                mujoco.mj_setState(model, data, self._state, _STATE)
-                mujoco.mj_forward(model, data)
-                self._divergence = (
-                    f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
-                )
+            if self._diverged(before):
                 return
+        mujoco.mj_step1(model, data)
+
+    def _diverged(self, before: NDArray[np.int32]) -> bool:
+        """Whether MuJoCo raised a warning since ``before`` (its warning counts); if so, roll the
+        state back to the start of the control step and say why in :attr:`divergence`."""
+        model, data = self.model.ptr, self.data.ptr
+        new = data.warning.number > before
+        if not new.any():
+            return False
+        names = [w for w, flag in zip(_WARNINGS, new, strict=True) if flag]
+        mujoco.mj_setState(model, data, self._state, _STATE)
+        mujoco.mj_forward(model, data)
+        self._divergence = f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
+        return True
+
+    def state_key(self) -> tuple[int, float, bytes, str | None]:
+        """A key equal for equal simulation states of this physics (its identity, the time,
+        the positions and the divergence): what a task caches a per-state answer under."""
+        data = self.data.ptr
+        return id(self), float(data.time), data.qpos.tobytes(), self._divergence
 
     @property
     def divergence(self) -> str | None:
@@ -166,8 +197,8 @@ class RobotPhysics(dm_mujoco.Physics):
 
     def in_collision(self) -> bool:
         """Whether the robot touches an obstacle (or, for an arm, itself); floor contacts excluded."""
-        ncon = self.data.ptr.ncon
-        if ncon == 0:
+        data = self.data.ptr
+        if data.ncon == 0:
             return False
-        geoms = self.data.ptr.contact.geom[:ncon]
-        return bool(np.any(self._not_floor[geoms[:, 0]] & self._not_floor[geoms[:, 1]]))
+        floor = self._floor
+        return any(a not in floor and b not in floor for a, b in data.contact.geom.tolist())

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +122,9 @@ class ReachTask(control.Task):
         self._seeds = EpisodeSeeds(self._seed, 0)
         self._noise_rng = self._seeds.generator("control_noise")
         self.intended_change = np.zeros(self._robot.dim)  # the last step's clipped action
+        self._goal_array = np.array(goal.configuration, dtype=float)
+        self._status_key: tuple[int, float, bytes, str | None] | None = None
+        self._status = Status.RUNNING
         bound = self._robot.step_bound
         self._action_spec = specs.BoundedArray(
             shape=(self._robot.dim,),
@@ -211,7 +215,7 @@ class ReachTask(control.Task):
                 f"{self._robot.name}: an action has shape ({self._robot.dim},) "
                 f"({', '.join(self._robot.dof_names)}), got {u.shape}"
             )
-        if not np.all(np.isfinite(u)):
+        if not all(map(math.isfinite, u.tolist())):
             raise InvalidActionError(f"{self._robot.name}: the action holds NaN or inf: {u}")
         self.intended_change = self._robot.clip_action(u)
         target = physics.configuration() + self.intended_change
@@ -221,7 +225,7 @@ class ReachTask(control.Task):
         return collections.OrderedDict(
             configuration=physics.configuration(),
             velocity=physics.velocity(),
-            goal=np.array(self._goal.configuration, dtype=float),
+            goal=self._goal_array.copy(),
         )
 
     def get_reward(self, physics: RobotPhysics) -> float:
@@ -231,7 +235,14 @@ class ReachTask(control.Task):
         return 0.0 if self.status(physics).terminal else None
 
     def status(self, physics: RobotPhysics) -> Status:
-        """Where the episode stands (the environment adds TIMEOUT at its time limit)."""
+        """Where the episode stands (the environment adds TIMEOUT at its time limit). Computed
+        once per physics state: the reward, the termination and the environment each ask."""
+        key = physics.state_key()
+        if key != self._status_key:
+            self._status_key, self._status = key, self._status_of(physics)
+        return self._status
+
+    def _status_of(self, physics: RobotPhysics) -> Status:
         if physics.divergence is not None:
             return Status.PHYSICS_ERROR
         if physics.in_collision():

@@ -149,7 +149,9 @@ def test_physics_divergence_ends_the_episode_without_crashing(two_room_yaml) -> 
     assert ts.first() and e.physics.divergence is None
 
 
-@pytest.mark.parametrize(("robot", "env"), [("husky", "s1"), ("limo", "s1"), ("fetch", "m1")])
+@pytest.mark.parametrize(
+    ("robot", "env"), [("point", "s1"), ("husky", "s1"), ("limo", "s1"), ("fetch", "m1")]
+)
 def test_the_physics_step_equals_dm_controls_legacy_step(robot: str, env: str) -> None:
     """``RobotPhysics.step`` calls MuJoCo directly; the same controller ticks through
     dm_control's ``Physics.step`` give the same states and contacts, bit for bit."""
@@ -175,3 +177,24 @@ def test_the_physics_step_equals_dm_controls_legacy_step(robot: str, env: str) -
         np.testing.assert_array_equal(a.qvel, b.qvel)
         np.testing.assert_array_equal(a.contact.geom[: a.ncon], b.contact.geom[: b.ncon])
     assert direct.physics.divergence is None
+
+
+@pytest.mark.parametrize(("robot", "env"), [("point", "s1"), ("husky", "s1"), ("limo", "s1")])
+def test_a_controller_tick_writes_what_control_returns(robot: str, env: str) -> None:
+    """``apply_control`` (the allocation-free tick the physics step calls) writes the commands
+    ``control`` returns, bit for bit, from moving states and targets in every direction."""
+    e = _load(robot, env, seed=3)
+    e.reset()
+    physics = e.physics
+    data, binding = physics.data.ptr, physics.binding
+    rng = np.random.default_rng(1)
+    bound = physics.robot.step_bound
+    for _ in range(60):
+        e.step(rng.uniform(-bound, bound))
+        if e.status.terminal:
+            e.reset()
+        target = physics.configuration() + rng.uniform(-3 * bound, 3 * bound)
+        expected = binding.control(data, target)
+        data.ctrl[:] = np.nan
+        binding.apply_control(data, target)
+        np.testing.assert_array_equal(data.ctrl, expected)

@@ -70,8 +70,9 @@ class TruncatedGaussian(NoiseModel):
         while True:
             batch = rng.standard_normal((16, dim)) * self.sigma
             inside = np.einsum("ij,ij->i", batch, batch) <= 1.0
-            if inside.any():
-                return batch[int(np.argmax(inside))]
+            first = int(inside.argmax())
+            if inside[first]:
+                return batch[first]
 
     def mean_squared_radius(self, dim: int) -> float:
         from scipy import stats
@@ -110,6 +111,7 @@ class ControlNoise:
     delta: float
     step_bound: NDArray[np.float64]
     model: NoiseModel = field(default_factory=TruncatedGaussian)
+    _radius: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.delta) or self.delta < 0:
@@ -118,16 +120,17 @@ class ControlNoise:
         if bound.ndim != 1 or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
             raise ArgumentError(f"step bounds must be positive and finite, got {self.step_bound}")
         object.__setattr__(self, "step_bound", bound)
+        object.__setattr__(self, "_radius", self.delta * bound)
 
     @property
     def support_radius(self) -> NDArray[np.float64]:
         """Per-DOF semi-axes of the support, in configuration units."""
-        return self.delta * self.step_bound
+        return self._radius.copy()
 
     def sample(self, rng: np.random.Generator) -> NDArray[np.float64]:
         """One perturbation, in configuration units."""
         unit = self.model.sample_unit(rng, self.step_bound.size)
-        return unit * self.support_radius
+        return unit * self._radius
 
     def perturb(self, target: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
         """``target`` plus one perturbation (a copy; the input is not modified)."""

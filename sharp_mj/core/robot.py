@@ -118,10 +118,20 @@ class RobotBinding(abc.ABC):
         """Place the robot at configuration ``q`` at rest (positions only; call a forward pass
         or ``mj_kinematics`` afterwards where derived quantities are needed)."""
 
+    #: Whether :meth:`control` reads the measured state, so that it runs at every controller
+    #: tick; a law of the target alone (position servos) is applied once per control step.
+    state_feedback: ClassVar[bool] = True
+
     @abc.abstractmethod
     def control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuator commands (``model.nu``) driving the robot toward ``target`` from its measured
         state; the default low-level controller, called once per controller tick."""
+
+    def apply_control(self, data: mujoco.MjData, target: NDArray[np.float64]) -> None:
+        """Write :meth:`control`'s commands into ``data.ctrl``, equal bit for bit. The physics
+        step calls this at every tick; bindings override it with a version that allocates
+        nothing."""
+        data.ctrl[:] = self.control(data, target)
 
     def end_effector_position(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """World position of the end effector (arms); needs current kinematics in ``data``."""
@@ -235,6 +245,14 @@ class Robot(abc.ABC):
     def normalize(self, q: ArrayLike) -> NDArray[np.float64]:
         """Wrap angular DOFs to ``[-pi, pi)`` and clip bounded DOFs to their limits."""
         q = np.array(q, dtype=float)
+        if q.shape == (len(self.dofs),):  # one configuration: the same arithmetic on floats
+            values = q.tolist()
+            for i, dof in enumerate(self.dofs):
+                v = values[i]
+                if dof.angular:
+                    v = (v + math.pi) % (2 * math.pi) - math.pi
+                values[i] = min(max(v, dof.lower), dof.upper)
+            return np.array(values)
         ang = self.angular
         if ang.any():
             q[..., ang] = (q[..., ang] + np.pi) % (2 * np.pi) - np.pi
@@ -242,8 +260,16 @@ class Robot(abc.ABC):
 
     def clip_action(self, u: ArrayLike) -> NDArray[np.float64]:
         """``u`` clipped to the per-step bounds."""
+        u = np.asarray(u, dtype=float)
+        if u.shape == (len(self.dofs),):  # one action: the same arithmetic on floats
+            return np.array(
+                [
+                    min(max(v, -d.step_bound), d.step_bound)
+                    for v, d in zip(u.tolist(), self.dofs, strict=True)
+                ]
+            )
         b = self.step_bound
-        return np.clip(np.asarray(u, dtype=float), -b, b)
+        return np.clip(u, -b, b)
 
     @abc.abstractmethod
     def bind(self, model: mujoco.MjModel) -> RobotBinding:

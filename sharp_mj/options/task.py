@@ -222,7 +222,7 @@ class OptionTask(ReachTask):
         # Off while a policy that ignores its observation acts (the guide follower, see
         # :func:`~sharp_mj.learning.policy_action.constant_action`): observations are then zeros.
         self.observe = True
-        self._outcome_key: tuple[int, float, bytes] | None = None
+        self._outcome_key: tuple[int, float, bytes, str | None] | None = None
         self._outcome_value: tuple[bool, float, RewardEvent] = (False, 0.0, RewardEvent.PROGRESS)
 
     @staticmethod
@@ -332,8 +332,7 @@ class OptionTask(ReachTask):
     def _outcome(self, physics: RobotPhysics) -> tuple[bool, float, RewardEvent]:
         """``(in collision, reward, event)`` of the physics state; computed once per state, since
         the environment asks for the reward, the termination and the status after each step."""
-        data = physics.data.ptr
-        key = (id(physics), float(data.time), data.qpos.tobytes())
+        key = physics.state_key()
         if self._outcome_key != key:
             collision = physics.in_collision()
             reward, event = (
