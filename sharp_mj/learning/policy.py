@@ -24,8 +24,9 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 
-from sharp_mj.core.exceptions import ArgumentError
+from sharp_mj.core.exceptions import ArgumentError, UnknownNameError
 from sharp_mj.learning.evaluation import Evaluation, Evaluator, evaluate
+from sharp_mj.learning.fused_sac import fused_class
 from sharp_mj.learning.profile import SETTLE_CRITIC_STEPS, LearningProfile
 from sharp_mj.learning.reference_sac import ReferenceSAC
 from sharp_mj.options.follower import guide_follower_action
@@ -213,7 +214,7 @@ def _learn(
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         extra: dict[str, Any] = {"anchor": prof.anchor} if prof.reference else {}
-        model = (ReferenceSAC if prof.reference else SAC)(
+        model = sac_class(reference=prof.reference, update=prof.update)(
             "MlpPolicy",
             gym_env,
             learning_rate=prof.learning_rate,
@@ -416,18 +417,30 @@ def save_model(model: SAC, path: Path) -> Path:
     return path
 
 
+def sac_class(*, reference: bool, update: str) -> type[SAC]:
+    """The SAC class of a profile: with or without the reference policy, SB3's update or the
+    fused one."""
+    if update == "fused":
+        return fused_class(reference)
+    if update != "sb3":
+        raise UnknownNameError("SAC update", update, ("sb3", "fused"))
+    return ReferenceSAC if reference else SAC
+
+
 def load_model(path: Path) -> SAC:
-    """Read a policy written by :func:`save_model` (a :class:`ReferenceSAC` where it was one)."""
-    cls = ReferenceSAC if _saved_reference(path) else SAC
+    """Read a policy written by :func:`save_model`, as the class it was saved from (its
+    ``reference`` and ``update`` attributes, in the zip's ``data`` record)."""
+    data = _saved_data(path)
+    cls = sac_class(reference="reference" in data, update="fused" if "update" in data else "sb3")
     return cls.load(path, device="cpu")
 
 
-def _saved_reference(path: Path) -> bool:
-    """Whether the model saved at ``path`` is a :class:`ReferenceSAC` (its ``reference``
-    attribute, in the zip's ``data`` record)."""
+def _saved_data(path: Path) -> dict[str, Any]:
+    """The zip's ``data`` record of a model saved at ``path`` (empty where it cannot be read:
+    ``SAC.load`` then reports what is wrong with the file)."""
     try:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data"))
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return False  # SAC.load reports what is wrong with the file
-    return isinstance(data, dict) and "reference" in data
+        return {}
+    return data if isinstance(data, dict) else {}

@@ -87,6 +87,9 @@ class LearningProfile:
             ``1 / n_steps`` of the updates.
         reward: The pseudo-reward variant the profile learns with (``None``: the solver's
             default, ``"paper"``, or ``"potential"`` for a profile with ``prior``).
+        update: How a new policy's SAC updates run: ``"sb3"`` (SB3's ``SAC.train``) or
+            ``"fused"`` (:mod:`sharp_mj.learning.fused_sac`: the same losses with ensemble
+            critics and one backward pass per update; docs/benchmarks.md has its speed).
     """
 
     name: str
@@ -118,6 +121,7 @@ class LearningProfile:
     anchor: float = 0.0
     n_steps: int = 1
     reward: str | None = None
+    update: Literal["sb3", "fused"] = "sb3"
 
 
 PROFILES: dict[str, LearningProfile] = {
@@ -182,6 +186,8 @@ PROFILES["fast-reference"] = replace(
 PROFILES["fast-anchored"] = replace(PROFILES["fast-reference"], name="fast-anchored", anchor=0.4)
 # ``fast-reference`` with 10-step TD targets.
 PROFILES["fast-nstep"] = replace(PROFILES["fast-reference"], name="fast-nstep", n_steps=10)
+# ``fast-nstep`` with the fused SAC update.
+PROFILES["fast-fused"] = replace(PROFILES["fast-nstep"], name="fast-fused", update="fused")
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:
