@@ -68,7 +68,8 @@ class PseudoReward:
     def nearest(self, position: ArrayLike) -> int:
         """Index of ``n(x)``, the guide point nearest to ``position``."""
         p = np.asarray(position, dtype=float)[: self.guide.points.shape[1]]
-        return int(np.argmin(np.einsum("ij,ij->i", self.guide.points - p, self.guide.points - p)))
+        d = self.guide.points - p
+        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
 
     def progress_term(self, position: ArrayLike) -> float:
         """``-(d(x, n(x)) + d(n(x), p_n))`` (or the arc-length form)."""

@@ -369,10 +369,8 @@ class OptionTask(ReachTask):
         if collision:
             return self._reward_fn.r_p
         if self._reward_fn.variant == "potential" and event is RewardEvent.PROGRESS:
-            potential = self._reward_fn.potential(
-                self._abstraction.position(physics.configuration())
-            )
-            reward, self._potential = potential - self._potential, potential
+            # A progress state's reward is its potential (the arc-length term at its position).
+            reward, self._potential = reward - self._potential, reward
         return reward
 
     def status(self, physics: RobotPhysics) -> Status:

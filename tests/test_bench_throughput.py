@@ -1,0 +1,41 @@
+"""tools/bench_throughput.py: the raw MuJoCo loop it compares with replays the environment's own
+trajectory, and its report is written from the results file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sharp_mj import tasks
+from tests.tool_scripts import load_tool
+
+
+@pytest.mark.parametrize(("robot", "env"), [("husky", "s1"), ("fetch", "m1")])
+def test_the_raw_loop_replays_the_environments_trajectory(robot: str, env: str) -> None:
+    """Bit for bit, for a robot ticked by its controller and one whose servos are set once."""
+    tool = load_tool("bench_throughput")
+    e = tasks.load(robot, env, task_kwargs={"task_id": 0, "seed": 0})
+    spec = e.action_spec()
+    actions = np.random.default_rng(0).uniform(spec.minimum, spec.maximum, (40, spec.shape[0]))
+    recording = tool._Recording(e)
+    final = tool._random_rollout(e, actions)
+    recording.close()
+    _, replayed = recording.replay()
+    np.testing.assert_array_equal(replayed, final)
+    assert recording.physics_steps == 40 * e.physics.robot.n_sub_steps
+
+
+def test_the_step_section_reports_a_ratio(tmp_path: Path) -> None:
+    tool = load_tool("bench_throughput")
+    row = tool.bench_step("point", "s1", 30, 1)
+    assert row["physics_steps"] == 30 * 20 and 0.0 < row["ratio"] < 2.0
+    machine = {"cpu": "test", "commit": "0" * 40, "numerics": {"mode": "portable"}}
+    (tmp_path / "results.json").write_text(json.dumps({"step": {"machine": machine,
+                                                                "rows": [row]}}))  # fmt: skip
+    tool.report(argparse.Namespace(dir=tmp_path))
+    text = (tmp_path / "README.md").read_text()
+    assert "| point | s1 |" in text and f"{row['ratio']:.2f}" in text
