@@ -57,6 +57,7 @@ bench: $(STAMP)
 	$(PY) tools/bench_suite.py
 	$(PY) tools/bench_robots.py
 	$(PY) tools/bench_maps.py --env s1 --env l1
+	$(PY) tools/bench_throughput.py run
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
