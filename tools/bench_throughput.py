@@ -312,7 +312,7 @@ def run(args: argparse.Namespace) -> None:
         elif section == "sac":
             rows = bench_sac(args.updates, args.repeats)
         else:
-            rows = bench_ttp(args.ttp, args.eval_workers)
+            rows = [row for w in args.eval_workers for row in bench_ttp(args.ttp, w)]
         mode = machine["numerics"]["mode"]
         results[section if mode == "portable" else f"{section}:{mode}"] = {
             "machine": machine,
@@ -385,7 +385,9 @@ def main() -> None:
     parser.add_argument("--options", type=int, default=3, help="options per robot (evaluation)")
     parser.add_argument("--updates", type=int, default=300, help="SAC updates per timing")
     parser.add_argument("--ttp", nargs="+", default=[f"husky/s1/{t}" for t in range(5)])
-    parser.add_argument("--eval-workers", default="0", help="of the ttp solves (auto or a count)")
+    parser.add_argument(
+        "--eval-workers", nargs="+", default=["0"], help="of the ttp solves (auto or a count)"
+    )
     parser.add_argument("--dir", type=Path, default=ROOT / "docs" / "results" / "throughput")
     args = parser.parse_args()
     if args.repeats < 1 or args.steps < 1 or args.options < 1 or args.updates < 1:

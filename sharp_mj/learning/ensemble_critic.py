@@ -74,6 +74,7 @@ class EnsembleCritic(BaseModel):
         """All critics' values, shape ``(n_critics, batch, 1)``; with ``detach``, gradients reach
         the actions but not the critics (the actor's loss)."""
         with th.set_grad_enabled(not self.share_features_extractor and th.is_grad_enabled()):
+            assert self.features_extractor is not None  # SB3 passes one to every critic
             features = self.extract_features(obs, self.features_extractor)
         x = th.cat([features, actions], dim=1).expand(self.n_critics, -1, -1)
         last = len(self.weights) - 1

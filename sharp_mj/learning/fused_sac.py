@@ -50,8 +50,8 @@ def fused_updates(
         optimizers.append(model.ent_coef_optimizer)
     model._update_learning_rate(optimizers)
     assert model.replay_buffer is not None
-    params = list(critic.parameters())
-    targets = list(target_critic.parameters())
+    params: list[th.Tensor] = list(critic.parameters())
+    targets: list[th.Tensor] = list(target_critic.parameters())
     log_ent_coef = model.log_ent_coef if model.ent_coef_optimizer is not None else None
     for step in range(gradient_steps):
         data = model.replay_buffer.sample(batch_size, env=model._vec_normalize_env)
@@ -97,9 +97,9 @@ def _setup_fused(model: SAC, setup: Callable[[], None]) -> None:
     entropy coefficient."""
     model.policy_kwargs.setdefault("optimizer_class", BatchedAdam)
     setup()
-    if model.ent_coef_optimizer is not None:
+    if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
         model.ent_coef_optimizer = BatchedAdam([model.log_ent_coef], lr=model.lr_schedule(1))
-    model.update = UPDATE
+    model.update = UPDATE  # type: ignore[attr-defined]
 
 
 class FusedSAC(SAC):
