@@ -100,6 +100,30 @@ def test_an_evaluation_on_workers_equals_the_evaluation_in_one_process(
 
 
 @pytest.mark.timeout(300)
+@pytest.mark.parametrize("update", ["sb3", "fused"])
+def test_a_reference_policy_acts_on_workers_as_it_does_here(
+    option_setup, pool: EvaluationPool, update: str
+) -> None:
+    """A worker gets the model's network with its choice against the reference (the critics
+    may keep the follower where the actor's correction is worse), not the actor alone."""
+    import torch
+
+    from sharp_mj.learning.policy import option_gym, sac_class
+
+    base, abstraction, reward = option_setup
+    here, split = (
+        make_option_environment(base, abstraction, reward, seed=5, residual=True) for _ in range(2)
+    )
+    model = sac_class(reference=True, update=update)(
+        "MlpPolicy", option_gym(here), policy_kwargs={"net_arch": [16, 16]}, seed=0, device="cpu"
+    )
+    with torch.no_grad():
+        model.actor.mu.bias.fill_(-0.6)  # a correction the critics reject in some states
+    alone, shared = evaluate(model, here, 6), pool(model, split, 6)
+    assert alone.identical(shared)
+
+
+@pytest.mark.timeout(300)
 def test_episodes_run_on_workers_are_recorded_here_in_full(
     option_setup, pool: EvaluationPool
 ) -> None:

@@ -12,7 +12,8 @@
   ``mj_step`` loop replays them from the same states (its last state is checked against the
   environment's, bit for bit). The ratio is raw time / ``env.step`` time (1 is the floor).
 * ``evaluation``: a 20-episode evaluation of the guide follower on the first centroid options
-  of a map, against the MuJoCo time of its physics steps (replayed the same way).
+  of a map, against the MuJoCo time of its physics steps (replayed the same way), in this
+  process and with one evaluation worker (:class:`EvaluationPool`, the same evaluation).
 * ``sac``: SAC updates per second of each update (SB3's ``SAC.train``, :class:`ReferenceSAC`,
   and the fused ones of :mod:`sharp_mj.learning.fused_sac`) at [64, 64] / batch 128 and
   [256, 256] / batch 256, on a replay buffer of real transitions of a Husky option.
@@ -49,7 +50,7 @@ from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.core.numerics import current as current_numerics
 from sharp_mj.core.seeding import derive_seed
-from sharp_mj.learning.evaluation import evaluate
+from sharp_mj.learning.evaluation import EvaluationPool, evaluate
 from sharp_mj.learning.fused_sac import FusedReferenceSAC, FusedSAC
 from sharp_mj.learning.policy import option_gym, quiet_logger, zero_correction
 from sharp_mj.learning.reference_sac import ReferenceSAC
@@ -187,31 +188,40 @@ def bench_evaluation(robot: str, env_name: str, count: int, repeats: int) -> lis
 
     base, abstraction, rewards = _options(robot, env_name, count)
     follower = zero_correction(load_prior(prior_path(robot)))
+    pool = EvaluationPool(base, abstraction, workers=1)
+    while pool.ready_workers() < 1:
+        time.sleep(0.1)
     rows = []
     for reward in rewards:
 
-        def fresh(reward: PseudoReward = reward) -> Any:
-            return make_option_environment(base, abstraction, reward, seed=1, residual=True)
+        def fresh(reward: PseudoReward = reward) -> Any:  # the prior's observation
+            return make_option_environment(
+                base, abstraction, reward, seed=1, residual=True, observation="local"
+            )
 
         env = fresh()
         recording = _Recording(env)
         expected = evaluate(follower, env, 20)
         recording.close()
-        eval_times, raw_times = [], []
+        eval_times, pool_times, raw_times = [], [], []
         for _ in range(repeats):
-            env = fresh()
-            start = time.perf_counter()
-            result = evaluate(follower, env, 20)
-            eval_times.append(time.perf_counter() - start)
-            if not result.identical(expected):
-                raise RuntimeError(f"{reward.option.id}: the evaluation is not repeatable")
+            for evaluator, times in ((evaluate, eval_times), (pool, pool_times)):
+                env = fresh()
+                start = time.perf_counter()
+                result = evaluator(follower, env, 20)
+                times.append(time.perf_counter() - start)
+                if not result.identical(expected):
+                    raise RuntimeError(f"{reward.option.id}: the evaluation is not repeatable")
             raw_times.append(recording.replay()[0])
         eval_s, raw_s = statistics.median(eval_times), statistics.median(raw_times)
+        pool_s = statistics.median(pool_times)
         rows.append({
             "robot": robot, "env": env_name, "option": reward.option.id,
             "success": expected.success_rate, "physics_steps": recording.physics_steps,
             "evaluation_s": eval_s, "mujoco_s": raw_s, "ratio": eval_s / raw_s,
+            "one_worker_s": pool_s, "one_worker_ratio": pool_s / raw_s,
         })  # fmt: skip
+    pool.close()
     return rows
 
 
@@ -323,6 +333,10 @@ def run(args: argparse.Namespace) -> None:
     report(args)
 
 
+def _maybe(row: dict[str, Any], key: str) -> str:
+    return f"{row[key]:.2f}" if key in row else "-"
+
+
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + [
         "| " + " | ".join(r) + " |" for r in rows
@@ -350,11 +364,11 @@ def report(args: argparse.Namespace) -> None:
             )  # fmt: skip
         elif section == "evaluation":
             lines += _table(
-                ["robot", "option", "success", "physics steps", "evaluation [s]", "MuJoCo [s]",
-                 "evaluation / MuJoCo (target <= 1.5)"],
+                ["robot", "option", "success", "physics steps", "MuJoCo [s]", "evaluation [s]",
+                 "evaluation / MuJoCo (target <= 1.5)", "with one worker [s]", "ratio"],
                 [[r["robot"], r["option"], f"{r['success']:.0%}", f"{r['physics_steps']:,}",
-                  f"{r['evaluation_s']:.2f}", f"{r['mujoco_s']:.2f}", f"{r['ratio']:.2f}"]
-                 for r in rows],
+                  f"{r['mujoco_s']:.2f}", f"{r['evaluation_s']:.2f}", f"{r['ratio']:.2f}",
+                  _maybe(r, "one_worker_s"), _maybe(r, "one_worker_ratio")] for r in rows],
             )  # fmt: skip
         elif section == "sac":
             lines += _table(

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from sharp_mj.core.events import Event, EventSink, Recorder
 from sharp_mj.core.exceptions import ArgumentError
-from sharp_mj.learning.policy_action import constant_action, deterministic_action
+from sharp_mj.learning.policy_action import constant_action, deterministic_action, portable
 from sharp_mj.options.task import OptionTask, StateAbstraction, make_option_environment
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
@@ -285,7 +285,7 @@ class EvaluationPool:
             (
                 dict(env.description),
                 task.environment_kwargs(),
-                getattr(model, "policy", model),
+                portable(model),
                 env.episode_labels if recording else None,
             )
         )

@@ -17,14 +17,16 @@ then skip computing the observation.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 from stable_baselines3 import SAC
+from stable_baselines3.sac.policies import SACPolicy
 
-from sharp_mj.learning.reference_sac import ReferenceSAC
+from sharp_mj.learning.reference_sac import ReferenceSAC, select_reference
 
 
 class Policy(Protocol):
@@ -35,37 +37,66 @@ class Policy(Protocol):
     ) -> tuple[Any, Any]: ...
 
 
+@dataclass(frozen=True, eq=False)
+class PolicyNetwork:
+    """What acting needs of an SAC model, without its replay buffer and optimizers: the policy
+    network, and whether the model chooses against the reference (:class:`ReferenceSAC`). An
+    evaluation worker gets this (:func:`portable`) and acts as the model does, bit for bit."""
+
+    policy: SACPolicy
+    reference: bool
+
+
+def portable(model: Any) -> Any:
+    """What another process needs of ``model`` to act as it does."""
+    if isinstance(model, SAC):
+        return PolicyNetwork(model.policy, isinstance(model, ReferenceSAC))
+    return model
+
+
+def _network(policy: Any) -> PolicyNetwork | None:
+    """The squashed SAC policy network of ``policy`` (an SAC model or a :class:`PolicyNetwork`),
+    or ``None`` for any other policy."""
+    network = portable(policy)
+    if not isinstance(network, PolicyNetwork) or not network.policy.squash_output:
+        return None
+    return network
+
+
 def constant_action(policy: Any) -> NDArray[np.float64] | None:
     """The deterministic action of ``policy`` if it does not depend on the observation (an SAC
     actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
     :func:`deterministic_action` gives for any (finite) observation."""
-    if not isinstance(policy, SAC) or not policy.policy.squash_output or policy.actor.use_sde:
+    network = _network(policy)
+    if network is None or network.policy.actor.use_sde:
         return None
-    mu = policy.policy.actor.mu
+    net = network.policy
+    mu = net.actor.mu
     if not isinstance(mu, torch.nn.Linear):
         return None
     with torch.no_grad():
         if mu.weight.any():
             return None
         mean = torch.zeros(mu.out_features) if mu.bias is None else mu.bias.detach().clone()
-        if isinstance(policy, ReferenceSAC) and mean.any():
+        if network.reference and mean.any():
             return None  # chosen against the reference by the critics, state by state
         action = torch.tanh(mean).cpu().numpy()
-    return np.asarray(policy.policy.unscale_action(action.reshape(policy.action_space.shape)))
+    return np.asarray(net.unscale_action(action.reshape(net.action_space.shape)))
 
 
 def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArray[np.float64]:
     """``policy.predict(observation, deterministic=True)[0]`` for one (unbatched) observation."""
-    if not isinstance(policy, SAC) or not policy.policy.squash_output:
+    network = _network(policy)
+    if network is None:
         action, _ = policy.predict(observation, deterministic=True)
         return np.asarray(action)
-    net = policy.policy
+    net = network.policy
     if net.training:
         net.set_training_mode(False)
     with torch.no_grad():
         x = torch.as_tensor(observation, dtype=torch.float32, device=net.device).reshape(1, -1)
         chosen = net.actor(x, deterministic=True)
-        if isinstance(policy, ReferenceSAC):
-            chosen = policy.select(x, chosen)
+        if network.reference:
+            chosen = select_reference(net.critic, x, chosen)
         action = chosen.cpu().numpy()
-    return np.asarray(net.unscale_action(action.reshape(policy.action_space.shape)))
+    return np.asarray(net.unscale_action(action.reshape(net.action_space.shape)))

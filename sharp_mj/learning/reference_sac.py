@@ -27,6 +27,20 @@ from torch.nn import functional as F
 REFERENCE = "zero_correction"  # the reference action: a residual policy's zero correction
 
 
+def min_q(critic: Any, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """The lower of the twin critics' values, one column."""
+    return th.min(th.cat(critic(obs, actions), dim=1), dim=1, keepdim=True)[0]
+
+
+def select_reference(critic: Any, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """Per row, ``actions`` (in the actor's [-1, 1] space) or the reference (zero) where
+    ``critic`` rates the reference higher: :meth:`ReferenceSAC.select`, for a policy network
+    without its algorithm (an evaluation worker's)."""
+    reference = th.zeros_like(actions)
+    better = min_q(critic, obs, actions) >= min_q(critic, obs, reference)
+    return th.where(better, actions, reference)
+
+
 class ReferenceSAC(SAC):
     """SAC with the reference action (a zero residual) chosen wherever the critics rate it
     higher than the actor's."""
@@ -40,14 +54,12 @@ class ReferenceSAC(SAC):
         self.reference = REFERENCE  # saved with the model: load_model builds this class again
 
     def _min_q(self, critic: Any, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        return th.min(th.cat(critic(obs, actions), dim=1), dim=1, keepdim=True)[0]
+        return min_q(critic, obs, actions)
 
     def select(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """Per row, ``actions`` (in the actor's [-1, 1] space) or the reference (zero) where the
         critics rate the reference higher."""
-        reference = th.zeros_like(actions)
-        better = self._min_q(self.critic, obs, actions) >= self._min_q(self.critic, obs, reference)
-        return th.where(better, actions, reference)
+        return select_reference(self.critic, obs, actions)
 
     def _sample_action(
         self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
@@ -116,4 +128,4 @@ class ReferenceSAC(SAC):
         self._n_updates += gradient_steps
 
 
-__all__ = ["REFERENCE", "ReferenceSAC"]
+__all__ = ["REFERENCE", "ReferenceSAC", "min_q", "select_reference"]
