@@ -92,19 +92,20 @@ class RobotPhysics(dm_mujoco.Physics):
         unchanged = before.tobytes()
         k = self.robot.controller_substeps
         target = data.userdata[: self._dim]
-        binding = self._binding
-        apply_control = binding.apply_control if binding.state_feedback else None
+        apply_control = self._binding.apply_control
+        feedback = self._binding.state_feedback
         if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:  # no split step for RK4
             self._step_rk4(nstep, k, target)
             return
-        binding.apply_control(data, target)
+        apply_control(data, target)
         mujoco.mj_step2(model, data)
         done = 1
         while done < nstep:
-            if done % k == 0 and apply_control is not None:
+            if done % k == 0:  # a controller tick
                 if warnings.tobytes() != unchanged and self._diverged(before):
                     return
-                apply_control(data, target)
+                if feedback:
+                    apply_control(data, target)
             n = min(k - done % k, nstep - done)
             mujoco.mj_step(model, data, n)
             done += n

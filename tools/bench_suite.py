@@ -24,16 +24,12 @@ import numpy as np
 import torch
 
 from sharp_mj import tasks
-from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.bench.options import first_options
 from sharp_mj.core.maps import load_map
-from sharp_mj.core.seeding import derive_seed
 from sharp_mj.core.world import build_world, scene_from_map
 from sharp_mj.learning.evaluation import EvaluationPool, evaluate
 from sharp_mj.learning.policy import zero_correction
 from sharp_mj.learning.prior import load_prior, prior_path
-from sharp_mj.options.endpoints import centroid_options
-from sharp_mj.options.guide import PlanarGuidePlanner
-from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.tasks.builtin import maps_dir
@@ -54,27 +50,10 @@ def control_rate(robot: str, env_name: str, steps: int, seed: int = 0) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def _option_setup(robot: str, env_name: str, options: int, variant: str = "paper") -> tuple:
-    """The task, its abstraction and the pseudo-rewards of its first ``options`` centroid
-    options that have a guide."""
-    env = tasks.load(robot, env_name, task_kwargs={"task_id": 0})
-    world = env.physics.world
-    abstraction = build_abstraction(robot=world.robot, env=world.scene.occupancy)
-    planner = PlanarGuidePlanner(abstraction, world.robot, world=world)
-    rewards = []
-    for option in centroid_options(abstraction, 0.5):
-        guide = planner.plan(option, seed=derive_seed(0, f"guide:{option.id}"))
-        if guide is not None:
-            rewards.append(PseudoReward(option, guide, variant=variant))
-        if len(rewards) == options:
-            break
-    return env, abstraction, rewards
-
-
 def option_rate(robot: str, env_name: str, options: int, episodes: int = 5) -> float:
     """Control steps per second of guide-follower episodes of the first ``options`` centroid
     options of the map that have a guide."""
-    env, abstraction, rewards = _option_setup(robot, env_name, options)
+    env, abstraction, rewards = first_options(robot, env_name, options)
     option_envs = [
         make_option_environment(env, abstraction, reward, seed=1, residual=True)
         for reward in rewards
@@ -98,7 +77,7 @@ def evaluation_times(
     candidates of every new option with ``--profile prior``) on the first ``options`` options, in
     this process and with an :class:`EvaluationPool` of ``workers``, and whether the two
     evaluations are equal (arrival states included)."""
-    env, abstraction, rewards = _option_setup(robot, env_name, options, variant="potential")
+    env, abstraction, rewards = first_options(robot, env_name, options, variant="potential")
     models = {
         "prior": load_prior(prior_path(robot)),
         "follower": zero_correction(load_prior(prior_path(robot))),

@@ -47,15 +47,12 @@ import numpy as np
 import torch
 
 from sharp_mj import tasks
-from sharp_mj.abstraction.planar import build_abstraction
+from sharp_mj.bench.options import first_options
 from sharp_mj.core.numerics import current as current_numerics
-from sharp_mj.core.seeding import derive_seed
 from sharp_mj.learning.evaluation import EvaluationPool, evaluate
 from sharp_mj.learning.fused_sac import FusedReferenceSAC, FusedSAC
 from sharp_mj.learning.policy import option_gym, quiet_logger, zero_correction
 from sharp_mj.learning.reference_sac import ReferenceSAC
-from sharp_mj.options.endpoints import centroid_options
-from sharp_mj.options.guide import PlanarGuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 
@@ -165,28 +162,11 @@ def bench_step(robot: str, env_name: str, steps: int, repeats: int) -> dict[str,
     }  # fmt: skip
 
 
-def _options(robot: str, env_name: str, count: int) -> tuple[Any, Any, list[PseudoReward]]:
-    """The task, its abstraction and the pseudo-rewards (potential variant) of its first
-    ``count`` centroid options with a guide, planned with a solve's seeds."""
-    env = tasks.load(robot, env_name, task_kwargs={"task_id": 0})
-    world = env.physics.world
-    abstraction = build_abstraction(robot=world.robot, env=world.scene.occupancy)
-    planner = PlanarGuidePlanner(abstraction, world.robot, world=world)
-    rewards = []
-    for option in centroid_options(abstraction, 0.5):
-        guide = planner.plan(option, seed=derive_seed(0, f"guide:{option.id}"))
-        if guide is not None:
-            rewards.append(PseudoReward(option, guide, variant="potential"))
-        if len(rewards) == count:
-            break
-    return env, abstraction, rewards
-
-
 def bench_evaluation(robot: str, env_name: str, count: int, repeats: int) -> list[dict[str, Any]]:
     """A 20-episode follower evaluation of each option against the MuJoCo time of its steps."""
     from sharp_mj.learning.prior import load_prior, prior_path
 
-    base, abstraction, rewards = _options(robot, env_name, count)
+    base, abstraction, rewards = first_options(robot, env_name, count, variant="potential")
     follower = zero_correction(load_prior(prior_path(robot)))
     pool = EvaluationPool(base, abstraction, workers=1)
     while pool.ready_workers() < 1:
@@ -227,7 +207,7 @@ def bench_evaluation(robot: str, env_name: str, count: int, repeats: int) -> lis
 
 def _transitions(steps: int) -> tuple[Any, list[tuple[np.ndarray, ...]]]:
     """A Husky S1 option's gym environment and ``steps`` transitions of random actions."""
-    base, abstraction, rewards = _options("husky", "s1", 1)
+    base, abstraction, rewards = first_options("husky", "s1", 1, variant="potential")
     gym_env = option_gym(make_option_environment(base, abstraction, rewards[0], seed=1,
                                                  residual=True))  # fmt: skip
     rng = np.random.default_rng(0)

@@ -7,11 +7,12 @@ anchor) with fewer of them:
 
 * one actor pass over the observations and the next observations together;
 * the critics as one :class:`~sharp_mj.learning.ensemble_critic.EnsembleCritic` (both critics in
-  each batched matrix product; the reference's and the actor's next actions in one target pass);
+  each batched matrix product);
 * the entropy, critic and actor losses summed and differentiated in one backward pass: the
   actor's loss reads the critics through detached weights, so its gradient reaches the actor
   alone, and the entropy loss reads a detached log-probability, as in SAC;
-* Adam's fused CPU kernel and one fused Polyak average of the target critics.
+* one Adam step of all three optimizers (:mod:`sharp_mj.learning.batched_adam`) and one
+  multi-tensor Polyak average of the target critics.
 
 The one change to the algorithm: the actor's loss is taken against the critics before this
 update's critic step (as in the original SAC implementation, where all losses are computed in

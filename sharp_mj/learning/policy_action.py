@@ -54,13 +54,16 @@ def portable(model: Any) -> Any:
     return model
 
 
-def _network(policy: Any) -> PolicyNetwork | None:
-    """The squashed SAC policy network of ``policy`` (an SAC model or a :class:`PolicyNetwork`),
-    or ``None`` for any other policy."""
-    network = portable(policy)
-    if not isinstance(network, PolicyNetwork) or not network.policy.squash_output:
+def _network(policy: Any) -> tuple[SACPolicy, bool] | None:
+    """The squashed SAC policy network of ``policy`` (an SAC model or a :class:`PolicyNetwork`)
+    and whether it chooses against the reference, or ``None`` for any other policy."""
+    if isinstance(policy, SAC):
+        net, reference = policy.policy, isinstance(policy, ReferenceSAC)
+    elif isinstance(policy, PolicyNetwork):
+        net, reference = policy.policy, policy.reference
+    else:
         return None
-    return network
+    return (net, reference) if net.squash_output else None
 
 
 def constant_action(policy: Any) -> NDArray[np.float64] | None:
@@ -68,9 +71,9 @@ def constant_action(policy: Any) -> NDArray[np.float64] | None:
     actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
     :func:`deterministic_action` gives for any (finite) observation."""
     network = _network(policy)
-    if network is None or network.policy.actor.use_sde:
+    if network is None or network[0].actor.use_sde:
         return None
-    net = network.policy
+    net, reference = network
     mu = net.actor.mu
     if not isinstance(mu, torch.nn.Linear):
         return None
@@ -78,7 +81,7 @@ def constant_action(policy: Any) -> NDArray[np.float64] | None:
         if mu.weight.any():
             return None
         mean = torch.zeros(mu.out_features) if mu.bias is None else mu.bias.detach().clone()
-        if network.reference and mean.any():
+        if reference and mean.any():
             return None  # chosen against the reference by the critics, state by state
         action = torch.tanh(mean).cpu().numpy()
     return np.asarray(net.unscale_action(action.reshape(net.action_space.shape)))
@@ -90,13 +93,13 @@ def deterministic_action(policy: Any, observation: NDArray[np.float64]) -> NDArr
     if network is None:
         action, _ = policy.predict(observation, deterministic=True)
         return np.asarray(action)
-    net = network.policy
+    net, reference = network
     if net.training:
         net.set_training_mode(False)
     with torch.no_grad():
         x = torch.as_tensor(observation, dtype=torch.float32, device=net.device).reshape(1, -1)
         chosen = net.actor(x, deterministic=True)
-        if network.reference:
+        if reference:
             chosen = select_reference(net.critic, x, chosen)
         action = chosen.cpu().numpy()
     return np.asarray(net.unscale_action(action.reshape(net.action_space.shape)))

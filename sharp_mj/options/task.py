@@ -373,7 +373,7 @@ class OptionTask(ReachTask):
             reward, self._potential = reward - self._potential, reward
         return reward
 
-    def status(self, physics: RobotPhysics) -> Status:
+    def _status_of(self, physics: RobotPhysics) -> Status:
         if physics.divergence is not None:
             return Status.PHYSICS_ERROR
         collision, _, event = self._outcome(physics)
