@@ -60,6 +60,16 @@ def describe(rec: Any) -> str:
         lines.append(
             f"  {e.episode:>5}  {e.start.kind:10}  {len(e.steps):>5}  {outcome:14}  {ret}  {opts}"
         )
+        for r in e.recoveries:
+            plan = " -> ".join(r.option_ids) if r.option_ids else "no plan"
+            lines.append(
+                f"  {'':>5}  recovery after step {r.step} ({r.reason}, state {r.state}): {plan}"
+            )
+    recovered = sum(len(e.recoveries) for e in rec.episodes)
+    if recovered:
+        lines.append(
+            f"recoveries: {recovered} in {sum(bool(e.recoveries) for e in rec.episodes)} episodes"
+        )
     options = sorted({o for e in rec.episodes for o in e.options})
     lines.append(f"options:  {', '.join(options) or '-'}")
     lines.append(

@@ -19,6 +19,7 @@ from sharp_mj.core.events import (
     GuideComputed,
     OptionSwitched,
     PlanComputed,
+    RecoveryPlanned,
     RunEnded,
     StepTaken,
 )
@@ -87,6 +88,20 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "step": {"type": "integer"},
             "option_id": {"type": "string"},
             "previous": _OPTION,
+        },
+    ),
+    "sharp_mj.Recovery": _schema(
+        "sharp_mj.Recovery",
+        {
+            "episode": {"type": "integer"},
+            "step": {"type": "integer"},
+            "reason": {"type": "string", "enum": ["drift", "no_progress"]},
+            "state": {"type": "integer"},
+            "option_ids": {
+                "type": "array",
+                "items": {"type": "string"},
+                "description": "the new plan; empty when none was found",
+            },
         },
     ),
     "sharp_mj.Plan": _schema(
@@ -181,6 +196,16 @@ def encode_switch(e: OptionSwitched) -> dict[str, Any]:
     return {"episode": e.episode, "step": e.step, "option_id": e.option_id, "previous": e.previous}
 
 
+def encode_recovery(e: RecoveryPlanned) -> dict[str, Any]:
+    return {
+        "episode": e.episode,
+        "step": e.step,
+        "reason": e.reason,
+        "state": e.state,
+        "option_ids": list(e.option_ids),
+    }
+
+
 def encode_plan(e: PlanComputed) -> dict[str, Any]:
     return {"option_ids": list(e.option_ids), "cost": float(e.cost)}
 
@@ -245,6 +270,16 @@ def decode_switch(p: Mapping[str, Any]) -> OptionSwitched:
         int(_field(p, "step", "option switch")),
         str(_field(p, "option_id", "option switch")),
         p.get("previous"),
+    )
+
+
+def decode_recovery(p: Mapping[str, Any]) -> RecoveryPlanned:
+    return RecoveryPlanned(
+        int(_field(p, "episode", "recovery")),
+        int(_field(p, "step", "recovery")),
+        str(_field(p, "reason", "recovery")),
+        int(_field(p, "state", "recovery")),
+        tuple(str(o) for o in _field(p, "option_ids", "recovery")),
     )
 
 

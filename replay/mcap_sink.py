@@ -41,6 +41,7 @@ from sharp_mj.core.events import (
     GuideComputed,
     OptionSwitched,
     PlanComputed,
+    RecoveryPlanned,
     RunEnded,
     RunStarted,
     SceneDescribed,
@@ -59,6 +60,7 @@ _JSON_TOPICS = {
     Topics.EPISODE_START: "sharp_mj.EpisodeStart",
     Topics.STEP: "sharp_mj.Step",
     Topics.OPTION: "sharp_mj.OptionSwitch",
+    Topics.RECOVERY: "sharp_mj.Recovery",
     Topics.EPISODE_END: "sharp_mj.EpisodeEnd",
     Topics.PLAN: "sharp_mj.Plan",
     Topics.GUIDE: "sharp_mj.Guide",
@@ -177,6 +179,8 @@ class McapSink(EventSink):
             self._json(Topics.EPISODE_START, codec.encode_start(event), self._clock)
         elif isinstance(event, OptionSwitched):
             self._json(Topics.OPTION, codec.encode_switch(event))
+        elif isinstance(event, RecoveryPlanned):
+            self._json(Topics.RECOVERY, codec.encode_recovery(event))
         elif isinstance(event, EpisodeEnded):
             self._json(Topics.EPISODE_END, codec.encode_end(event))
             self._clock = self._now + _EPISODE_GAP_NS

@@ -153,6 +153,7 @@ class Topics:
     EPISODE_START: Final = "/episode/start"
     STEP: Final = "/episode/step"
     OPTION: Final = "/episode/option"
+    RECOVERY: Final = "/episode/recovery"
     EPISODE_END: Final = "/episode/end"
     PLAN: Final = "/plan"
     GUIDE: Final = "/guide"

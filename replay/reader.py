@@ -26,6 +26,7 @@ from sharp_mj.core.events import (
     GuideComputed,
     OptionSwitched,
     PlanComputed,
+    RecoveryPlanned,
     RunEnded,
     RunStarted,
     StepTaken,
@@ -46,6 +47,7 @@ class EpisodeRecord:
         start: How it started (seeds, environment, initial state).
         steps: Its steps, in order.
         switches: Its option switches.
+        recoveries: Where its composed policy planned again.
         end: How it ended; ``None`` if the recording stops inside the episode.
     """
 
@@ -53,6 +55,7 @@ class EpisodeRecord:
     steps: tuple[StepTaken, ...]
     switches: tuple[OptionSwitched, ...] = ()
     end: EpisodeEnded | None = None
+    recoveries: tuple[RecoveryPlanned, ...] = ()
 
     @property
     def episode(self) -> int:
@@ -148,6 +151,7 @@ class _Builder:
         self.starts: dict[int, EpisodeStarted] = {}
         self.steps: dict[int, list[StepTaken]] = {}
         self.switches: dict[int, list[OptionSwitched]] = {}
+        self.recoveries: dict[int, list[RecoveryPlanned]] = {}
         self.ends: dict[int, EpisodeEnded] = {}
         self.plans: list[PlanComputed] = []
         self.guides: list[GuideComputed] = []
@@ -208,6 +212,9 @@ class _Builder:
         elif topic == Topics.OPTION:
             switch = codec.decode_switch(p)
             self.switches.setdefault(switch.episode, []).append(switch)
+        elif topic == Topics.RECOVERY:
+            recovery = codec.decode_recovery(p)
+            self.recoveries.setdefault(recovery.episode, []).append(recovery)
         elif topic == Topics.PLAN:
             self.plans.append(codec.decode_plan(p))
         elif topic == Topics.GUIDE:
@@ -229,6 +236,7 @@ class _Builder:
                 tuple(self.steps.get(k, ())),
                 tuple(self.switches.get(k, ())),
                 self.ends.get(k),
+                tuple(self.recoveries.get(k, ())),
             )
             for k, start in self.starts.items()
         )

@@ -263,6 +263,16 @@ class RerunLogger:
             (0, f"episode {s.episode} ({s.kind}) started{option}", "INFO")
         ]
         rows += [(w.step, f"option {w.previous} -> {w.option_id}", "DEBUG") for w in ep.switches]
+        rows += [
+            (
+                r.step,
+                f"recovery ({r.reason}) in state {r.state}: "
+                + (" -> ".join(r.option_ids) if r.option_ids else "no plan"),
+                "WARN",
+            )
+            for r in ep.recoveries
+        ]
+        rows.sort(key=lambda row: row[0])
         if ep.end is not None:
             e = ep.end
             rows.append(

@@ -25,6 +25,7 @@ from sharp_mj.core.events import (
     GuideComputed,
     OptionSwitched,
     PlanComputed,
+    RecoveryPlanned,
     RunEnded,
     RunStarted,
     SceneDescribed,
@@ -38,6 +39,8 @@ from sharp_mj.replay.reader import EpisodeRecord
 from sharp_mj.replay.rerun_logger import RerunLogger
 
 MAX_OPEN_EPISODES = 16
+# An episode's start and, as they come, its steps, option switches and recoveries.
+_OpenEpisode = tuple[EpisodeStarted, list[StepTaken], list[OptionSwitched], list[RecoveryPlanned]]
 """Episodes left open (reset before they ended) beyond this many are sent as cut off."""
 
 
@@ -76,7 +79,7 @@ class RerunSink(EventSink):
         self._logger = RerunLogger(self._rec)
         self._blueprint_sent = False
         self._guides: dict[str, NDArray[np.float64]] = {}
-        self._open: dict[int, tuple[EpisodeStarted, list[StepTaken], list[OptionSwitched]]] = {}
+        self._open: dict[int, _OpenEpisode] = {}
         self._closed = False
 
     def handle(self, event: Event) -> None:
@@ -86,12 +89,15 @@ class RerunSink(EventSink):
             if event.episode in self._open:
                 self._open[event.episode][1].append(event)
         elif isinstance(event, EpisodeStarted):
-            self._open[event.episode] = (event, [], [])
+            self._open[event.episode] = (event, [], [], [])
             if len(self._open) > MAX_OPEN_EPISODES:
                 self._flush_episode(next(iter(self._open)), None)
         elif isinstance(event, OptionSwitched):
             if event.episode in self._open:
                 self._open[event.episode][2].append(event)
+        elif isinstance(event, RecoveryPlanned):
+            if event.episode in self._open:
+                self._open[event.episode][3].append(event)
         elif isinstance(event, EpisodeEnded):
             self._flush_episode(event.episode, event)
         elif isinstance(event, GuideComputed):
@@ -115,9 +121,10 @@ class RerunSink(EventSink):
         opened = self._open.pop(episode, None)
         if opened is None:
             return
-        start, steps, switches = opened
+        start, steps, switches, recoveries = opened
         self._logger.log_episode(
-            EpisodeRecord(start, tuple(steps), tuple(switches), end), self._guides
+            EpisodeRecord(start, tuple(steps), tuple(switches), end, tuple(recoveries)),
+            self._guides,
         )
 
     def _send_blueprint(self, bounds: tuple[float, float, float, float] | None) -> None:

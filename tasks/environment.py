@@ -21,6 +21,7 @@ from sharp_mj.core.events import (
     EpisodeStarted,
     OptionSwitched,
     Recorder,
+    RecoveryPlanned,
     StepTaken,
 )
 from sharp_mj.tasks.physics import RobotPhysics
@@ -111,6 +112,14 @@ class SharpEnvironment(control.Environment):
                 OptionSwitched(self._episode, self.steps, option_id, self._option_id)
             )
         self._option_id = option_id
+
+    def note_recovery(self, reason: str, state: int, option_ids: tuple[str, ...]) -> None:
+        """Record that the executor planned again after this step (``option_ids``: the new plan,
+        empty when none was found)."""
+        if self._episode is not None:
+            self._recorder.emit(
+                RecoveryPlanned(self._episode, self.steps, reason, int(state), tuple(option_ids))
+            )
 
     def abort(self, status: Status) -> None:
         """End the current episode now with ``status`` (e.g. a drift detected by an executor);

@@ -78,9 +78,13 @@ def test_sac_learns_an_arm_option_the_follower_cannot_do_inside_a_solve(tmp_path
 
 
 def test_rrt_replan_plans_in_the_joint_space() -> None:
-    """Task 0 of M1 (beside the cabinet to shelf 0 left), measured: solved in 10 s."""
+    """Task 0 of M1 (beside the cabinet to shelf 0 left), measured: solved in 10-20 s alone.
+
+    The budget only stops a run that would never end: a wall-clock budget near the measured time
+    fails under two busy test workers, so it is set far above it.
+    """
     env = tasks.load("fetch", "m1", task_kwargs={"task_id": 0, "seed": 0})
-    result = RRTReplan(env, budget_s=60.0, executions=5, seed=0).solve()
+    result = RRTReplan(env, budget_s=600.0, executions=5, seed=0).solve()
     assert result.status == "solved", result.reason
     assert result.learning["rrt-replan"]["plans"] >= 1
     assert 0.0 <= result.success_rate <= 1.0 and len(result.executions) == 5

@@ -261,6 +261,7 @@ def test_sac_learns_the_options_from_scratch_with_direct_actions(tmp_path: Path)
     [
         (["--min-success", "1.5"], "--min-success must lie in"),
         (["--task", "1", "--start", "1,1"], "--start/--goal go with --map"),
+        (["--recoveries", "-1"], "--recoveries must not be negative"),
     ],
 )
 def test_solve_cli_rejects_bad_options(extra: list[str], message: str, capsys) -> None:

@@ -100,6 +100,14 @@ def register(subparsers: Any) -> None:
         help="A* charges a learned option this times -ln(its success) steps (0: mean steps only)",
     )
     p.add_argument(
+        "--recoveries",
+        type=int,
+        default=3,
+        help="times one execution may plan again from where the robot is, over the library's "
+        "options, after a drift or an option without progress (0: never, the paper's "
+        "composed policy)",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=1,
@@ -183,6 +191,8 @@ def run(args: argparse.Namespace) -> int:
         raise TaskError(f"--failure-cost must not be negative, got {args.failure_cost}")
     if args.workers < 1:
         raise TaskError(f"--workers must be at least 1, got {args.workers}")
+    if args.recoveries < 0:
+        raise TaskError(f"--recoveries must not be negative, got {args.recoveries}")
     eval_workers = evaluation_workers(args.eval_workers)
     settings = SolveSettings(
         options=args.options,
@@ -199,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
         evaluation_workers=eval_workers,
         backend=args.backend,
         ray_address=args.address,
+        recoveries=args.recoveries,
         failure_cost=args.failure_cost,
         seed=args.seed,
         library_dir=args.library,

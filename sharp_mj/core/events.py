@@ -137,6 +137,26 @@ class OptionSwitched:
 
 
 @dataclass(frozen=True)
+class RecoveryPlanned:
+    """The composed policy planned again from where the robot is (a recovery).
+
+    Attributes:
+        episode: The execution episode.
+        step: The step after which it planned.
+        reason: ``"drift"`` (the robot entered a state the active options may not visit) or
+            ``"no_progress"`` (the active option ran past its step limit).
+        state: The abstract state the robot was in.
+        option_ids: The new plan, its first leg included (empty: no plan was found).
+    """
+
+    episode: int
+    step: int
+    reason: str
+    state: int
+    option_ids: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class PlanComputed:
     """A high-level plan: the option ids in order, and its estimated cost."""
 
@@ -176,6 +196,7 @@ Event = (
     | EpisodeStarted
     | StepTaken
     | OptionSwitched
+    | RecoveryPlanned
     | PlanComputed
     | GuideComputed
     | EpisodeEnded

@@ -12,7 +12,7 @@ An actor whose output layer has zero weights (a residual policy's zero correctio
 follower, see :func:`~sharp_mj.learning.policy.zero_correction`) gives the same action whatever
 it observes; :func:`constant_action` tells so, with that action, at the cost of a check of the
 layer (a policy being fine-tuned stops being constant with its first update), and a caller may
-then skip computing the observation.
+then skip computing the observation; so it may for a :class:`ConstantPolicy`.
 """
 
 from __future__ import annotations
@@ -47,6 +47,20 @@ class PolicyNetwork:
     reference: bool
 
 
+@dataclass(frozen=True, eq=False)
+class ConstantPolicy:
+    """A policy whose normalised action is ``action`` whatever it observes: as a residual
+    policy, zeros are the guide follower itself (a leg the composed policy plans while it
+    executes, which nothing learns)."""
+
+    action: NDArray[np.float64]
+
+    def predict(
+        self, observation: NDArray[np.float64], deterministic: bool = True
+    ) -> tuple[NDArray[np.float64], None]:
+        return self.action.copy(), None
+
+
 def portable(model: Any) -> Any:
     """What another process needs of ``model`` to act as it does."""
     if isinstance(model, SAC):
@@ -70,6 +84,8 @@ def constant_action(policy: Any) -> NDArray[np.float64] | None:
     """The deterministic action of ``policy`` if it does not depend on the observation (an SAC
     actor whose output layer has zero weights), else ``None``. The same action, bit for bit, as
     :func:`deterministic_action` gives for any (finite) observation."""
+    if isinstance(policy, ConstantPolicy):
+        return policy.action.copy()
     network = _network(policy)
     if network is None or network[0].actor.use_sde:
         return None

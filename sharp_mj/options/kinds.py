@@ -24,7 +24,13 @@ from sharp_mj.abstraction.workspace_abstraction import (
 from sharp_mj.core.exceptions import ModelError, TaskError
 from sharp_mj.core.robot import Robot
 from sharp_mj.core.world import World
-from sharp_mj.options.arm_guide import ARM_EE_STEP, ARM_EPSILON, ARM_RADIUS, ARM_TARGET_TOLERANCE
+from sharp_mj.options.arm_guide import (
+    ARM_EE_STEP,
+    ARM_EPSILON,
+    ARM_RADIUS,
+    ARM_TARGET_TOLERANCE,
+    ArmGuidePlanner,
+)
 from sharp_mj.options.endpoints import DEFAULT_RADIUS, AnyAbstraction
 from sharp_mj.options.guide import DEFAULT_EPSILON, GuidePlanner, PlanarGuidePlanner
 from sharp_mj.options.termination import arm_guide_planner
@@ -73,6 +79,10 @@ class RobotKind(ABC):
         goal: ArrayLike,
     ) -> GuidePlanner:
         """The planner of the option guides for a task from ``start`` to ``goal``."""
+
+    def start_guides_at(self, planner: GuidePlanner, q: ArrayLike) -> None:  # noqa: B027
+        """Let ``planner`` start the guide of a leg that begins at configuration ``q`` there (a
+        base's guides start at a region's centre whatever the configuration: nothing to do)."""
 
 
 class PlanarKind(RobotKind):
@@ -149,6 +159,12 @@ class ArmKind(RobotKind):
         planner.pin(np.asarray(start, dtype=float))  # pi_0 starts at the task's own start ...
         planner.pin(np.asarray(goal, dtype=float))  # ... and pi_{n+1} ends at its goal
         return planner
+
+    def start_guides_at(self, planner: GuidePlanner, q: ArrayLike) -> None:
+        """An arm's guide runs between configurations: the leg starts at ``q`` itself."""
+        if not isinstance(planner, ArmGuidePlanner):
+            raise ModelError(f"an arm's guides come from an arm guide planner, not {planner}")
+        planner.pin(np.asarray(q, dtype=float))
 
 
 KINDS: dict[str, RobotKind] = {kind.name: kind for kind in (PlanarKind(), ArmKind())}

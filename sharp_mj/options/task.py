@@ -27,6 +27,7 @@ from sharp_mj.options.arm_guide import ARM_RESIDUAL_SCALE, sample_arm_start
 from sharp_mj.options.arm_observation import arm_local_observation
 from sharp_mj.options.endpoints import Option, StateAbstraction
 from sharp_mj.options.follower import guide_follower_action
+from sharp_mj.options.guide import Guide
 from sharp_mj.options.local_observation import (
     LOCAL_RESIDUAL_SCALE,
     frame_heading,
@@ -44,6 +45,12 @@ _START_TRIES = 200
 # 0.08 m per step along a guide, a skid-steer base that turns and lands short about 0.04 m.
 STEPS_PER_METRE = 40
 MIN_STEPS = 80
+
+
+def step_limit(guide: Guide) -> int:
+    """The episode length of an option with ``guide``: :data:`STEPS_PER_METRE` per metre of
+    guide, at least :data:`MIN_STEPS`."""
+    return max(MIN_STEPS, math.ceil(STEPS_PER_METRE * guide.length))
 
 
 def observation_size(robot: Robot, position_dim: int) -> int:
@@ -282,7 +289,7 @@ class OptionTask(ReachTask):
 
     def step_limit(self) -> int:
         """Episode length for this option, from its guide length."""
-        return max(MIN_STEPS, math.ceil(STEPS_PER_METRE * self._reward_fn.guide.length))
+        return step_limit(self._reward_fn.guide)
 
     # -- episodes --------------------------------------------------------------------------------
     def _sample_start(self, rng: np.random.Generator) -> NDArray[np.float64]:

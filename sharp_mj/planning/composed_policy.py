@@ -7,12 +7,19 @@ in the option tasks, see :class:`~sharp_mj.options.termination.HandoverTest`). :
 on a real task under control noise and reports the outcome: reached goal, collision, drift (the
 robot entered an abstract state that neither the active option nor the next one may visit),
 timeout or physics error.
+
+Given a :class:`Recovery`, an execution that drifts, or whose active option runs past its own
+step limit without handing over (the length of the option's evaluation episodes), plans again
+from where the robot is and goes on with the new stages, as Nav2's recoveries let a navigation
+go on; at most ``Recovery.limit`` times per execution. Collisions stay terminal. Without one it
+is the paper's composed policy: a drift ends the execution.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,8 +29,13 @@ from sharp_mj.core.robot import Robot
 from sharp_mj.learning.policy_action import Policy, constant_action, deterministic_action
 from sharp_mj.options.endpoints import Option, Region
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import StateAbstraction, intended_change, policy_observation
-from sharp_mj.planning.result import ExecutionResult
+from sharp_mj.options.task import (
+    StateAbstraction,
+    intended_change,
+    policy_observation,
+    step_limit,
+)
+from sharp_mj.planning.result import ExecutionResult, Recovered
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
 
@@ -46,6 +58,19 @@ class Stage:
     observation: str = "paper"
     residual_scale: float | None = None
 
+    @property
+    def step_limit(self) -> int:
+        """The length of the option's evaluation episodes: past it, the option made no progress."""
+        return step_limit(self.reward.guide)
+
+
+class Recovery(Protocol):
+    """Plans the stages that go on from configuration ``q`` (empty: no plan)."""
+
+    limit: int  # recoveries per execution
+
+    def replan(self, q: NDArray[np.float64]) -> Sequence[Stage]: ...
+
 
 class ComposedPolicy:
     """Finite-state controller over ``stages`` (in plan order).
@@ -65,7 +90,8 @@ class ComposedPolicy:
         if not stages:
             raise ArgumentError("a composed policy needs at least one stage")
         self.settled = settled
-        self.stages = tuple(stages)
+        self.plan = tuple(stages)
+        self.stages = self.plan  # the plan, or the stages of the last recovery
         self.abstraction = abstraction
         self.robot = robot
         self.index = 0
@@ -79,7 +105,13 @@ class ComposedPolicy:
         return self.stages[self.index]
 
     def reset(self) -> None:
-        self.index = 0
+        self.stages, self.index = self.plan, 0
+
+    def follow(self, stages: Sequence[Stage]) -> None:
+        """Go on with ``stages`` (a recovery's) until the next :meth:`reset`."""
+        if not stages:
+            raise ArgumentError("a composed policy needs at least one stage")
+        self.stages, self.index = tuple(stages), 0
 
     def update(self, q: NDArray[np.float64]) -> bool:
         """Advance through every stage whose initiation set holds ``q``; True if it switched."""
@@ -122,14 +154,19 @@ class ComposedPolicy:
         return u
 
 
-def execute(policy: ComposedPolicy, env: SharpEnvironment) -> ExecutionResult:
-    """Run one episode of ``policy`` on ``env`` (the real task, with its noise)."""
+def execute(
+    policy: ComposedPolicy, env: SharpEnvironment, *, recovery: Recovery | None = None
+) -> ExecutionResult:
+    """Run one episode of ``policy`` on ``env`` (the real task, with its noise), recovering
+    with ``recovery`` where given (module docs)."""
     ts = env.reset()
     policy.reset()
     q = env.physics.configuration()
     policy.update(q)
     env.set_option(policy.active.option.id)
     visited = [policy.active.option.id]
+    recoveries: list[Recovered] = []
+    entered = 0  # the step at which the active option took over
     while not ts.last():
         ts = env.step(policy.action(q))
         if ts.last():
@@ -138,9 +175,33 @@ def execute(policy: ComposedPolicy, env: SharpEnvironment) -> ExecutionResult:
         if policy.update(q):
             env.set_option(policy.active.option.id)
             visited.append(policy.active.option.id)
+            entered = env.steps
         if policy.drifted(q):
+            reason = "drift"
+        elif recovery is not None and env.steps - entered == policy.active.step_limit:
+            reason = "no_progress"
+        else:
+            continue
+        if recovery is not None and len(recoveries) < recovery.limit:
+            stages = tuple(recovery.replan(q))
+            state = policy.abstraction.alpha(q)
+            ids = tuple(s.option.id for s in stages)
+            env.note_recovery(reason, state, ids)
+            recoveries.append(Recovered(env.steps, reason, state, ids))
+            if stages:
+                policy.follow(stages)
+                policy.update(q)
+                env.set_option(policy.active.option.id)
+                visited.append(policy.active.option.id)
+                entered = env.steps
+                continue
+        if reason == "drift":
             env.abort(Status.DRIFT)
             break
     return ExecutionResult(
-        env.status.value, env.steps, tuple(visited), env.task.goal.distance(env.physics)
+        env.status.value,
+        env.steps,
+        tuple(visited),
+        env.task.goal.distance(env.physics),
+        tuple(recoveries),
     )

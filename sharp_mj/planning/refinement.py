@@ -135,32 +135,15 @@ class OptionRefiner:
             return None  # known from an earlier attempt: no guide, or no reliable policy
         initial_model, start_evaluation = None, None
         if entry is not None and entry.status == "learned":
-            guide = Guide(
-                option.id,
-                np.asarray(entry.guide),
-                float("nan"),
-                0.0,
-                configurations=(
-                    np.asarray(entry.guide_configurations) if entry.guide_configurations else None
-                ),
-            )
-            reward = PseudoReward(option, guide, **self.reward_kwargs)
-            model = load_model(self.library.root / entry.policy_file)
+            stored = self.stored_stage(option, entry)
             if not (entry.deferred and learn_deferred):
                 if option.id not in result.options_reused + result.options_learned:
                     result.options_reused.append(option.id)
-                return Stage(
-                    option,
-                    reward,
-                    model,  # type: ignore[arg-type]
-                    residual=self._residual,
-                    observation=self._observation,
-                    residual_scale=self.profile.residual_scale,
-                )
+                return stored
             self.progress(
                 f"  {option.id}: kept by the plan at {entry.success_rate:.0%}; learning it"
             )
-            planned, initial_model = guide, model
+            reward, planned, initial_model = stored.reward, stored.reward.guide, stored.policy
             start_evaluation = self._deferred.pop(option.id, None)
         else:
             self.clock.check()
@@ -194,6 +177,36 @@ class OptionRefiner:
             observation=self._observation,
             residual_scale=self.profile.residual_scale,
         )
+
+    def stored_stage(self, option: Option, entry: LibraryEntry) -> Stage:
+        """The stage of an option the library holds as learned: its stored guide and policy."""
+        guide = Guide(
+            option.id,
+            np.asarray(entry.guide),
+            float("nan"),
+            0.0,
+            configurations=(
+                np.asarray(entry.guide_configurations) if entry.guide_configurations else None
+            ),
+        )
+        return Stage(
+            option,
+            PseudoReward(option, guide, **self.reward_kwargs),
+            load_model(self.library.root / entry.policy_file),  # type: ignore[arg-type]
+            residual=self._residual,
+            observation=self._observation,
+            residual_scale=self.profile.residual_scale,
+        )
+
+    def stored_handover(self, previous: Stage, stage: Stage) -> Stage:
+        """``stage`` as it takes over from ``previous`` by what the library holds: its
+        fine-tuned copy where the pair's check made one, else itself (nothing is checked)."""
+        entry = self.library.get(stage.option.id)
+        record = None if entry is None else entry.handovers.get(previous.option.id)
+        if record is None or not record.get("policy_file"):
+            return stage
+        model = load_model(self.library.root / record["policy_file"])
+        return replace(stage, policy=model)  # type: ignore[arg-type]
 
     # -- guides: planned by the guide search, which the replanning rules ask too --------------
     def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
@@ -300,10 +313,8 @@ class OptionRefiner:
             )
             return None
         if record.get("policy_file"):
-            model = load_model(self.library.root / record["policy_file"])
             self._arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
-            return replace(stage, policy=model)  # type: ignore[arg-type]
-        return stage
+        return self.stored_handover(previous, stage)
 
     def _check_handover(
         self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult

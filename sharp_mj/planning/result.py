@@ -60,13 +60,26 @@ class SolveResult:
 
 
 @dataclass(frozen=True)
+class Recovered:
+    """One recovery of an execution: after which step, why (``"drift"``, ``"no_progress"``),
+    from which abstract state, and the new plan (empty: none was found)."""
+
+    step: int
+    reason: str
+    state: int
+    option_ids: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class ExecutionResult:
-    """Outcome of one execution of a policy on the real task."""
+    """Outcome of one execution of a policy on the real task (``recoveries``: where a composed
+    policy planned again, :mod:`sharp_mj.planning.composed_policy`)."""
 
     status: str
     steps: int
     option_sequence: tuple[str, ...]
     final_distance: float
+    recoveries: tuple[Recovered, ...] = ()
 
     @property
     def success(self) -> bool:

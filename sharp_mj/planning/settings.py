@@ -61,6 +61,9 @@ class SolveSettings:
         backend: Where ``workers`` learn: ``"local"`` processes or ``"ray"`` (the ``ray``
             extra; a local Ray with ``workers`` CPUs, or the cluster at ``ray_address``).
         ray_address: Address of a running Ray cluster, with ``backend="ray"``.
+        recoveries: How often one execution of the composed policy may plan again from where
+            the robot is, after a drift or an option without progress, over the library's
+            options (:mod:`sharp_mj.planning.recovery`). 0: never, the paper's composed policy.
     """
 
     options: str = "centroid"
@@ -84,6 +87,7 @@ class SolveSettings:
     prior: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
+    recoveries: int = 3
 
     def __post_init__(self) -> None:
         """Refuse settings out of range (:class:`~sharp_mj.core.exceptions.ArgumentError`, naming the
@@ -104,6 +108,7 @@ class SolveSettings:
         check_count("seed", self.seed, low=0)
         check_count("workers", self.workers, low=1)
         check_count("evaluation_workers", self.evaluation_workers, low=0)
+        check_count("recoveries", self.recoveries, low=0)
 
 
 __all__ = ["SolveSettings"]

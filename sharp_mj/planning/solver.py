@@ -50,6 +50,7 @@ from sharp_mj.planning.costs import (
     planning_cost,
 )
 from sharp_mj.planning.high_level_plan import plan_options
+from sharp_mj.planning.recovery import LibraryRecovery
 from sharp_mj.planning.refinement import OptionRefiner
 from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.result import SolveResult, record_executions
@@ -98,6 +99,8 @@ class Solver:
         if self.prior is not None:
             load_prior(self.prior)  # fail now, with the file's name, not after the abstraction
         self.clock = Clock(settings.budget_s)
+        self.options: list[Option] = []  # the abstraction's options, once solve() made them
+        self.policy: ComposedPolicy | None = None  # the composed policy of the last solve()
 
     # -- the algorithm -----------------------------------------------------------------------
     def solve(self) -> SolveResult:
@@ -125,7 +128,7 @@ class Solver:
                 )
             )
         t = time.monotonic()
-        options = synthesize_options(abstraction, self.settings.options, self.radius)
+        options = self.options = synthesize_options(abstraction, self.settings.options, self.radius)
         self.clock.timed("options", t)
         self.library = OptionLibrary(
             self.library_folder(abstraction), self.library_setting(abstraction)
@@ -181,17 +184,34 @@ class Solver:
         if policy is None:
             result.stage_times_s = dict(clock.times)
             return result
+        self.policy = policy
         result.time_to_policy_s = time.monotonic() - clock.start
         result.status = "solved"
         result.stage_times_s = dict(clock.times)
+        recovery = self.recovery(options) if self.settings.recoveries > 0 else None
         record_executions(
             result,
             self.env,
-            lambda env: execute(policy, env),
+            lambda env: execute(policy, env, recovery=recovery),
             executions=self.settings.executions,
             recorder=self.recorder,
         )
         return result
+
+    def recovery(self, options: list[Option]) -> LibraryRecovery:
+        """What the executions plan again with (``settings.recoveries`` times at most each)."""
+        return LibraryRecovery(
+            options=options,
+            legs=self._task_legs(),
+            goal=np.asarray(self.env.task.goal.configuration, dtype=float),
+            refiner=self.refiner,
+            kind=self.kind,
+            limit=self.settings.recoveries,
+            min_success=self.settings.min_success,
+            failure_cost=self.settings.failure_cost,
+            seed=self.settings.seed,
+            recorder=self.recorder,
+        )
 
     @property
     def radius(self) -> float:
