@@ -18,6 +18,7 @@ kind ``"initial"`` and ``"final"``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -158,10 +159,18 @@ def synthesize_options(
     raise UnknownNameError("option kind", kind, ENDPOINT_KINDS)
 
 
-def initial_option(start_position: ArrayLike, start_state: int, first: Region, t: float) -> Option:
-    """``pi_0``: from the start configuration to the first option's initiation set."""
+def initial_option(
+    start_position: ArrayLike,
+    start_state: int,
+    first: Region,
+    t: float,
+    *,
+    room: Sequence[int] = (),
+) -> Option:
+    """``pi_0``: from the start configuration to the first option's initiation set, visiting
+    the states of both and those of ``room`` (where a car may turn to its first heading)."""
     start = tuple(float(v) for v in np.asarray(start_position, dtype=float))
-    allowed = tuple(sorted({start_state, *first.states}))
+    allowed = tuple(sorted({start_state, *first.states, *room}))
     return Option(
         id="start",
         kind="initial",

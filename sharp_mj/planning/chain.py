@@ -34,12 +34,17 @@ class TaskLegs:
         radius: The threshold distance ``t`` of the options' sets.
         goal_tolerance: The task's goal region [m].
         interface: Interface options (else centroid options).
+        turning_room: The first leg may also visit the neighbours of the state it starts in. A
+            car (``turning_radius`` > 0) cannot turn in place: where the task, or a drift
+            before a recovery, leaves it by a border facing away from the leg's target, its
+            turn crosses that border, which would otherwise end the leg as a drift.
     """
 
     abstraction: AnyAbstraction
     radius: float
     goal_tolerance: float
     interface: bool = False
+    turning_room: bool = False
 
 
 def task_chain(
@@ -65,11 +70,14 @@ def task_chain(
         first = last = centroid_region(abstraction, s_g, t)
     start = f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
     goal = f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
-    pi_0 = renamed(initial_option(start_p, s_i, first, t), f"{start}>{region_key(first)}")
+    room = abstraction.neighbours_of(s_i) if legs.turning_room else ()
+    pi_0 = initial_option(start_p, s_i, first, t, room=room)
+    pi_0 = renamed(pi_0, f"{start}>{region_key(first)}")
     chain = [pi_0, *plan.options]
     if s_i == s_g and not plan.options:
         goal_region = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
-        chain[0] = renamed(initial_option(start_p, s_i, goal_region, t), f"{start}>{goal}")
+        pi_0 = initial_option(start_p, s_i, goal_region, t, room=room)
+        chain[0] = renamed(pi_0, f"{start}>{goal}")
         return chain
     pi_n1 = final_option(last, goal_p, s_g, legs.goal_tolerance)
     chain.append(renamed(pi_n1, f"{region_key(last)}>{goal}"))

@@ -297,6 +297,7 @@ class Solver:
             radius=self.radius,
             goal_tolerance=self.env.task.goal.tolerance,
             interface=self.settings.options == "interface",
+            turning_room=self.robot.turning_radius > 0,
         )
 
     # -- library ---------------------------------------------------------------------------------
