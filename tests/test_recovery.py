@@ -161,3 +161,32 @@ def test_every_recovery_shows_in_the_recordings_and_replay_info(solved, tmp_path
         if chunk.entity_path == "/log/episodes/e0000" and "step" in chunk.timeline_names
     )
     assert rows == 2 + len(episode.switches) + 1
+
+
+@pytest.mark.parametrize("room", [False, True])
+def test_a_cars_first_leg_may_turn_in_the_neighbours_of_its_start_state(room: bool) -> None:
+    """A start in the middle room, a goal in the right one: the first leg may visit the left
+    room only with ``turning_room`` (a car's turn to its first heading)."""
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+    from sharp_mj.planning.high_level_plan import plan_options
+
+    abstraction = three_room_abstraction()
+    start, goal = np.array([6.0, 2.0]), np.array([10.0, 2.0])
+    left, middle = abstraction.alpha(np.array([2.0, 2.0])), abstraction.alpha(start)
+    right = abstraction.alpha(goal)
+    assert len({left, middle, right}) == 3
+    plan = plan_options(
+        centroid_options(abstraction, 0.5),
+        start_state=middle,
+        goal_state=right,
+        start_position=start,
+        goal_position=goal,
+        costs={},
+        step_length=0.1,
+    )
+    assert plan is not None
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.3, turning_room=room)
+    first = task_chain(legs, plan, start, middle, goal, right)[0]
+    assert (left in first.allowed) is room
+    assert middle in first.allowed
