@@ -39,9 +39,9 @@ from sharp_mj.replay.reader import EpisodeRecord
 from sharp_mj.replay.rerun_logger import RerunLogger
 
 MAX_OPEN_EPISODES = 16
+"""Episodes left open (reset before they ended) beyond this many are sent as cut off."""
 # An episode's start and, as they come, its steps, option switches and recoveries.
 _OpenEpisode = tuple[EpisodeStarted, list[StepTaken], list[OptionSwitched], list[RecoveryPlanned]]
-"""Episodes left open (reset before they ended) beyond this many are sent as cut off."""
 
 
 def open_stream(

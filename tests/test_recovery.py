@@ -73,7 +73,7 @@ def _middle_start(solved: dict[str, Any], first: Constant) -> tuple[ComposedPoli
 
 def _recovery(solved: dict[str, Any], limit: int = 3) -> LibraryRecovery:
     solver: Solver = solved["solver"]
-    recovery = solver.recovery(solved["options"])
+    recovery = solver.recovery()
     recovery.limit = limit
     return recovery
 

@@ -97,7 +97,7 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
     }
     policy = solver.policy
     if policy is not None:
-        recovery = solver.recovery(solver.options)
+        recovery = solver.recovery()
         recovery.limit = args.recoveries
         for name, how in (("without", None), ("with", recovery)):
             outcome = SolveResult(status="solved")

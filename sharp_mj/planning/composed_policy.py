@@ -166,7 +166,8 @@ def execute(
     env.set_option(policy.active.option.id)
     visited = [policy.active.option.id]
     recoveries: list[Recovered] = []
-    entered = 0  # the step at which the active option took over
+    # the step at which the active option has run for its step limit (computed at take-over)
+    stalled = policy.active.step_limit if recovery is not None else -1
     while not ts.last():
         ts = env.step(policy.action(q))
         if ts.last():
@@ -175,10 +176,11 @@ def execute(
         if policy.update(q):
             env.set_option(policy.active.option.id)
             visited.append(policy.active.option.id)
-            entered = env.steps
+            if recovery is not None:
+                stalled = env.steps + policy.active.step_limit
         if policy.drifted(q):
             reason = "drift"
-        elif recovery is not None and env.steps - entered == policy.active.step_limit:
+        elif env.steps == stalled:
             reason = "no_progress"
         else:
             continue
@@ -193,7 +195,7 @@ def execute(
                 policy.update(q)
                 env.set_option(policy.active.option.id)
                 visited.append(policy.active.option.id)
-                entered = env.steps
+                stalled = env.steps + policy.active.step_limit
                 continue
         if reason == "drift":
             env.abort(Status.DRIFT)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from sharp_mj.core.events import NULL_RECORDER, GuideComputed, Recorder
 from sharp_mj.core.seeding import derive_seed
-from sharp_mj.learning.library import OptionLibrary
+from sharp_mj.learning.library import LibraryEntry, OptionLibrary
 from sharp_mj.learning.policy_action import ConstantPolicy
 from sharp_mj.options.endpoints import AnyAbstraction, Option
 from sharp_mj.options.kinds import RobotKind
@@ -83,11 +83,7 @@ class LibraryRecovery:
         state, position = self.abstraction.alpha(q), self.abstraction.position(q)
         if state < 0:
             return ()
-        usable = {
-            key: entry
-            for key, entry in self.library.items()
-            if entry.status == "learned" and entry.success_rate >= self.min_success
-        }
+        usable = {key: entry for key, entry in self.library.items() if self._usable(entry)}
         plan = plan_options(
             [o for o in self.options if o.id in usable],
             start_state=state,
@@ -113,6 +109,10 @@ class LibraryRecovery:
             stages.append(stage)
         return tuple(stages)
 
+    def _usable(self, entry: LibraryEntry) -> bool:
+        """Learned, at ``min_success`` or above."""
+        return entry.status == "learned" and entry.success_rate >= self.min_success
+
     def _stage(self, option: Option, start: NDArray[np.float64] | None) -> Stage | None:
         """The library's stage of ``option`` where it holds one, else the guide follower on a
         guide planned now (a task leg only; ``None`` without a guide)."""
@@ -120,11 +120,7 @@ class LibraryRecovery:
             return self._stages[option.id]
         entry = self.library.get(option.id)
         stage: Stage | None = None
-        if (
-            entry is not None
-            and entry.status == "learned"
-            and entry.success_rate >= self.min_success
-        ):
+        if entry is not None and self._usable(entry):
             stage = self.refiner.stored_stage(option, entry)
         elif option.kind in ("initial", "final"):
             planner = self.refiner.guides

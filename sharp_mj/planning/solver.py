@@ -188,7 +188,7 @@ class Solver:
         result.time_to_policy_s = time.monotonic() - clock.start
         result.status = "solved"
         result.stage_times_s = dict(clock.times)
-        recovery = self.recovery(options) if self.settings.recoveries > 0 else None
+        recovery = self.recovery() if self.settings.recoveries > 0 else None
         record_executions(
             result,
             self.env,
@@ -198,10 +198,11 @@ class Solver:
         )
         return result
 
-    def recovery(self, options: list[Option]) -> LibraryRecovery:
-        """What the executions plan again with (``settings.recoveries`` times at most each)."""
+    def recovery(self) -> LibraryRecovery:
+        """What the executions plan again with (``settings.recoveries`` times at most each),
+        over the options of the last :meth:`solve`."""
         return LibraryRecovery(
-            options=options,
+            options=self.options,
             legs=self._task_legs(),
             goal=np.asarray(self.env.task.goal.configuration, dtype=float),
             refiner=self.refiner,
