@@ -280,10 +280,16 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     from sharp_mj.planning.result import SolveResult
 
     abstraction = three_room_abstraction()
-    weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85)
-    sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0)
-    assert planning_cost(weak, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.85))
-    assert planning_cost(sure, 1000.0) == planning_cost(weak, 0.0) == 50.0
+    # 17 of 20 episodes: the posterior mean 18 / 22; 20 of 20: 21 / 22, cheaper with 100 of 100.
+    weak = LibraryEntry("c0-1", "learned", cost=50.0, success_rate=0.85, episodes=20)
+    sure = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=1.0, episodes=20)
+    surer = replace(sure, episodes=100)
+    assert planning_cost(weak, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(18 / 22))
+    assert planning_cost(sure, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(21 / 22))
+    assert 50.0 < planning_cost(surer, 1000.0) < planning_cost(sure, 1000.0)
+    assert planning_cost(weak, 0.0) == 50.0
+    # An entry that does not record its episodes (an older library) is read as 20.
+    assert planning_cost(replace(sure, episodes=0), 1000.0) == planning_cost(sure, 1000.0)
 
     option = centroid_options(abstraction, 0.5)[0]
     library = {option.id: weak}  # as if just learned at 85 %
@@ -294,14 +300,35 @@ def test_unreliable_options_cost_more_and_call_for_one_new_plan(tmp_path: Path) 
     assert rules.replan_after(option, result)
     assert not rules.replan_after(option, result)  # once per option
     # A handover measured lower makes the option less reliable, one measured higher does not.
-    handed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.95,
-                          handovers={"a": {"success_rate": 1.0}, "b": {"success_rate": 0.8}})  # fmt: skip
-    assert planning_cost(handed, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(0.8))
+    handed = LibraryEntry("c1-2", "learned", cost=50.0, success_rate=0.95, episodes=20,
+                          handovers={"a": {"success_rate": 1.0, "episodes": 20},
+                                     "b": {"success_rate": 0.8, "episodes": 20}})  # fmt: skip
+    assert planning_cost(handed, 1000.0) == pytest.approx(50.0 - 1000.0 * math.log(17 / 22))
     library[option.id] = handed
     assert Replanning(library, settings).replan_after(option, result)
     library[option.id] = weak
     paper = Replanning(library, replace(settings, failure_cost=0.0))
     assert not paper.replan_after(option, SolveResult("running", options_learned=[option.id]))
+
+
+def test_a_derived_leg_target_follows_the_plan_length(tmp_path: Path) -> None:
+    """With ``plan_success``, an option that passes the fixed 90 % calls for a new plan in a
+    plan long enough that its estimate falls short of the leg target, and not in a short one."""
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.result import SolveResult
+
+    option = centroid_options(three_room_abstraction(), 0.5)[0]
+    good = LibraryEntry(option.id, "learned", cost=50.0, success_rate=0.95, episodes=100)
+    learned = SolveResult("running", options_learned=[option.id])
+    fixed = SolveSettings(library_dir=tmp_path / "lib")
+    derived = replace(fixed, plan_success=0.9)
+    assert not Replanning({option.id: good}, fixed).replan_after(option, learned, legs=20)
+    # 96 of 102 is 0.941: above 0.9 ** (1 / 1), below 0.9 ** (1 / 20) = 0.995.
+    assert not Replanning({option.id: good}, derived).replan_after(option, learned, legs=1)
+    assert Replanning({option.id: good}, derived).replan_after(option, learned, legs=20)
+    assert Replanning({option.id: good}, derived).derived_target(20) == pytest.approx(0.9**0.05)
+    assert Replanning({option.id: good}, fixed).derived_target(20) is None
 
 
 def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_path: Path) -> None:
@@ -322,14 +349,14 @@ def test_an_unreliable_new_option_replans_before_its_handover_is_checked(tmp_pat
     this = Stage(option, None, None)  # type: ignore[arg-type]
     checked: list[str] = []
 
-    def handover(before: Stage, stage: Stage, *_: object) -> Stage:
+    def handover(before: Stage, stage: Stage, *_: object, **__: object) -> Stage:
         checked.append(f"{before.option.id} -> {stage.option.id}")
         return stage
 
     learn_deferred: list[bool] = []
 
-    def stage(*_: object, **kwargs: bool) -> Stage:
-        learn_deferred.append(kwargs["learn_deferred"])
+    def stage(*_: object, **kwargs: object) -> Stage:
+        learn_deferred.append(bool(kwargs["learn_deferred"]))
         return this
 
     refiner = SimpleNamespace(stage=stage, handover=handover)
@@ -401,13 +428,17 @@ def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -
     assert len(options) >= 4
     step = float(env.physics.robot.step_bound[0])
     learned = {
-        o.id: LibraryEntry(o.id, "learned", cost=2.0 * o.euclidean_cost / step, success_rate=p)
-        for o, p in zip(options, (1.0, 0.9, 0.81, 0.3), strict=False)
+        o.id: LibraryEntry(
+            o.id, "learned", cost=2.0 * o.euclidean_cost / step, success_rate=p, episodes=20
+        )
+        for o, p in zip(options, (1.0, 0.9, 0.8, 0.3), strict=False)
     }
     rules = Replanning({}, SolveSettings(library_dir=tmp_path / "lib"))
     scale, offset = rules.estimates(options, learned, step)
     assert scale == pytest.approx(2.0)
-    assert offset == pytest.approx(-1000.0 * (math.log(0.9) + math.log(0.81)) / 3)
+    # Posterior means (k + 1) / (n + 2) of 20, 18 and 16 successes in 20 episodes.
+    means = (21 / 22, 19 / 22, 17 / 22)
+    assert offset == pytest.approx(-1000.0 * sum(math.log(m) for m in means) / 3)
     few = dict(list(learned.items())[:2])
     assert rules.estimates(options, few, step) == (1.0, 0.0)
     paper = Replanning({}, SolveSettings(library_dir=tmp_path / "lib", calibrate_estimates=False))

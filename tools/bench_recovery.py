@@ -3,6 +3,8 @@ without recovery on the same episodes, beside RRT-replan with the same follower.
 
     python tools/bench_recovery.py run --robot limo --env s1 --tasks 0-4 [--budget 600]
     python tools/bench_recovery.py run --robot husky --env l1 --tasks 0-4 --budget 1800
+    python tools/bench_recovery.py run --robot limo --env s1 --plan-success 0.9 \
+        --library runs/recovery-library-derived
     python tools/bench_recovery.py report
 
 ``run`` solves each task once with SHARP (the default profile, one option library per robot and
@@ -10,7 +12,9 @@ map, so later tasks reuse the options of earlier ones), then executes the compos
 task's episodes 0..19 twice, without recovery (the paper's composed policy) and with it (at most
 ``--recoveries`` per execution), and runs RRT-replan on the same task with the same budget. Every
 task is one line of ``results.jsonl`` (with the commit), so a killed run resumes where it
-stopped. ``report`` writes ``README.md`` with the table from those lines, in ``--dir`` (default
+stopped. ``--plan-success`` solves with leg targets derived from the plan's length instead of
+the fixed 90 % (its own line, beside the fixed one; give it its own ``--library``). ``report``
+writes ``README.md`` with the table from those lines, in ``--dir`` (default
 ``docs/results/recovery``).
 """
 
@@ -73,13 +77,15 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
         seed=args.seed,
         library_dir=Path(args.library),
         recoveries=0,
+        plan_success=args.plan_success,
     )
     env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
     solver = Solver(env, settings, progress=lambda m: print(f"  {m}", flush=True))
     solved = solver.solve()
     line: dict[str, Any] = {
-        "key": f"{args.robot}/{args.env}/{task}/noise={args.noise}",
+        "key": _key(args, task),
         "commit": commit,
+        "plan_success": args.plan_success,
         "robot": args.robot,
         "env": args.env,
         "task": task,
@@ -130,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     done = {r["key"] for r in read_results(out, repair=True)}
     commit = git_describe()  # the code this process runs, whatever is committed while it does
     for task in _tasks(args.tasks):
-        key = f"{args.robot}/{args.env}/{task}/noise={args.noise}"
+        key = _key(args, task)
         if key in done:
             print(f"{key}: in {out}, skipped")
             continue
@@ -143,8 +149,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _key(args: argparse.Namespace, task: int) -> str:
+    key = f"{args.robot}/{args.env}/{task}/noise={args.noise}"
+    return key if args.plan_success is None else f"{key}/plan_success={args.plan_success}"
+
+
 def _rate(part: dict[str, Any] | None) -> str:
     return "-" if part is None else f"{part['success_rate']:.0%}"
+
+
+def _target(line: dict[str, Any]) -> str:
+    success = line.get("plan_success")
+    return "90 %" if success is None else f"derived, P = {success:g}"
 
 
 def _row(line: dict[str, Any]) -> str:
@@ -158,7 +174,7 @@ def _row(line: dict[str, Any]) -> str:
     rrt = line["rrt_replan"]
     return (
         f"| {line['robot']} | {line['env']} | {line['task']} | {line['noise']:g} | "
-        f"{sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
+        f"{_target(line)} | {sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
         f"{_rate(with_)} | {recov} | {flips} | {_rate(rrt)} | {rrt['time_to_policy_s']:.1f} |"
     )
 
@@ -178,13 +194,15 @@ def report(args: argparse.Namespace) -> int:
         "(the same episodes: the same start perturbations and noise), and RRT-replan with the "
         "same follower and budget. *Recoveries*: in all (executions with one). *Flips*: "
         "executions that succeed without recovery and fail with it / fail without and "
-        "succeed with it.",
+        "succeed with it. *Leg target*: 90 % for every option (the fixed rule) or derived "
+        "from the plan's length for a composed success P (`--plan-success P`, docs/planning.md).",
         "",
-        "| robot | map | task | noise | SHARP | options | time to policy [s] | without "
+        "| robot | map | task | noise | leg target | SHARP | options | time to policy [s] | without "
         "recovery | with recovery | recoveries | flips | RRT-replan | RRT time [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [_row(r) for r in sorted(runs, key=lambda r: (r["robot"], r["env"], r["task"]))]
+    order = sorted(runs, key=lambda r: (r["robot"], r["env"], r["task"], _target(r)))
+    lines += [_row(r) for r in order]
     (folder / "README.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {folder / 'README.md'}")
     return 0
@@ -201,6 +219,12 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--noise", type=float, default=None, help="noise delta (default: the robot's)")
     r.add_argument("--recoveries", type=int, default=3, help="per execution")
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument(
+        "--plan-success",
+        type=float,
+        default=None,
+        help="derive each leg's target from this composed success (default: 90 %% per option)",
+    )
     r.add_argument("--library", default="runs/recovery-library")
     r.set_defaults(func=run)
     p = sub.add_parser("report", help="write README.md from results.jsonl")

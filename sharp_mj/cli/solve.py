@@ -108,6 +108,14 @@ def register(subparsers: Any) -> None:
         "composed policy)",
     )
     p.add_argument(
+        "--plan-success",
+        type=float,
+        default=None,
+        metavar="P",
+        help="hold each leg of a plan of L legs to P ** (1/L) instead of 90 %% (its learning, "
+        "handover checks and evaluations; docs/planning.md), P in (0, 1)",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=1,
@@ -193,6 +201,8 @@ def run(args: argparse.Namespace) -> int:
         raise TaskError(f"--workers must be at least 1, got {args.workers}")
     if args.recoveries < 0:
         raise TaskError(f"--recoveries must not be negative, got {args.recoveries}")
+    if args.plan_success is not None and not 0.0 < args.plan_success < 1.0:
+        raise TaskError(f"--plan-success must lie in (0, 1), got {args.plan_success}")
     eval_workers = evaluation_workers(args.eval_workers)
     settings = SolveSettings(
         options=args.options,
@@ -210,6 +220,7 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         ray_address=args.address,
         recoveries=args.recoveries,
+        plan_success=args.plan_success,
         failure_cost=args.failure_cost,
         seed=args.seed,
         library_dir=args.library,

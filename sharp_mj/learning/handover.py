@@ -55,6 +55,7 @@ class HandoverCheck:
         steps: SAC steps of the fine-tuning.
         stopped: How the fine-tuning stopped (``""`` when none ran).
         time_s: Wall time of the check, fine-tuning included [s].
+        episodes: Evaluation episodes behind ``success_rate`` (0 without arrivals).
     """
 
     predecessor: str
@@ -67,6 +68,7 @@ class HandoverCheck:
     steps: int
     stopped: str
     time_s: float
+    episodes: int = 0
 
     @property
     def success_rate(self) -> float:
@@ -85,6 +87,7 @@ class HandoverCheck:
             "fine_tuning_steps": self.steps,
             "stopped": self.stopped,
             "time_s": self.time_s,
+            "episodes": self.episodes,
         }
 
 
@@ -163,4 +166,5 @@ def check_handover(
         learned.steps,
         "" if passed else learned.stopped,
         learned.wall_time_s,
+        learned.evaluation.episodes,
     )

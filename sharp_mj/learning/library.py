@@ -28,6 +28,9 @@ from sharp_mj.core.files import atomic_write_text, file_sha256, keep_aside
 FORMAT = "sharp-mj-option-library"
 VERSION = 1
 EntryStatus = Literal["learned", "infeasible"]
+# The evaluation episodes of an entry or handover record that does not say (the episodes of
+# every profile's evaluation before they were recorded).
+RECORDED_EPISODES_DEFAULT = 20
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,8 @@ class LibraryEntry:
             space (else empty).
         cost: Option cost for A* (mean steps of successful evaluation episodes).
         success_rate: Evaluation success rate.
+        episodes: Evaluation episodes behind ``success_rate`` (0: not recorded, a library
+            written before they were; read as :data:`RECORDED_EPISODES_DEFAULT`).
         training_steps: SAC steps spent.
         training_time_s: Wall time spent learning [s].
         policy_file: Policy path relative to the library folder.
@@ -66,6 +71,7 @@ class LibraryEntry:
     guide_configurations: list[list[float]] = field(default_factory=list)
     cost: float = float("nan")
     success_rate: float = 0.0
+    episodes: int = 0
     training_steps: int = 0
     training_time_s: float = 0.0
     policy_file: str = ""

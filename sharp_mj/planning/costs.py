@@ -3,11 +3,15 @@
 The paper's A* costs a learned option its mean steps and an unlearned one the Euclidean distance
 between its set centres in steps. Two things are added here:
 
-- **A failure cost.** A learned option costs ``failure_cost * -ln(reliability)`` steps more
-  (:func:`planning_cost`), its reliability being the lowest of its own evaluation and those from
-  its predecessors' arrivals (:func:`reliability`), so that a route through reliable options wins
-  over a slightly shorter one through an unreliable option. One learned below
-  :data:`RELIABLE_SUCCESS` calls for a new plan (the solver's ``_replan_after``).
+- **A failure cost.** A learned option costs ``failure_cost * -ln(p)`` steps more
+  (:func:`planning_cost`), ``p`` being the posterior mean success of the weakest of its own
+  evaluation and those from its predecessors' arrivals (:func:`estimate`), so that a route
+  through reliable options wins over a slightly shorter one through an unreliable option, and
+  a plan's failure costs add up to ``failure_cost * -ln`` of its expected success. The mean
+  carries the evaluation's uncertainty: 20 of 20 episodes cost 46 steps at a failure cost of
+  1000, 100 of 100 cost 10 (:mod:`sharp_mj.planning.reliability`). One learned below its
+  target (:data:`RELIABLE_SUCCESS`, or the plan's derived leg target) calls for a new plan
+  (``Replanning.replan_after``).
 - **Estimates on the learned options' scale.** An unlearned option costs its estimate times the
   median ratio of mean steps to estimate of the map's learned options, plus their mean failure
   cost (:func:`unlearned_estimate`): learned costs are about twice the estimate for the Husky,
@@ -24,12 +28,12 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from sharp_mj.learning.library import LibraryEntry
+from sharp_mj.learning.library import RECORDED_EPISODES_DEFAULT, LibraryEntry
 from sharp_mj.options.endpoints import Option
 from sharp_mj.planning.high_level_plan import MIN_LEARNED_FOR_SCALE, HighLevelPlan, estimate_scale
+from sharp_mj.planning.reliability import SuccessEstimate
 
 RELIABLE_SUCCESS = 0.9  # an option learned below this triggers a new plan (failure_cost > 0)
-MIN_SUCCESS_FOR_COST = 0.01  # success rates are clipped to this before the logarithm
 
 
 def reliability(entry: LibraryEntry) -> float:
@@ -40,9 +44,27 @@ def reliability(entry: LibraryEntry) -> float:
     return min([entry.success_rate, *handed])
 
 
+def estimate(entry: LibraryEntry) -> SuccessEstimate:
+    """What an option's evaluations show of its success: the estimate with the lowest mean of
+    its own evaluation and its evaluations from the states predecessors hand over."""
+    estimates = [SuccessEstimate.of_rate(entry.success_rate, _episodes(entry.episodes))]
+    estimates += [
+        SuccessEstimate.of_rate(
+            float(h.get("success_rate", 1.0)), _episodes(int(h.get("episodes", 0)))
+        )
+        for h in entry.handovers.values()
+        if h.get("arrivals", 1)  # a check without arrivals measured nothing
+    ]
+    return min(estimates, key=lambda e: e.mean)
+
+
+def _episodes(recorded: int) -> int:
+    return recorded if recorded > 0 else RECORDED_EPISODES_DEFAULT
+
+
 def failure_penalty(entry: LibraryEntry, failure_cost: float) -> float:
-    """The failure cost of a learned option's reliability: ``failure_cost * -ln(success)``."""
-    return -failure_cost * math.log(max(reliability(entry), MIN_SUCCESS_FOR_COST))
+    """The failure cost of a learned option: ``failure_cost * -ln`` of its estimate's mean."""
+    return -failure_cost * math.log(estimate(entry).mean)
 
 
 def planning_cost(entry: LibraryEntry, failure_cost: float) -> float:

@@ -45,7 +45,9 @@ from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import Stage
+from sharp_mj.planning.costs import estimate as estimate_of
 from sharp_mj.planning.guide_search import GuideSearch, endpoints
+from sharp_mj.planning.reliability import episodes_to_show
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.tasks.environment import SharpEnvironment
 
@@ -123,11 +125,13 @@ class OptionRefiner:
         result: SolveResult,
         *,
         learn_deferred: bool = True,
+        target: float | None = None,
     ) -> Stage | None:
         """The option's stage: from the library, or guided and learned now (``None``: no
         guide, or no policy that succeeds at least ``min_success``). An option whose SAC was
         deferred (``LibraryEntry.deferred``) is learned from its stored policy when
-        ``learn_deferred``, else used as it is."""
+        ``learn_deferred``, else used as it is. ``target``: the success its learning stops at,
+        where above the profile's criterion (a plan's leg target)."""
         entry = self.library.get(option.id)
         if entry is not None and (
             entry.status == "infeasible" or entry.success_rate < self.settings.min_success
@@ -153,7 +157,12 @@ class OptionRefiner:
             planned = found
             reward = PseudoReward(option, planned, **self.reward_kwargs)
         learned = self._learn(
-            option, reward, start_q, initial_model=initial_model, start_evaluation=start_evaluation
+            option,
+            reward,
+            start_q,
+            initial_model=initial_model,
+            start_evaluation=start_evaluation,
+            prof=self._held_to(target),
         )
         path = save_model(learned.model, self.library.policy_path(option.id))
         how = origin(learned, from_prior=self.prior is not None, prof=self.profile)
@@ -262,6 +271,7 @@ class OptionRefiner:
                 ),
                 cost=float(cost),
                 success_rate=ev.success_rate,
+                episodes=ev.episodes,
                 training_steps=steps,
                 training_time_s=wall_time_s,
                 policy_file=str(path.relative_to(self.library.root)),
@@ -298,14 +308,22 @@ class OptionRefiner:
 
     # -- handover from the previous option ----------------------------------------------------
     def handover(
-        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+        self,
+        previous: Stage,
+        stage: Stage,
+        start_q: np.ndarray,
+        result: SolveResult,
+        *,
+        target: float | None = None,
     ) -> Stage | None:
         """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
-        needed), or ``None`` when it cannot take over reliably."""
+        needed), or ``None`` when it cannot take over reliably; ``target`` as in :meth:`stage`."""
         before, after = previous.option.id, stage.option.id
         record = self.library[after].handovers.get(before)
         if record is None:
-            record = self._check_handover(previous, stage, start_q, result)
+            record = self._check_handover(
+                previous, stage, start_q, result, prof=self._held_to(target)
+            )
         if record["success_rate"] < self.settings.min_success:
             self.progress(
                 f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
@@ -316,8 +334,64 @@ class OptionRefiner:
             self._arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
         return self.stored_handover(previous, stage)
 
+    def _held_to(self, target: float | None) -> LearningProfile:
+        """The profile, its success criterion raised to ``target`` where that is higher."""
+        prof = self.profile
+        if target is None or prof.stop_on != "success" or target <= prof.threshold:
+            return prof
+        return replace(prof, threshold=target)
+
+    def evaluate_further(self, stage: Stage, start_q: np.ndarray | None, target: float) -> None:
+        """Evaluate the library's policy of ``stage`` on more (fresh) episodes where its
+        evaluation falls short of showing ``target`` only for want of episodes: its success is
+        at or above ``target``, its estimate's mean below, and fewer than
+        ``settings.max_evaluation_episodes`` episodes were run (docs/planning.md)."""
+        option = stage.option
+        entry = self.library[option.id]
+        have = estimate_of(entry)
+        wanted = min(episodes_to_show(target), self.settings.max_evaluation_episodes)
+        if entry.deferred or entry.success_rate < target or have.mean >= target:
+            return
+        if have.episodes >= wanted:
+            return
+        self.clock.check()
+        t = time.monotonic()
+        env = make_option_environment(
+            self.env,
+            self.abstraction,
+            stage.reward,
+            seed=derive_seed(self.settings.seed, f"evaluate:{option.id}:{have.episodes}"),
+            start_configuration=start_q,
+            residual=self._residual,
+            observation=self._observation,
+            residual_scale=self.profile.residual_scale,
+        )
+        try:
+            more = self.evaluator(stage.policy, env, wanted - have.episodes)
+        finally:
+            self.clock.timed("evaluation", t)
+        reached = round(more.success_rate * more.episodes)
+        successes = have.successes + reached
+        episodes = have.episodes + more.episodes
+        cost = entry.cost
+        if reached and np.isfinite(more.mean_steps):
+            cost = (entry.cost * have.successes + more.mean_steps * reached) / successes
+        self.library.add(
+            replace(entry, success_rate=successes / episodes, episodes=episodes, cost=float(cost))
+        )
+        self.progress(
+            f"  {option.id}: {successes} of {episodes} evaluation episodes succeed "
+            f"(estimate {estimate_of(self.library[option.id]).mean:.1%}, target {target:.1%})"
+        )
+
     def _check_handover(
-        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+        self,
+        previous: Stage,
+        stage: Stage,
+        start_q: np.ndarray,
+        result: SolveResult,
+        *,
+        prof: LearningProfile,
     ) -> dict[str, Any]:
         self.clock.check()
         t = time.monotonic()
@@ -362,7 +436,7 @@ class OptionRefiner:
                 arrivals,
                 model=load_model(self.library.root / self.library[after].policy_file),
                 environment=environment,
-                prof=self.profile,
+                prof=prof,
                 seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
                 deadline=self.clock.deadline,
                 on_evaluation=report,
@@ -404,9 +478,11 @@ class OptionRefiner:
         *,
         initial_model: Any = None,
         start_evaluation: Evaluation | None = None,
+        prof: LearningProfile | None = None,
     ) -> LearningResult:
         """Learn the option: from its starting policies, or (a deferred option) from
-        ``initial_model`` (its evaluation ``start_evaluation`` where known), at once."""
+        ``initial_model`` (its evaluation ``start_evaluation`` where known), at once, with
+        ``prof`` (the solve's profile by default)."""
         t = time.monotonic()
 
         def report(steps: int, ev: Any) -> None:
@@ -422,7 +498,7 @@ class OptionRefiner:
                 self.env,
                 self.abstraction,
                 reward,
-                prof=self.profile,
+                prof=prof or self.profile,
                 seed=derive_seed(self.settings.seed, f"learn:{option.id}"),
                 start_configuration=start_q,
                 **(

@@ -2,8 +2,9 @@
 
 A solve plans with A* over the options not excluded, refines the plan option by option, and plans
 again when an option cannot be refined (no guide, or learned below ``min_success``: it is left
-out) or when one is learned below :data:`~sharp_mj.planning.costs.RELIABLE_SUCCESS` (a new plan
-with its measured cost, once per option). :class:`Replanning` holds what those rules have decided
+out) or when one is learned below its target (a new plan with its measured cost, once per
+option): :data:`~sharp_mj.planning.costs.RELIABLE_SUCCESS`, or with ``plan_success`` the plan's
+leg target (:func:`~sharp_mj.planning.reliability.leg_target`). :class:`Replanning` holds what those rules have decided
 so far in the solve: the options excluded, those that called for a new plan, and those of them a
 plan went around (which stay avoided while there is a way without them).
 """
@@ -20,11 +21,13 @@ from sharp_mj.options.endpoints import Option
 from sharp_mj.planning.composed_policy import Stage
 from sharp_mj.planning.costs import (
     RELIABLE_SUCCESS,
+    estimate,
     plan_avoiding,
     reliability,
     unlearned_estimate,
 )
 from sharp_mj.planning.high_level_plan import HighLevelPlan
+from sharp_mj.planning.reliability import leg_target
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.planning.settings import SolveSettings
 
@@ -43,11 +46,20 @@ class Refiner(Protocol):
         result: SolveResult,
         *,
         learn_deferred: bool = ...,
+        target: float | None = ...,
     ) -> Stage | None: ...
 
     def handover(
-        self, previous: Stage, stage: Stage, start_q: np.ndarray, result: SolveResult
+        self,
+        previous: Stage,
+        stage: Stage,
+        start_q: np.ndarray,
+        result: SolveResult,
+        *,
+        target: float | None = ...,
     ) -> Stage | None: ...
+
+    def evaluate_further(self, stage: Stage, start_q: np.ndarray | None, target: float) -> None: ...
 
     def search_again(self, options: list[Option], result: SolveResult) -> list[str]: ...
 
@@ -133,9 +145,11 @@ class Replanning:
         start_q: np.ndarray,
         result: SolveResult,
         refiner: Refiner,
+        *,
+        legs: int = 1,
     ) -> tuple[Stage | None, bool]:
-        """The stage of ``option`` after ``stages`` (``None``: it cannot be refined), and
-        whether its measured reliability calls for a new plan first.
+        """The stage of ``option`` after ``stages`` in a plan of ``legs`` legs (``None``: it
+        cannot be refined), and whether its measured reliability calls for a new plan first.
 
         An option learned below :data:`RELIABLE_SUCCESS` calls for the new plan before its
         handover is checked: fine-tuning the pair is wasted where the new plan goes around the
@@ -145,19 +159,27 @@ class Replanning:
         # A deferred option is learned once it has had its new plan, or when a plan made with
         # its measured success (an earlier solve's) keeps it.
         learn_deferred = option.id in self.replanned or option.id not in result.options_learned
+        derived = self.derived_target(legs)
+        own_start = start_q if option.kind == "initial" else None
         stage = refiner.stage(
-            option,
-            start_q if option.kind == "initial" else None,
-            result,
-            learn_deferred=learn_deferred,
+            option, own_start, result, learn_deferred=learn_deferred, target=derived
         )
         if stage is None:
             return None, False
-        if self.replan_after(option, result):
+        if derived is not None:
+            refiner.evaluate_further(stage, own_start, derived)
+        if self.replan_after(option, result, legs=legs):
             return stage, True
         if stages and self.settings.handover:
-            stage = refiner.handover(stages[-1], stage, start_q, result)
-        return stage, stage is not None and self.replan_after(option, result)
+            stage = refiner.handover(stages[-1], stage, start_q, result, target=derived)
+        return stage, stage is not None and self.replan_after(option, result, legs=legs)
+
+    def derived_target(self, legs: int) -> float | None:
+        """The success each leg of a plan of ``legs`` legs is held to with ``plan_success``
+        (``None`` without it)."""
+        if self.settings.plan_success is None:
+            return None
+        return leg_target(self.settings.plan_success, legs)
 
     def usable_after_learning(
         self, chain: list[Option], plan: HighLevelPlan, result: SolveResult
@@ -178,25 +200,31 @@ class Replanning:
                 if not self.leave_out(option, plan, result):
                     return False  # (result: no_plan)
                 usable = False
-            elif self.replan_after(option, result):
+            elif self.replan_after(option, result, legs=len(chain)):
                 usable = False
         return usable
 
-    def replan_after(self, option: Option, result: SolveResult) -> bool:
-        """Whether ``option``, just learned with a reliability below :data:`RELIABLE_SUCCESS`,
-        calls for a new plan with its measured cost (once per option; not for the task's own
-        first and last legs)."""
+    def replan_after(self, option: Option, result: SolveResult, *, legs: int = 1) -> bool:
+        """Whether ``option``, just learned below its target in a plan of ``legs`` legs
+        (:data:`RELIABLE_SUCCESS` by its lowest evaluation; with ``plan_success`` the leg
+        target by its estimate's mean), calls for a new plan with its measured cost (once per
+        option; not for the task's own first and last legs)."""
         if (
             self.settings.failure_cost <= 0
             or option.kind in ("initial", "final")
             or option.id in self.replanned
             or option.id not in result.options_learned
-            or reliability(self.library[option.id]) >= RELIABLE_SUCCESS
         ):
+            return False
+        entry = self.library[option.id]
+        derived = self.derived_target(legs)
+        shown = reliability(entry) if derived is None else estimate(entry).mean
+        target = RELIABLE_SUCCESS if derived is None else derived
+        if shown >= target:
             return False
         self.replanned.add(option.id)
         self.progress(
-            f"  {option.id}: {reliability(self.library[option.id]):.0%} reliable; "
+            f"  {option.id}: {shown:.1%} reliable (target {target:.1%}); "
             "planning again with its measured cost"
         )
         return True

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.core.validation import check_choice, check_count, check_number
 from sharp_mj.learning.profile import profile
 
@@ -64,6 +65,16 @@ class SolveSettings:
         recoveries: How often one execution of the composed policy may plan again from where
             the robot is, after a drift or an option without progress, over the library's
             options (:mod:`sharp_mj.planning.recovery`). 0: never, the paper's composed policy.
+        plan_success: The success wanted of the whole composed policy. Each leg of a plan of
+            ``L`` legs is then held to ``plan_success ** (1 / L)``
+            (:mod:`sharp_mj.planning.reliability`): learning and handover fine-tuning stop
+            only at that success, an option learned or reused below it (by its estimate's
+            mean) calls for a new plan, and a flawless evaluation is extended until it can
+            show it (up to ``max_evaluation_episodes``). ``None``: every option is held to
+            the profile's criterion and 90 % (:data:`~sharp_mj.planning.costs.RELIABLE_SUCCESS`),
+            whatever the plan's length.
+        max_evaluation_episodes: The most episodes an option's evaluation is extended to for
+            ``plan_success``.
     """
 
     options: str = "centroid"
@@ -88,6 +99,8 @@ class SolveSettings:
     backend: str = "local"
     ray_address: str | None = None
     recoveries: int = 3
+    plan_success: float | None = None
+    max_evaluation_episodes: int = 100
 
     def __post_init__(self) -> None:
         """Refuse settings out of range (:class:`~sharp_mj.core.exceptions.ArgumentError`, naming the
@@ -109,6 +122,10 @@ class SolveSettings:
         check_count("workers", self.workers, low=1)
         check_count("evaluation_workers", self.evaluation_workers, low=0)
         check_count("recoveries", self.recoveries, low=0)
+        check_number("plan_success", self.plan_success, low=0.0, high=1.0, open_low=True, none=True)
+        if self.plan_success == 1.0:
+            raise ArgumentError("plan_success must lie below 1 (no evaluation shows certainty)")
+        check_count("max_evaluation_episodes", self.max_evaluation_episodes, low=1)
 
 
 __all__ = ["SolveSettings"]

@@ -278,7 +278,9 @@ class Solver:
             stages: list[Stage] = []
             for k, option in enumerate(chain):
                 self.progress(f"option {k + 1} of {len(chain)}: {option.id}")
-                stage, replan = rules.take(option, stages, start_q, result, refiner)
+                stage, replan = rules.take(
+                    option, stages, start_q, result, refiner, legs=len(chain)
+                )
                 if replan:
                     break
                 if stage is None:
