@@ -69,3 +69,11 @@ def test_a_solve_with_a_plan_success_extends_flawless_evaluations(tmp_path: Path
     assert flawless, [(e.option_id, e.success_rate) for e in entries]
     assert all(e.episodes == 40 for e in flawless)
     assert "evaluation" in result.stage_times_s
+    # The same task again from the same library: nothing left to evaluate further.
+    second = Solver(env, settings, abstraction=three_room_abstraction())
+    again = second.solve()
+    assert again.status == "solved" and not again.options_learned
+    assert "evaluation" not in again.stage_times_s
+    assert [second.library[k].episodes for k in result.options_in_plan] == [
+        e.episodes for e in entries
+    ]

@@ -47,7 +47,7 @@ def reliability(entry: LibraryEntry) -> float:
 def estimate(entry: LibraryEntry) -> SuccessEstimate:
     """What an option's evaluations show of its success: the estimate with the lowest mean of
     its own evaluation and its evaluations from the states predecessors hand over."""
-    estimates = [SuccessEstimate.of_rate(entry.success_rate, _episodes(entry.episodes))]
+    estimates = [own_estimate(entry)]
     estimates += [
         SuccessEstimate.of_rate(
             float(h.get("success_rate", 1.0)), _episodes(int(h.get("episodes", 0)))
@@ -56,6 +56,11 @@ def estimate(entry: LibraryEntry) -> SuccessEstimate:
         if h.get("arrivals", 1)  # a check without arrivals measured nothing
     ]
     return min(estimates, key=lambda e: e.mean)
+
+
+def own_estimate(entry: LibraryEntry) -> SuccessEstimate:
+    """What an option's own evaluation (from its initiation set) shows of its success."""
+    return SuccessEstimate.of_rate(entry.success_rate, _episodes(entry.episodes))
 
 
 def _episodes(recorded: int) -> int:

@@ -45,7 +45,7 @@ from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import Stage
-from sharp_mj.planning.costs import estimate as estimate_of
+from sharp_mj.planning.costs import own_estimate
 from sharp_mj.planning.guide_search import GuideSearch, endpoints
 from sharp_mj.planning.reliability import episodes_to_show
 from sharp_mj.planning.result import SolveResult
@@ -348,7 +348,7 @@ class OptionRefiner:
         ``settings.max_evaluation_episodes`` episodes were run (docs/planning.md)."""
         option = stage.option
         entry = self.library[option.id]
-        have = estimate_of(entry)
+        have = own_estimate(entry)
         wanted = min(episodes_to_show(target), self.settings.max_evaluation_episodes)
         if entry.deferred or entry.success_rate < target or have.mean >= target:
             return
@@ -381,7 +381,7 @@ class OptionRefiner:
         )
         self.progress(
             f"  {option.id}: {successes} of {episodes} evaluation episodes succeed "
-            f"(estimate {estimate_of(self.library[option.id]).mean:.1%}, target {target:.1%})"
+            f"(estimate {own_estimate(self.library[option.id]).mean:.1%}, target {target:.1%})"
         )
 
     def _check_handover(
