@@ -56,6 +56,31 @@ def test_rrt_replan_replans_after_a_forced_deviation() -> None:
     assert result.time_to_policy_s > 0 and result.mean_steps > 0
 
 
+def test_the_papers_rrt_replan_hands_the_plan_to_the_controller_in_sequence() -> None:
+    """Without noise the sequence reaches the goal; the tracker targets the plan's
+    configurations in order, one per control step, whether the robot got there or not."""
+    from sharp_mj.baselines.methods import solve
+    from sharp_mj.baselines.rrt_replan import SequenceTracker
+
+    env = tasks.load("point", "s1", task_kwargs={"task_id": 0, "noise": 0.0, "seed": 3})
+    result = solve("rrt-replan-paper", env, SolveSettings(budget_s=60.0, executions=2))
+    assert result.method == "rrt-replan-paper" and result.status == "solved", result.reason
+    assert "rrt-replan-paper" in result.learning
+    assert result.success_rate == 1.0
+    robot = env.physics.robot
+    bound = float(robot.step_bound[0])
+    path = np.array([[0.0, 0.0], [bound, 0.0], [2 * bound, 0.0], [2 * bound, bound]])
+    tracker = SequenceTracker(robot, path)
+    assert np.allclose(tracker.action(np.array([0.0, 0.0])), [bound, 0.0])
+    # The robot lagged half a step: the next configuration is the target all the same.
+    assert np.allclose(tracker.action(np.array([0.5 * bound, 0.0])), [bound, 0.0])
+    assert np.allclose(tracker.action(np.array([2 * bound, 0.0])), [0.0, bound])
+    assert np.allclose(tracker.action(np.array([2 * bound, 0.5 * bound])), [0.0, 0.5 * bound])
+    assert tracker.index == 3
+    tracker.reset()
+    assert tracker.index == 0
+
+
 def test_rrt_replan_gives_timeout_when_the_budget_is_spent() -> None:
     env = tasks.load("husky", "s1", task_kwargs={"task_id": 0, "seed": 0})
     result = RRTReplan(env, budget_s=0.0, executions=1).solve()
@@ -150,4 +175,7 @@ def test_solve_cli_runs_a_baseline_and_writes_the_common_json(tmp_path: Path) ->
 def test_solve_cli_rejects_an_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["solve", "--method", "dqn", "--env", "s1"])
-    assert "sharp, sharp-prior, sac, rrt-replan" in capsys.readouterr().err.replace("'", "")
+    assert (
+        "sharp, sharp-prior, sac, rrt-replan, rrt-replan-paper"
+        in capsys.readouterr().err.replace("'", "")
+    )

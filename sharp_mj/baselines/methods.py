@@ -4,7 +4,10 @@
 * ``sharp-prior``: SHARP whose new options start from the robot's option prior (learning
   profile ``prior``, :mod:`sharp_mj.learning.prior`), whatever profile the settings name.
 * ``sac``: flat SAC, one policy for the whole task (:mod:`sharp_mj.baselines.flat_sac`).
-* ``rrt-replan``: OMPL RRT with replanning (:mod:`sharp_mj.baselines.rrt_replan`).
+* ``rrt-replan``: OMPL RRT with replanning (:mod:`sharp_mj.baselines.rrt_replan`), executed by
+  the closed-loop path follower that SHARP's guide follower shares.
+* ``rrt-replan-paper``: the same, the plan's configurations handed to the controller in sequence,
+  as the paper describes it.
 
 All three take the same :class:`~sharp_mj.planning.solver.SolveSettings` (budget, executions, seed,
 learning profile; SHARP's own knobs are ignored by the baselines) and return the same
@@ -23,7 +26,7 @@ from sharp_mj.planning.result import SolveResult
 from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.tasks.environment import SharpEnvironment
 
-METHODS: Final[tuple[str, ...]] = ("sharp", "sharp-prior", "sac", "rrt-replan")
+METHODS: Final[tuple[str, ...]] = ("sharp", "sharp-prior", "sac", "rrt-replan", "rrt-replan-paper")
 
 
 def solve(
@@ -54,13 +57,15 @@ def solve(
             recorder=recorder,
             progress=progress,
         )
-    from sharp_mj.baselines.rrt_replan import RRTReplan
+    from sharp_mj.baselines.rrt_replan import ReplanSettings, RRTReplan
 
+    execution = "sequence" if method == "rrt-replan-paper" else "follower"
     return RRTReplan(
         env,
         budget_s=settings.budget_s,
         executions=settings.executions,
         seed=settings.seed,
+        settings=ReplanSettings(execution=execution),
         recorder=recorder,
         progress=progress,
     ).solve()

@@ -14,6 +14,12 @@ until an attempt reaches the goal or the budget runs out.
 The computed solution is the path the successful attempt followed: the executed prefix of every
 plan, then the last plan to the goal. Like the other methods' policies, it is executed 20 times
 under noise (without replanning) for the success rate and the mean steps.
+
+``ReplanSettings(execution="sequence")`` is RRT-replan as the paper describes it (method
+``rrt-replan-paper``): the plan's configurations are handed to the low-level controller in
+sequence (:class:`SequenceTracker`: one per control step), with no look-ahead and no
+projection onto the path; the closed-loop path follower is the
+stronger baseline that SHARP's guide follower shares.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,6 +72,8 @@ class ReplanSettings:
         stall_steps: Control steps without progress along the plan after which it replans.
         lookahead: Look-ahead distance of the path follower [m].
         max_step: Spacing of the plan's waypoints [m].
+        execution: ``"follower"`` (the closed-loop path follower, :func:`follow`) or
+            ``"sequence"`` (the plan's configurations in order, :class:`SequenceTracker`).
     """
 
     planner: str = "rrt"
@@ -75,6 +84,7 @@ class ReplanSettings:
     stall_steps: int = 40
     lookahead: float = FOLLOW_LOOKAHEAD
     max_step: float = 0.1
+    execution: Literal["follower", "sequence"] = "follower"
 
 
 def follow(
@@ -110,6 +120,35 @@ class PathFollower:
 
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         return follow(self.robot, self.path, q, self.lookahead)
+
+
+class SequenceTracker:
+    """Hands a plan's configurations to the controller in order, one per control step: the
+    action of step ``k`` is the change from where the robot is to configuration ``k + 1``
+    (clipped to the step bounds), the last one held once reached. The plan's waypoints lie a
+    step apart, so without noise this is the plan; with noise the robot lags or drifts, and
+    only a new plan brings it back."""
+
+    def __init__(self, robot: Robot, path: NDArray[np.float64]) -> None:
+        self.robot = robot
+        self.path = np.asarray(path, dtype=float)
+        self.index = 0
+
+    def reset(self) -> None:
+        self.index = 0
+
+    def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        self.index = min(self.index + 1, len(self.path) - 1)
+        return self.robot.clip_action(self.robot.difference(self.path[self.index], q))
+
+
+def controller(
+    robot: Robot, path: NDArray[np.float64], settings: ReplanSettings
+) -> PathFollower | SequenceTracker:
+    """How a plan is executed under ``settings.execution``."""
+    if settings.execution == "sequence":
+        return SequenceTracker(robot, path)
+    return PathFollower(robot, path, lookahead=settings.lookahead)
 
 
 def planning_space(robot: Robot, world: World) -> PlanningSpace:
@@ -178,6 +217,11 @@ class RRTReplan:
         self.attempts = 0
         self.planning_time_s = 0.0
 
+    @property
+    def method(self) -> str:
+        """The method's name: ``rrt-replan``, or ``rrt-replan-paper`` for the sequence."""
+        return "rrt-replan-paper" if self.settings.execution == "sequence" else "rrt-replan"
+
     # -- planning ------------------------------------------------------------------------------
     def plan(self, q: NDArray[np.float64], deadline: float | None) -> NDArray[np.float64] | None:
         """An RRT plan from ``q`` to the goal (with the epsilon fallbacks), or ``None``."""
@@ -220,8 +264,9 @@ class RRTReplan:
                     return None
                 continue  # no plan from here in this query: try again with another seed
             best, since = 0, 0
+            tracker = controller(self.robot, path, self.settings)
             while not ts.last():
-                ts = env.step(follow(self.robot, path, q, self.settings.lookahead))
+                ts = env.step(tracker.action(q))
                 q = env.physics.configuration()
                 if self.disturb is not None and not ts.last():
                     self.disturb(env, env.steps)
@@ -240,7 +285,7 @@ class RRTReplan:
     def solve(self) -> SolveResult:
         start = time.monotonic()
         deadline = None if self.budget_s is None else start + self.budget_s
-        result = SolveResult(status="running", method="rrt-replan")
+        result = SolveResult(status="running", method=self.method)
         self.env.set_recorder(self.recorder, kind="training")
         self.env.task.set_next_episode(ATTEMPT_EPISODES)
         solution = None
@@ -253,7 +298,7 @@ class RRTReplan:
                 break
             self.progress(f"  attempt {self.attempts} ended: {self.env.status.value}")
         elapsed = time.monotonic() - start
-        result.learning["rrt-replan"] = {
+        result.learning[self.method] = {
             "attempts": self.attempts,
             "plans": self.plans,
             "replans": len(self.replans),
@@ -270,7 +315,7 @@ class RRTReplan:
             return result
         result.status = "solved"
         result.time_to_policy_s = elapsed
-        follower = PathFollower(self.robot, solution, lookahead=self.settings.lookahead)
+        follower = controller(self.robot, solution, self.settings)
         record_executions(
             result,
             self.env,

@@ -21,12 +21,13 @@ import numpy as np
 from sharp_mj.bench.harness import BenchError
 from sharp_mj.core.files import writable_folder
 
-METHOD_ORDER = ("sharp", "sharp-prior", "sac", "rrt-replan")
+METHOD_ORDER = ("sharp", "sharp-prior", "sac", "rrt-replan", "rrt-replan-paper")
 COLOURS = {
     "sharp": "tab:blue",
     "sharp-prior": "tab:purple",
     "sac": "tab:orange",
     "rrt-replan": "tab:green",
+    "rrt-replan-paper": "tab:olive",
 }
 
 

@@ -34,9 +34,10 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("sharp", "sharp-prior", "sac", "rrt-replan"),
+        choices=("sharp", "sharp-prior", "sac", "rrt-replan", "rrt-replan-paper"),
         default="sharp",
-        help="SHARP, flat SAC or RRT-replan (docs/baselines.md)",
+        help="SHARP, flat SAC or RRT-replan (with the path follower, or the plan's "
+        "configurations in sequence as in the paper; docs/baselines.md)",
     )
     p.add_argument("--robot", default="husky")
     where = p.add_mutually_exclusive_group(required=True)
