@@ -59,13 +59,13 @@ def solve(
         )
     from sharp_mj.baselines.rrt_replan import ReplanSettings, RRTReplan
 
-    execution = "sequence" if method == "rrt-replan-paper" else "follower"
+    paper = ReplanSettings(execution="sequence")
     return RRTReplan(
         env,
         budget_s=settings.budget_s,
         executions=settings.executions,
         seed=settings.seed,
-        settings=ReplanSettings(execution=execution),
+        settings=paper if method == "rrt-replan-paper" else ReplanSettings(),
         recorder=recorder,
         progress=progress,
     ).solve()
