@@ -59,13 +59,16 @@ def solve(
         )
     from sharp_mj.baselines.rrt_replan import ReplanSettings, RRTReplan
 
-    paper = ReplanSettings(execution="sequence")
     return RRTReplan(
         env,
         budget_s=settings.budget_s,
         executions=settings.executions,
         seed=settings.seed,
-        settings=paper if method == "rrt-replan-paper" else ReplanSettings(),
+        settings=(
+            ReplanSettings(execution="sequence")
+            if method == "rrt-replan-paper"
+            else ReplanSettings()
+        ),
         recorder=recorder,
         progress=progress,
     ).solve()

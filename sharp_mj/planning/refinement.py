@@ -14,6 +14,7 @@ SAC waits for a plan.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -349,9 +350,9 @@ class OptionRefiner:
         option = stage.option
         entry = self.library[option.id]
         have = own_estimate(entry)
-        wanted = min(episodes_to_show(target), self.settings.max_evaluation_episodes)
         if entry.deferred or entry.success_rate < target or have.mean >= target:
             return
+        wanted = min(episodes_to_show(target), self.settings.max_evaluation_episodes)
         if have.episodes >= wanted:
             return
         self.clock.check()
@@ -370,18 +371,21 @@ class OptionRefiner:
             more = self.evaluator(stage.policy, env, wanted - have.episodes)
         finally:
             self.clock.timed("evaluation", t)
-        reached = round(more.success_rate * more.episodes)
-        successes = have.successes + reached
-        episodes = have.episodes + more.episodes
-        cost = entry.cost
-        if reached and np.isfinite(more.mean_steps):
-            cost = (entry.cost * have.successes + more.mean_steps * reached) / successes
+        stored = Evaluation(have.episodes, entry.success_rate, math.nan, entry.cost, {})
+        pooled = stored.pooled_with(more)
+        cost = pooled.mean_steps if np.isfinite(pooled.mean_steps) else entry.cost
         self.library.add(
-            replace(entry, success_rate=successes / episodes, episodes=episodes, cost=float(cost))
+            replace(
+                entry,
+                success_rate=pooled.success_rate,
+                episodes=pooled.episodes,
+                cost=float(cost),
+            )
         )
+        shown = own_estimate(self.library[option.id])
         self.progress(
-            f"  {option.id}: {successes} of {episodes} evaluation episodes succeed "
-            f"(estimate {own_estimate(self.library[option.id]).mean:.1%}, target {target:.1%})"
+            f"  {option.id}: {shown.successes} of {shown.episodes} evaluation episodes succeed "
+            f"(estimate {shown.mean:.1%}, target {target:.1%})"
         )
 
     def _check_handover(
