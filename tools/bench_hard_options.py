@@ -188,12 +188,20 @@ def run_one(setting: Setting, option_id: str, method: str, commit: str | None) -
     }
 
 
-def _hard_options(options: Path, only: list[str] | None, shard: str) -> Iterator[tuple[str, str]]:
+def _hard_options(
+    options: Path, only: list[str] | None, shard: str, ids: list[str] | None = None
+) -> Iterator[tuple[str, str]]:
     """``(setting, option id)`` of the collected options, of the settings in ``only`` (all:
-    ``None``) and of the shard ``i/n`` (every n-th from the i-th)."""
+    ``None``), with an id in ``ids`` (all: ``None``) and of the shard ``i/n`` (every n-th from
+    the i-th)."""
     index, _, count = shard.partition("/")
-    for position, entry in enumerate(json.loads(options.read_text())["options"]):
-        if (only and entry["setting"] not in only) or position % int(count) != int(index):
+    entries = [
+        e
+        for e in json.loads(options.read_text())["options"]
+        if not (only and e["setting"] not in only) and not (ids and e["option"] not in ids)
+    ]
+    for position, entry in enumerate(entries):
+        if position % int(count) != int(index):
             continue
         yield entry["setting"], entry["option"]
 
@@ -229,12 +237,17 @@ def _commit() -> str | None:
 
 
 def run(
-    options: Path, results: Path, methods: list[str], only: list[str] | None, shard: str
+    options: Path,
+    results: Path,
+    methods: list[str],
+    only: list[str] | None,
+    shard: str,
+    ids: list[str] | None = None,
 ) -> None:
     torch.set_num_threads(1)
     commit = _commit()  # the code this process runs, whatever is committed while it does
     done = {r["key"] for r in read_results(results, repair=True)}
-    for name, option_id in _hard_options(options, only, shard):
+    for name, option_id in _hard_options(options, only, shard, ids):
         for method in methods:
             key = f"{name}/{option_id}/{method}"
             if key in done:
@@ -346,6 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS))
     parser.add_argument("--methods", nargs="+", default=["fast", "fast-reference"])
     parser.add_argument("--only", nargs="*", help="settings to run (default: all collected)")
+    parser.add_argument("--options", nargs="*", help="option ids to run (default: all)")
     parser.add_argument(
         "--shard", default="0/1", help="i/n: run only every n-th option from the i-th (0-based)"
     )
@@ -363,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "collect":
         collect(args.settings, options)
     elif args.command == "run":
-        run(options, results, args.methods, args.only, args.shard)
+        run(options, results, args.methods, args.only, args.shard, args.options)
     elif args.command == "starts":
         starts(options, args.dir / "starts.jsonl", args.only)
     else:

@@ -7,6 +7,10 @@ arithmetic. :class:`EnsembleCritic` holds the same networks (one weight tensor p
 over the critics, initialised as :class:`torch.nn.Linear` initialises each) and answers SB3's
 critic interface (a tuple of ``n_critics`` Q-value columns), so the rest of SB3 works with it
 unchanged. :class:`EnsemblePolicy` is SB3's ``MlpPolicy`` of SAC with it.
+
+With ``layer_norm`` every hidden layer is normalised (with a learned scale and shift per critic)
+before its activation, as RLPD's critics are (Ball et al. 2023): it bounds the critics' values
+away from the data, which keeps several updates per environment step from diverging.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
+from torch.nn import functional as F
 
 
 class EnsembleCritic(BaseModel):
@@ -40,6 +45,7 @@ class EnsembleCritic(BaseModel):
         normalize_images: bool = True,
         n_critics: int = 2,
         share_features_extractor: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -49,6 +55,7 @@ class EnsembleCritic(BaseModel):
         )
         self.share_features_extractor = share_features_extractor
         self.n_critics = n_critics
+        self.layer_norm = layer_norm
         self.activation = activation_fn()
         sizes = [features_dim + get_action_dim(action_space), *net_arch, 1]
         self.weights = nn.ParameterList()
@@ -64,10 +71,16 @@ class EnsembleCritic(BaseModel):
                 nn.init.uniform_(bias[k], -bound, bound)
             self.weights.append(nn.Parameter(weight))
             self.biases.append(nn.Parameter(bias))
+        # A scale and a shift per critic and hidden unit (none without layer_norm).
+        self.norm_scales = nn.ParameterList()
+        self.norm_shifts = nn.ParameterList()
+        for width in net_arch if layer_norm else ():
+            self.norm_scales.append(nn.Parameter(th.ones(n_critics, 1, width)))
+            self.norm_shifts.append(nn.Parameter(th.zeros(n_critics, 1, width)))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(n_critics=self.n_critics)
+        data.update(n_critics=self.n_critics, layer_norm=self.layer_norm)
         return data
 
     def values(self, obs: th.Tensor, actions: th.Tensor, *, detach: bool = False) -> th.Tensor:
@@ -83,6 +96,11 @@ class EnsembleCritic(BaseModel):
                 weight, bias = weight.detach(), bias.detach()
             x = th.baddbmm(bias, x, weight)
             if i < last:
+                if self.layer_norm:
+                    scale, shift = self.norm_scales[i], self.norm_shifts[i]
+                    if detach:
+                        scale, shift = scale.detach(), shift.detach()
+                    x = th.addcmul(shift, F.layer_norm(x, x.shape[-1:]), scale)
                 x = self.activation(x)
         return x
 
@@ -94,11 +112,21 @@ class EnsembleCritic(BaseModel):
 
 
 class EnsemblePolicy(SACPolicy):
-    """SAC's ``MlpPolicy`` with an :class:`EnsembleCritic`."""
+    """SAC's ``MlpPolicy`` with an :class:`EnsembleCritic`; ``critic_layer_norm`` (a policy
+    keyword, saved with the model) normalises its hidden layers."""
+
+    def __init__(self, *args: Any, critic_layer_norm: bool = False, **kwargs: Any) -> None:
+        self.critic_layer_norm = critic_layer_norm  # read by make_critic, within __init__
+        super().__init__(*args, **kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(critic_layer_norm=self.critic_layer_norm)
+        return data
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> Any:
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
-        return EnsembleCritic(**critic_kwargs).to(self.device)
+        return EnsembleCritic(**critic_kwargs, layer_norm=self.critic_layer_norm).to(self.device)
 
 
 __all__ = ["EnsembleCritic", "EnsemblePolicy"]

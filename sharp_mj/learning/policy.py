@@ -214,6 +214,9 @@ def _learn(
         initial_model, evaluation = starts[chosen], evaluations[chosen]
     if initial_model is None:
         extra: dict[str, Any] = {"anchor": prof.anchor} if prof.reference else {}
+        policy_kwargs: dict[str, Any] = {"net_arch": list(prof.net_arch)}
+        if prof.critic_layer_norm:
+            policy_kwargs["critic_layer_norm"] = True
         model = sac_class(reference=prof.reference, update=prof.update)(
             "MlpPolicy",
             gym_env,
@@ -224,7 +227,7 @@ def _learn(
             train_freq=prof.train_freq,
             gradient_steps=prof.gradient_steps,
             learning_starts=0 if prof.warmup == "guided" else prof.warmup_steps,
-            policy_kwargs={"net_arch": list(prof.net_arch)},
+            policy_kwargs=policy_kwargs,
             n_steps=prof.n_steps,
             seed=seed,
             device="cpu",

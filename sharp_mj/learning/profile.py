@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-from sharp_mj.core.exceptions import UnknownNameError
+from sharp_mj.core.exceptions import ArgumentError, UnknownNameError
 
 # Critic updates before fine-tuning a policy (:func:`sharp_mj.learning.policy.settle`).
 SETTLE_CRITIC_STEPS = 1000
@@ -90,6 +90,8 @@ class LearningProfile:
         update: How a new policy's SAC updates run: ``"sb3"`` (SB3's ``SAC.train``) or
             ``"fused"`` (:mod:`sharp_mj.learning.fused_sac`: the same losses with ensemble
             critics and one backward pass per update; docs/benchmarks.md has its speed).
+        critic_layer_norm: Normalise the critics' hidden layers (RLPD's LayerNorm critics, which
+            keep an update-to-data ratio above one stable); needs ``update="fused"``.
     """
 
     name: str
@@ -122,6 +124,13 @@ class LearningProfile:
     n_steps: int = 1
     reward: str | None = None
     update: Literal["sb3", "fused"] = "sb3"
+    critic_layer_norm: bool = False
+
+    def __post_init__(self) -> None:
+        if self.critic_layer_norm and self.update != "fused":
+            raise ArgumentError(
+                f"learning profile {self.name!r}: critic_layer_norm needs update='fused'"
+            )
 
 
 PROFILES: dict[str, LearningProfile] = {
