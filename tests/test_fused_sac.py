@@ -10,6 +10,7 @@ import pytest
 import torch
 from stable_baselines3 import SAC
 
+from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.learning.batched_adam import BatchedAdam, step_together
 from sharp_mj.learning.ensemble_critic import EnsembleCritic
 from sharp_mj.learning.fused_sac import FusedReferenceSAC, FusedSAC
@@ -117,3 +118,62 @@ def test_a_fused_policy_saves_and_loads_as_one(tmp_path: Path) -> None:
     loaded.replay_buffer.add(empty, empty, np.zeros((1, 2)), np.zeros(1),
                              np.zeros(1), [{}])  # fmt: skip
     loaded.train(5, 1)  # the optimizers' state came back in the layout they step
+
+
+def test_a_layer_norm_critic_is_each_critics_linear_layernorm_relu_stack(tmp_path: Path) -> None:
+    _, _, _, env = _option_env(tmp_path)
+    gym_env = option_gym(env)
+    kwargs = {"net_arch": [32, 32], "critic_layer_norm": True}
+    model = FusedSAC("MlpPolicy", gym_env, policy_kwargs=kwargs, seed=0)
+    critic = model.critic
+    assert isinstance(critic, EnsembleCritic) and critic.layer_norm
+    with torch.no_grad():  # scales and shifts away from 1 and 0, so that they are exercised
+        for scale, shift in zip(critic.norm_scales, critic.norm_shifts, strict=True):
+            scale.uniform_(0.5, 1.5)
+            shift.uniform_(-0.2, 0.2)
+    rng = np.random.default_rng(1)
+    obs = torch.as_tensor(rng.normal(size=(16, gym_env.observation_space.shape[0])),
+                          dtype=torch.float32)  # fmt: skip
+    actions = torch.as_tensor(rng.uniform(-1, 1, size=(16, 2)), dtype=torch.float32)
+    with torch.no_grad():
+        values = critic.values(obs, actions)
+        for k in range(critic.n_critics):
+            x = torch.cat([obs, actions], dim=1)
+            for i in range(2):
+                x = x @ critic.weights[i][k] + critic.biases[i][k]
+                norm = torch.nn.LayerNorm(32)
+                norm.weight.copy_(critic.norm_scales[i][k, 0])
+                norm.bias.copy_(critic.norm_shifts[i][k, 0])
+                x = torch.relu(norm(x))
+            x = x @ critic.weights[2][k] + critic.biases[2][k]
+            torch.testing.assert_close(values[k], x, rtol=1e-5, atol=1e-6)
+    loaded = load_model(save_model(model, tmp_path / "ln.zip"))
+    assert isinstance(loaded.critic, EnsembleCritic) and loaded.critic.layer_norm
+    with torch.no_grad():
+        torch.testing.assert_close(loaded.critic.values(obs, actions), values)
+
+
+def test_layer_norm_critics_fit_terminal_rewards(tmp_path: Path) -> None:
+    _, _, _, env = _option_env(tmp_path)
+    model = FusedReferenceSAC(
+        "MlpPolicy", option_gym(env), policy_kwargs={"net_arch": [32, 32],
+        "critic_layer_norm": True}, seed=0, learning_rate=3e-3, batch_size=64,
+    )  # fmt: skip
+    model.set_logger(quiet_logger())
+    rng = np.random.default_rng(0)
+    dim = model.observation_space.shape[0]
+    for _ in range(256):
+        obs = rng.normal(size=(1, dim)).astype(np.float32)
+        model.replay_buffer.add(obs, obs, rng.uniform(-1, 1, (1, 2)), np.ones(1), np.ones(1),
+                                [{}])  # fmt: skip
+    model.train(400, 64)
+    data = model.replay_buffer.sample(256)
+    with torch.no_grad():
+        values = model.critic.values(data.observations, data.actions)
+    assert float((values - 1.0).abs().mean()) < 0.05
+
+
+def test_layer_norm_critics_need_the_fused_update() -> None:
+    assert profile("fast-fused", critic_layer_norm=True).critic_layer_norm
+    with pytest.raises(ArgumentError, match="critic_layer_norm needs update='fused'"):
+        profile("fast-nstep", critic_layer_norm=True)
