@@ -23,6 +23,7 @@ from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.options import follower
+from sharp_mj.options import guide as guide_module
 from sharp_mj.options.endpoints import centroid_options
 from sharp_mj.options.guide import PlanarGuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward
@@ -54,7 +55,13 @@ def main(argv: list[str] | None = None) -> int:
         help="a car's follower: step toward the look-ahead point, or regulated pure pursuit",
     )  # fmt: skip
     parser.add_argument("--lookahead", type=float, default=None, help="look-ahead [m]")
+    parser.add_argument(
+        "--lift-fallbacks", type=float, nargs="+", default=None,
+        help="fractions of epsilon and of the state margin a guide's lift tries in turn",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.lift_fallbacks is not None:
+        guide_module.LIFT_FALLBACKS = tuple(args.lift_fallbacks)
     follower.CAR_FOLLOWER = args.car_follower
     if args.lookahead is not None:
         follower.FOLLOW_LOOKAHEAD = args.lookahead

@@ -74,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="s1")
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--options", choices=("centroid", "interface"), default="centroid")
-    parser.add_argument("--profile", choices=sorted(PROFILES), default="fast")
+    parser.add_argument(
+        "--profile", choices=sorted(PROFILES), default=None, help="default: the robot's"
+    )
     parser.add_argument("--budget", type=float, default=None, help="[s] per task")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--min-success", type=float, default=None, help="passed to sharp solve")
@@ -87,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
 
     folder = args.out / f"{args.robot}-{args.env}-{args.options}"
-    if args.profile != "fast":
+    if args.profile is not None:
         folder = folder.with_name(f"{folder.name}-{args.profile}")
     if args.min_success is not None:
         folder = folder.with_name(f"{folder.name}-min{args.min_success:g}")
@@ -109,12 +111,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"--env={args.env}",
                 f"--task={task}",
                 f"--options={args.options}",
-                f"--profile={args.profile}",
                 f"--seed={args.seed}",
                 f"--library={folder / 'library'}",
                 f"--json={target}",
                 f"--record-dir={folder / 'recordings'}",
             ]
+            if args.profile is not None:
+                command.append(f"--profile={args.profile}")
             if args.budget is not None:
                 command.append(f"--budget={args.budget}")
             if args.min_success is not None:
@@ -132,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         wall = float(wall_file.read_text()) if wall_file.is_file() else math.nan
         results.append(json.loads(target.read_text()))
         rows.append(_row(task, results[-1], wall))
-    table = f"{args.robot} on {args.env}, {args.options} options, profile {args.profile}\n\n"
+    named = args.profile or "the robot's default"
+    table = f"{args.robot} on {args.env}, {args.options} options, profile {named}\n\n"
     table += HEADER + "\n" + "\n".join(rows) + "\n"
     if results:
         total = sum(r.get("time_to_policy_s") or 0.0 for r in results)

@@ -51,7 +51,7 @@ def solve(
         return solve_flat_sac(
             env,
             budget_s=settings.budget_s,
-            learning_profile=settings.profile,
+            learning_profile=settings.profile or "fast",
             executions=settings.executions,
             seed=settings.seed,
             recorder=recorder,

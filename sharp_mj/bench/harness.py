@@ -45,7 +45,8 @@ class BenchProfile:
         name: Profile name.
         budgets_s: Wall-clock budget per run [s], by environment size tag (``small``,
             ``large``, ``manipulation``).
-        learning_profile: SHARP's and flat SAC's learning profile (``fast`` or ``paper``).
+        learning_profile: SHARP's and flat SAC's learning profile (``None``: the robot kind's,
+            and ``fast`` for flat SAC).
         executions: Noisy executions of each computed policy.
         trials: Independent trials (root seeds 0, 1, ...).
         tasks: Task ids per environment.
@@ -53,7 +54,7 @@ class BenchProfile:
 
     name: str
     budgets_s: Mapping[str, float]
-    learning_profile: str
+    learning_profile: str | None
     executions: int
     trials: int
     tasks: tuple[int, ...]
@@ -66,12 +67,12 @@ class BenchProfile:
 
 BENCH_PROFILES: Final[dict[str, BenchProfile]] = {
     "quick": BenchProfile(
-        "quick", {"small": 60.0, "large": 180.0, "manipulation": 60.0}, "fast", 5, 1, (0, 1)
+        "quick", {"small": 60.0, "large": 180.0, "manipulation": 60.0}, None, 5, 1, (0, 1)
     ),
     "standard": BenchProfile(
         "standard",
         {"small": 300.0, "large": 1200.0, "manipulation": 300.0},
-        "fast",
+        None,
         20,
         1,
         (0, 1, 2, 3, 4),
@@ -104,7 +105,7 @@ class Cell:
     trial: int
     task: int
     budget_s: float
-    learning_profile: str
+    learning_profile: str | None
     executions: int
 
     @property

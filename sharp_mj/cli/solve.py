@@ -50,8 +50,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--profile",
         choices=tuple(PROFILES),
-        default="fast",
-        help="option learning profile (docs/option_learning.md)",
+        default=None,
+        help="option learning profile (default: the robot's, fast-nstep for a base, fast for an "
+        "arm; docs/option_learning.md)",
     )
     p.add_argument(
         "--reward",

@@ -74,6 +74,7 @@ CENTRING_ITERATIONS = 30
 CENTRING_STEP = 0.04  # [m] per iteration
 GUIDE_SPACING = 0.2  # [m], guide points are at most this far apart (and closer than t)
 FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin tried in turn
+LIFT_FALLBACKS = FALLBACKS  # the same for a guide's lift into configuration space
 GUIDE_CHECKS = 15_000  # validity checks per RRT-Connect attempt
 GUIDE_TIME_LIMIT = 10.0  # [s] per attempt, a backstop for a slow machine
 # A thorough search (``plan(..., thorough=True)``) spends this many times the validity checks
@@ -302,7 +303,7 @@ class PlanarGuidePlanner:
         first = direction(pts[0], pts[min(3, len(pts) - 1)])
         last = direction(pts[max(0, len(pts) - 4)], pts[-1])
         spent = guide.planning_time_s
-        for fraction in FALLBACKS:
+        for fraction in LIFT_FALLBACKS:
             checker = self._checker(fraction * self.epsilon)
             margin = fraction * self.state_margin
 
@@ -314,7 +315,7 @@ class PlanarGuidePlanner:
             starts = end_headings(pts[0], first, valid)
             goals = end_headings(pts[-1], last, valid)
             pairs = [(a, b) for a in starts for b in goals]
-            for start, goal in pairs if fraction == FALLBACKS[-1] else pairs[:1]:
+            for start, goal in pairs if fraction == LIFT_FALLBACKS[-1] else pairs[:1]:
                 q, seconds = self._solve(space, valid, start, goal, search)
                 spent += seconds
                 if q is not None:

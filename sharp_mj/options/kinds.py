@@ -48,6 +48,8 @@ class RobotKind(ABC):
             the guide planner's IK targets, which a worker does not have).
         hopeless_bar: The learning profile's ``hopeless_below`` applies (an arm's SAC does lift
             options that start below it; docs/option_learning.md).
+        default_profile: The learning profile a solve uses unless told otherwise (the one
+            measured best for the kind; docs/option_learning.md).
     """
 
     name: ClassVar[str]
@@ -56,6 +58,7 @@ class RobotKind(ABC):
     termination: ClassVar[str]
     workers_evaluate: ClassVar[bool]
     hopeless_bar: ClassVar[bool]
+    default_profile: ClassVar[str]
 
     @abstractmethod
     def estimate_step(self, robot: Robot) -> float:
@@ -94,6 +97,9 @@ class PlanarKind(RobotKind):
     termination = "handover-test"
     workers_evaluate = True
     hopeless_bar = True
+    # n-step targets with the follower as a reference: residual SAC from the follower stops
+    # collapsing on the Limo's hard options, and whole solves are as good or better.
+    default_profile = "fast-nstep"
 
     def estimate_step(self, robot: Robot) -> float:
         return float(robot.step_bound[0])
@@ -130,6 +136,8 @@ class ArmKind(RobotKind):
     termination = f"arm-target-{ARM_TARGET_TOLERANCE}"
     workers_evaluate = False
     hopeless_bar = False
+    # fast-nstep did not lift M1's c3-4 (0 % after 4k steps; fast: 95 % after 2k).
+    default_profile = "fast"
 
     def estimate_step(self, robot: Robot) -> float:
         return ARM_EE_STEP

@@ -18,7 +18,8 @@ class SolveSettings:
         options: ``"centroid"`` or ``"interface"``.
         radius: Threshold distance ``t`` of the initiation and termination sets [m] (``None``:
             0.5 m for a base, :data:`~sharp_mj.options.arm_guide.ARM_RADIUS` for an arm's end effector).
-        profile: Learning profile (``"fast"`` or ``"paper"``).
+        profile: Learning profile, a name of :data:`~sharp_mj.learning.profile.PROFILES`
+            (``None``: the robot kind's ``default_profile``).
         reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``;
             ``None``: ``"paper"``, or, for a profile that starts from an option prior, the
             variant the priors are trained with, ``"potential"``).
@@ -79,7 +80,7 @@ class SolveSettings:
 
     options: str = "centroid"
     radius: float | None = None
-    profile: str = "fast"
+    profile: str | None = None
     reward: str | None = None
     epsilon: float | None = None
     budget_s: float | None = None
@@ -111,7 +112,8 @@ class SolveSettings:
                 object.__setattr__(self, name, Path(value))
         check_choice("options", self.options, ("centroid", "interface"))
         check_choice("backend", self.backend, ("local", "ray"))
-        profile(self.profile)  # an UnknownNameError listing the profiles
+        if self.profile is not None:
+            profile(self.profile)  # an UnknownNameError listing the profiles
         for name in ("radius", "budget_s"):
             check_number(name, getattr(self, name), low=0.0, open_low=True, none=True)
         check_number("epsilon", self.epsilon, low=0.0, none=True)

@@ -86,11 +86,14 @@ class Solver:
         self.recorder = recorder
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
+        self.kind = kind_of(self.robot)
+        if settings.profile is None:
+            settings = self.settings = replace(settings, profile=self.kind.default_profile)
+        assert settings.profile is not None
         self.profile = profile(settings.profile)
         if settings.reward is None:
             reward = self.profile.reward or (PRIOR_REWARD if self.profile.prior else "paper")
             settings = self.settings = replace(settings, reward=reward)
-        self.kind = kind_of(self.robot)
         if settings.radius is None:
             settings = self.settings = replace(settings, radius=self.kind.radius)
         if settings.epsilon is None:
