@@ -21,17 +21,17 @@ from tests.planner_maps import three_room_abstraction, three_room_map
 def test_point_robot_solves_a_two_room_task_and_reuses_options(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from sharp_mj.planning import refinement as option_refinement
+    from sharp_mj.planning import handover_checks
 
     collected: list[int] = []
-    collect = option_refinement.arrival_states
+    collect = handover_checks.arrival_states
 
     def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
         states = collect(*args, **kwargs)
         collected.append(len(states))
         return states
 
-    monkeypatch.setattr(option_refinement, "arrival_states", counted)
+    monkeypatch.setattr(handover_checks, "arrival_states", counted)
     path = save_map(three_room_map(), tmp_path / "three.yaml")
     abstraction = three_room_abstraction()
     settings = SolveSettings(library_dir=tmp_path / "library", executions=20, seed=0)

@@ -1,15 +1,14 @@
-"""Refining the options of a plan (Alg. 1 lines 16-24): reuse, or guide and learning; handovers.
+"""Refining the options of a plan (Alg. 1 lines 16-24): reuse, or guide and learning.
 
 :class:`OptionRefiner` turns one abstract (or task-specific) option into a stage of the composed
 policy: from the option library when it holds the option, otherwise by its guide (planned by
 :class:`~sharp_mj.planning.guide_search.GuideSearch`; none marks it infeasible) and learning its
 policy, here or, for several options of a plan at once, on worker processes
-(:mod:`sharp_mj.learning.jobs`). It also checks every stage from the states its predecessor hands
-over (:mod:`sharp_mj.learning.handover`). Everything it learns goes to the library at once, so a
-run whose budget runs out keeps it. The module runs past 400 lines because learning an option
-and checking its handover share one solve's state: where each learned option's successful
-episodes ended (the states a handover check starts from) and the evaluations of options whose
-SAC waits for a plan.
+(:mod:`sharp_mj.learning.jobs`). Each stage is then checked from the states its predecessor hands
+over (:mod:`sharp_mj.planning.handover_checks`, which takes the arrivals of the options learned
+here). Everything it learns goes to the library at once, so a run whose budget runs out keeps it.
+The module runs past 400 lines because a learned option's record (library entry, result,
+arrivals, deferred evaluation) is written in one place for the sequential and the concurrent path.
 """
 
 from __future__ import annotations
@@ -22,12 +21,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from sharp_mj.core.events import Recorder
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.learning.evaluation import Evaluator, evaluate
-from sharp_mj.learning.handover import ARRIVALS, arrival_states, check_handover
 from sharp_mj.learning.jobs import (
     LearningJob,
     WorkerSetup,
@@ -43,11 +40,11 @@ from sharp_mj.learning.profile import LearningProfile
 from sharp_mj.options.endpoints import Option
 from sharp_mj.options.guide import Guide, GuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import make_option_environment
 from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import Stage
 from sharp_mj.planning.costs import own_estimate
 from sharp_mj.planning.guide_search import GuideSearch, endpoints
+from sharp_mj.planning.handover_checks import Arrivals, HandoverChecks, OptionEnvironments
 from sharp_mj.planning.reliability import episodes_to_show
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.tasks.environment import SharpEnvironment
@@ -104,16 +101,25 @@ class OptionRefiner:
         self.robot = env.physics.robot
         self._residual = prof.action == "residual"
         self._observation = prof.observation
+        self.environments = OptionEnvironments(env, abstraction, prof)
         # The option pseudo-reward's variant (the solver resolves None) and, for options that
         # start from a prior, the prior's r_t and r_p, so that its critics fit from the start.
         self.reward_kwargs: dict[str, Any] = {"variant": settings.reward or "paper"}
         if prior is not None:
             self.reward_kwargs.update(r_t=PRIOR_TERMINATION_REWARD, r_p=PRIOR_DRIFT_PENALTY)
         self.prior = prior
-        # Where each option learned in this solve hands over: the end states of its final
-        # evaluation's successful episodes (its own policy's), which a handover check from it
-        # takes instead of running the policy again.
-        self._arrivals: dict[str, list[NDArray[np.float64]]] = {}
+        # Where each option learned in this solve hands over (handover_checks.Arrivals).
+        self._arrivals: Arrivals = {}
+        self.handovers = HandoverChecks(
+            environments=self.environments,
+            library=library,
+            seed=settings.seed,
+            min_success=settings.min_success,
+            clock=clock,
+            progress=progress,
+            evaluator=evaluator,
+            arrivals=self._arrivals,
+        )
         # The evaluation of each option deferred in this solve: SAC starts from it once a plan
         # keeps the option, without evaluating the same policy on the same episodes again.
         self._deferred: dict[str, Evaluation] = {}
@@ -209,14 +215,8 @@ class OptionRefiner:
         )
 
     def stored_handover(self, previous: Stage, stage: Stage) -> Stage:
-        """``stage`` as it takes over from ``previous`` by what the library holds: its
-        fine-tuned copy where the pair's check made one, else itself (nothing is checked)."""
-        entry = self.library.get(stage.option.id)
-        record = None if entry is None else entry.handovers.get(previous.option.id)
-        if record is None or not record.get("policy_file"):
-            return stage
-        model = load_model(self.library.root / record["policy_file"])
-        return replace(stage, policy=model)  # type: ignore[arg-type]
+        """See :meth:`HandoverChecks.stored`."""
+        return self.handovers.stored(previous, stage)
 
     # -- guides: planned by the guide search, which the replanning rules ask too --------------
     def plan_guides(self, chain: list[Option], result: SolveResult) -> list[Option]:
@@ -317,23 +317,11 @@ class OptionRefiner:
         *,
         target: float | None = None,
     ) -> Stage | None:
-        """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
-        needed), or ``None`` when it cannot take over reliably; ``target`` as in :meth:`stage`."""
-        before, after = previous.option.id, stage.option.id
-        record = self.library[after].handovers.get(before)
-        if record is None:
-            record = self._check_handover(
-                previous, stage, start_q, result, prof=self._held_to(target)
-            )
-        if record["success_rate"] < self.settings.min_success:
-            self.progress(
-                f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
-                "replanning without it"
-            )
-            return None
-        if record.get("policy_file"):
-            self._arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
-        return self.stored_handover(previous, stage)
+        """``stage`` as it takes over from ``previous`` (:meth:`HandoverChecks.take_over`), any
+        fine-tuning held to ``target`` as in :meth:`stage`."""
+        return self.handovers.take_over(
+            previous, stage, start_q, result, prof=self._held_to(target)
+        )
 
     def _held_to(self, target: float | None) -> LearningProfile:
         """The profile, its success criterion raised to ``target`` where that is higher."""
@@ -357,15 +345,10 @@ class OptionRefiner:
             return
         self.clock.check()
         t = time.monotonic()
-        env = make_option_environment(
-            self.env,
-            self.abstraction,
+        env = self.environments.make(
             stage.reward,
             seed=derive_seed(self.settings.seed, f"evaluate:{option.id}:{have.episodes}"),
             start_configuration=start_q,
-            residual=self._residual,
-            observation=self._observation,
-            residual_scale=self.profile.residual_scale,
         )
         try:
             more = self.evaluator(stage.policy, env, wanted - have.episodes)
@@ -387,81 +370,6 @@ class OptionRefiner:
             f"  {option.id}: {shown.successes} of {shown.episodes} evaluation episodes succeed "
             f"(estimate {shown.mean:.1%}, target {target:.1%})"
         )
-
-    def _check_handover(
-        self,
-        previous: Stage,
-        stage: Stage,
-        start_q: np.ndarray,
-        result: SolveResult,
-        *,
-        prof: LearningProfile,
-    ) -> dict[str, Any]:
-        self.clock.check()
-        t = time.monotonic()
-        before, after = previous.option.id, stage.option.id
-        arrivals = self._arrivals.get(before, [])
-        if len(arrivals) < ARRIVALS // 2:
-            delivering = make_option_environment(
-                self.env,
-                self.abstraction,
-                previous.reward,
-                seed=derive_seed(self.settings.seed, f"arrive:{before}"),
-                start_configuration=start_q if previous.option.kind == "initial" else None,
-                residual=self._residual,
-                observation=self._observation,
-                residual_scale=self.profile.residual_scale,
-            )
-            arrivals = arrival_states(delivering, previous.policy)
-
-        def environment(seed: int, share: float) -> Any:
-            return make_option_environment(
-                self.env,
-                self.abstraction,
-                stage.reward,
-                seed=seed,
-                residual=self._residual,
-                observation=self._observation,
-                residual_scale=self.profile.residual_scale,
-                arrivals=arrivals,
-                arrival_share=share,
-            )
-
-        def report(steps: int, ev: Any) -> None:
-            self.progress(
-                f"  {before} -> {after}: {steps} SAC steps, success from the handover "
-                f"{ev.success_rate:.0%}, {time.monotonic() - self.clock.start:.0f} s elapsed"
-            )
-
-        try:
-            check = check_handover(
-                before,
-                after,
-                arrivals,
-                model=load_model(self.library.root / self.library[after].policy_file),
-                environment=environment,
-                prof=prof,
-                seed=derive_seed(self.settings.seed, f"handover:{before}>{after}"),
-                deadline=self.clock.deadline,
-                on_evaluation=report,
-                evaluator=self.evaluator,
-            )
-        finally:
-            self.clock.timed("handover", t)
-        result.handovers[f"{before} > {after}"] = check.summary()
-        if check.stopped == "deadline":
-            raise BudgetExceeded
-        record: dict[str, Any] = {
-            "success_rate": check.success_rate,
-            "mean_steps": check.mean_steps,
-            **check.summary(),
-        }
-        if check.model is not None:
-            path = save_model(check.model, self.library.handover_policy_path(before, after))
-            record["policy_file"] = str(path.relative_to(self.library.root))
-            record["policy_sha256"] = file_sha256(path)
-        self.library.add_handover(after, before, record)
-        return record
 
     def _defer_from(self, option: Option) -> float | None:
         """From which start success the option's SAC waits for a new plan (``None``: never;
