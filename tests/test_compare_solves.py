@@ -16,8 +16,13 @@ def _tool() -> ModuleType:
 
 
 def test_the_committed_tables_are_generated_from_the_committed_results() -> None:
-    for name in ("limo-s1", "husky-s1-noise1"):
-        folders = [RESULTS / f"{name}-{m}" for m in ("fast", "fast-nstep", "rrt-replan")]
+    compared = {
+        "limo-s1": ("fast", "fast-nstep", "rrt-replan"),
+        "husky-s1-noise1": ("fast", "fast-nstep", "rrt-replan"),
+        **dict.fromkeys(("husky-s1", "husky-s2", "fetch-m1", "fetch-m2"), ("fast", "fast-nstep")),
+    }
+    for name, methods in compared.items():
+        folders = [RESULTS / f"{name}-{m}" for m in methods]
         assert _tool().table(folders) == (RESULTS / f"{name}.md").read_text(), name
 
 
