@@ -14,7 +14,6 @@ from sharp_mj.abstraction.workspace import DEFAULT_GRID, reachable_voxels, voxel
 from sharp_mj.abstraction.workspace_abstraction import WorkspaceAbstraction, abstract_workspace
 from sharp_mj.baselines.rrt_replan import RRTReplan
 from sharp_mj.environments import scenes
-from sharp_mj.learning.profile import profile
 from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.robots_xml.fetch import Fetch
 from sharp_mj.tasks.environment import SharpEnvironment
@@ -61,9 +60,11 @@ def test_sac_learns_an_arm_option_the_follower_cannot_do_inside_a_solve(tmp_path
     settings = SolveSettings(
         budget_s=600.0, executions=10, epsilon=0.0, library_dir=tmp_path / "library"
     )
-    result = Solver(env, settings, abstraction=_m1_abstraction(env)).solve()
+    solver = Solver(env, settings, abstraction=_m1_abstraction(env))
+    assert solver.settings.profile == "fast"  # the arm's default
+    result = solver.solve()
     assert result.status == "solved", result.reason
-    criterion = profile(settings.profile).threshold
+    criterion = solver.profile.threshold
     learned = {
         option: record
         for option, record in result.learning.items()

@@ -117,7 +117,7 @@ def test_walled_off_goal_gives_no_solution_within_the_time_limit() -> None:
     elapsed = time.perf_counter() - start
     assert result.status is PlanStatus.NO_SOLUTION and not result.solved
     assert result.path.shape == (0, 2) and result.path_length == 0.0
-    assert 0.3 <= elapsed < 0.3 + 0.25
+    assert 0.3 <= elapsed < 0.3 + 1.0  # the limit ends it (a loaded machine may add some)
     assert result.validity_checks > 1000
 
 
@@ -149,8 +149,8 @@ def test_a_check_budget_ends_an_unsolvable_query_the_same_way_under_any_load() -
 def test_accept_approximate_returns_the_closest_path() -> None:
     walls = MAZE_WALLS + BOX_AROUND_GOAL
     result = plan_path(
-        R2, GridChecker(walls, MARGIN), [1.0, 1.0], [9.0, 9.0], seed=3, time_limit_s=0.2,
-        accept_approximate=True, validity_resolution=RESOLUTION,
+        R2, GridChecker(walls, MARGIN), [1.0, 1.0], [9.0, 9.0], seed=3, time_limit_s=60.0,
+        max_checks=15_000, accept_approximate=True, validity_resolution=RESOLUTION,
     )  # fmt: skip
     assert result.status is PlanStatus.APPROXIMATE and not result.solved
     np.testing.assert_array_equal(result.path[0], [1.0, 1.0])
@@ -194,13 +194,15 @@ def test_check_path_tests_segments_not_only_vertices() -> None:
 
 @pytest.mark.parametrize("planner", sorted(PLANNERS))
 def test_every_registered_planner_solves_an_easy_problem(planner: str) -> None:
+    """A check budget, not a time limit, ends each search (a time limit makes the outcome
+    depend on the machine's speed and load: FMT* at 0.2 s failed on a loaded 2-core machine)."""
     walls = ((4.0, 6.0, 0.0, 7.0),)
     result = plan_path(
         R2, GridChecker(walls, MARGIN), [1.0, 1.0], [9.0, 1.0], seed=5, planner=planner,
-        time_limit_s=0.2, validity_resolution=RESOLUTION,
+        time_limit_s=60.0, max_checks=40_000, validity_resolution=RESOLUTION,
     )  # fmt: skip
     assert result.solved, result
-    assert result.planning_time_s < 0.2 + 0.5
+    assert result.validity_checks < 2 * 40_000  # the budget ended the anytime planners
     assert check_path(R2, GridChecker(walls, 0.0), result.path, resolution=0.01)
 
 

@@ -111,3 +111,18 @@ def test_the_anchor_keeps_the_actor_at_the_follower_where_sac_moves_it(tmp_path:
         if anchor:
             assert load_model(save_model(model, tmp_path / "anchored.zip")).anchor == anchor
     assert drift[10.0] < 0.5 * drift[0.0], drift
+
+
+def test_an_n_step_policy_loads_with_its_n_step_buffer_and_no_warning(tmp_path: Path) -> None:
+    import warnings
+
+    from stable_baselines3.common.buffers import NStepReplayBuffer
+
+    _, _, _, env = _option_env(tmp_path)
+    model = ReferenceSAC("MlpPolicy", option_gym(env), n_steps=10, seed=0, device="cpu")
+    path = save_model(model, tmp_path / "nstep.zip")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's "n_steps is ignored" would fail here
+        loaded = load_model(path)
+    assert isinstance(loaded.replay_buffer, NStepReplayBuffer)
+    assert loaded.replay_buffer.n_steps == 10 and loaded.replay_buffer.gamma == model.gamma

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -435,7 +436,11 @@ def load_model(path: Path) -> SAC:
     ``reference`` and ``update`` attributes, in the zip's ``data`` record)."""
     data = _saved_data(path)
     cls = sac_class(reference="reference" in data, update="fused" if "update" in data else "sb3")
-    return cls.load(path, device="cpu")
+    with warnings.catch_warnings():
+        # SB3 warns that n_steps is ignored for the saved NStepReplayBuffer class, but the saved
+        # replay_buffer_kwargs carry n_steps and gamma: the loaded buffer is n-step as saved.
+        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
+        return cls.load(path, device="cpu")
 
 
 def _saved_data(path: Path) -> dict[str, Any]:
