@@ -278,7 +278,7 @@ def report(results: Path, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     runs = read_results(results)
-    methods = sorted({r["method"] for r in runs})
+    groups = sorted({(r["setting"], r["method"]) for r in runs})
     followers = {r["key"]: r["follower"] for r in read_results(results.with_name("starts.jsonl"))}
     for r in runs:  # the start on the final episodes where measured, else the 20-episode one
         r["start100"] = followers.get(f"{r['setting']}/{r['option']}", math.nan)
@@ -292,18 +292,18 @@ def report(results: Path, out: Path) -> None:
         "policy's 20-episode evaluation and `start100` the follower's on 100 final-evaluation "
         "episodes (`starts.jsonl`), which the acceptance columns compare with where measured.",
         "",
-        "The issue's acceptance, per method: the share of options that reach >= 90 % within 10k "
+        "The issue's acceptance, per setting and method: the share of options that reach >= 90 % within 10k "
         "steps (at a checkpoint or delivered), the options whose success after 10k steps lies "
         "below their start (the 95 % Wilson interval of the 100 episodes entirely below it), and "
         "the median curve's deepest dip below the median start.",
         "",
-        "| method | options | start (median) | 2k | 5k | 10k | delivered | reach >= 90 % | "
-        "10k below start | deepest median dip | median wall [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| setting | method | options | start (median) | 2k | 5k | 10k | delivered | "
+        "reach >= 90 % | 10k below start | deepest median dip | median wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     fig, ax = plt.subplots(figsize=(6, 4))
-    for method in methods:
-        rows = [r for r in runs if r["method"] == method]
+    for setting, method in groups:
+        rows = [r for r in runs if r["method"] == method and r["setting"] == setting]
         start = np.array([r["start"] for r in rows])
         start100 = np.array([r["start100"] for r in rows])
         start = np.where(np.isfinite(start100), start100, start)
@@ -317,7 +317,7 @@ def report(results: Path, out: Path) -> None:
         )
         dip = max(0.0, float(np.median(start)) - min(med.values()))
         lines.append(
-            f"| {method} | {len(rows)} | {np.median(start):.0%} | {med[2000]:.0%} | "
+            f"| {setting} | {method} | {len(rows)} | {np.median(start):.0%} | {med[2000]:.0%} | "
             f"{med[5000]:.0%} | {med[10000]:.0%} | {np.median(delivered):.0%} | "
             f"{np.mean(best >= 0.9):.0%} | {below} | {dip:.0%} | "
             f"{np.median([r['wall_s'] for r in rows]):.0f} |"
@@ -325,7 +325,7 @@ def report(results: Path, out: Path) -> None:
         x = [0, *CHECKPOINTS]
         stack = np.vstack([start, *(curves[c] for c in CHECKPOINTS)])
         q1, q2, q3 = (np.nanpercentile(stack, q, axis=1) for q in (25, 50, 75))
-        ax.plot(x, q2, marker="o", label=method)
+        ax.plot(x, q2, marker="o", label=f"{setting} {method}")
         ax.fill_between(x, q1, q3, alpha=0.2)
     ax.set_xlabel("SAC steps")
     ax.set_ylabel(f"success ({FINAL_EPISODES} episodes)")
