@@ -75,12 +75,19 @@ def test_the_batched_adam_step_is_torchs_adam_step() -> None:
     assert float(a.state[ours[0]]["step"]) == 6 and float(b.state[ours[2]]["step"]) == 5
 
 
-@pytest.mark.parametrize("cls", [FusedSAC, FusedReferenceSAC])
-def test_the_fused_update_fits_the_critics_to_terminal_rewards(tmp_path: Path, cls: type) -> None:
-    """Every transition ends its episode with reward 1: each critic's value goes to 1."""
+@pytest.mark.parametrize(
+    ("cls", "layer_norm"),
+    [(FusedSAC, False), (FusedReferenceSAC, False), (FusedReferenceSAC, True)],
+)
+def test_the_fused_update_fits_the_critics_to_terminal_rewards(
+    tmp_path: Path, cls: type, layer_norm: bool
+) -> None:
+    """Every transition ends its episode with reward 1: each critic's value goes to 1 (with
+    LayerNorm critics too)."""
     _, _, _, env = _option_env(tmp_path)
     gym_env = option_gym(env)
-    model = cls("MlpPolicy", gym_env, policy_kwargs={"net_arch": [32, 32]}, seed=0,
+    kwargs = {"net_arch": [32, 32], "critic_layer_norm": layer_norm}
+    model = cls("MlpPolicy", gym_env, policy_kwargs=kwargs, seed=0,
                 learning_rate=3e-3, batch_size=64)  # fmt: skip
     model.set_logger(quiet_logger())
     rng = np.random.default_rng(0)
@@ -151,26 +158,6 @@ def test_a_layer_norm_critic_is_each_critics_linear_layernorm_relu_stack(tmp_pat
     assert isinstance(loaded.critic, EnsembleCritic) and loaded.critic.layer_norm
     with torch.no_grad():
         torch.testing.assert_close(loaded.critic.values(obs, actions), values)
-
-
-def test_layer_norm_critics_fit_terminal_rewards(tmp_path: Path) -> None:
-    _, _, _, env = _option_env(tmp_path)
-    model = FusedReferenceSAC(
-        "MlpPolicy", option_gym(env), policy_kwargs={"net_arch": [32, 32],
-        "critic_layer_norm": True}, seed=0, learning_rate=3e-3, batch_size=64,
-    )  # fmt: skip
-    model.set_logger(quiet_logger())
-    rng = np.random.default_rng(0)
-    dim = model.observation_space.shape[0]
-    for _ in range(256):
-        obs = rng.normal(size=(1, dim)).astype(np.float32)
-        model.replay_buffer.add(obs, obs, rng.uniform(-1, 1, (1, 2)), np.ones(1), np.ones(1),
-                                [{}])  # fmt: skip
-    model.train(400, 64)
-    data = model.replay_buffer.sample(256)
-    with torch.no_grad():
-        values = model.critic.values(data.observations, data.actions)
-    assert float((values - 1.0).abs().mean()) < 0.05
 
 
 def test_layer_norm_critics_need_the_fused_update() -> None:

@@ -292,10 +292,10 @@ def report(results: Path, out: Path) -> None:
         "policy's 20-episode evaluation and `start100` the follower's on 100 final-evaluation "
         "episodes (`starts.jsonl`), which the acceptance columns compare with where measured.",
         "",
-        "The issue's acceptance, per setting and method: the share of options that reach >= 90 % within 10k "
-        "steps (at a checkpoint or delivered), the options whose success after 10k steps lies "
-        "below their start (the 95 % Wilson interval of the 100 episodes entirely below it), and "
-        "the median curve's deepest dip below the median start.",
+        "The issue's acceptance, per setting and method: the share of options that reach >= 90 % "
+        "within 10k steps (at a checkpoint or delivered), the options whose success after 10k "
+        "steps lies below their start (the 95 % Wilson interval of the 100 episodes entirely "
+        "below it), and the median curve's deepest dip below the median start.",
         "",
         "| setting | method | options | start (median) | 2k | 5k | 10k | delivered | "
         "reach >= 90 % | 10k below start | deepest median dip | median wall [s] |",

@@ -75,8 +75,10 @@ class HandoverChecks:
         clock: Budget and stage times.
         progress: Called with one-line progress messages.
         evaluator: Runs the checks' evaluations.
-        arrivals: Where the options learned in this solve hand over (shared with the refiner,
-            which adds them as it learns).
+
+    Attributes:
+        arrivals: Where the options learned in this solve hand over; the refiner adds each
+            option's as it learns it.
     """
 
     def __init__(
@@ -89,7 +91,6 @@ class HandoverChecks:
         clock: Clock,
         progress: Callable[[str], None],
         evaluator: Evaluator,
-        arrivals: Arrivals,
     ) -> None:
         self.environments = environments
         self.library = library
@@ -98,7 +99,7 @@ class HandoverChecks:
         self.clock = clock
         self.progress = progress
         self.evaluator = evaluator
-        self.arrivals = arrivals
+        self.arrivals: Arrivals = {}
 
     def stored(self, previous: Stage, stage: Stage) -> Stage:
         """``stage`` as it takes over from ``previous`` by what the library holds: its

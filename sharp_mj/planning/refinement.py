@@ -44,7 +44,7 @@ from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import Stage
 from sharp_mj.planning.costs import own_estimate
 from sharp_mj.planning.guide_search import GuideSearch, endpoints
-from sharp_mj.planning.handover_checks import Arrivals, HandoverChecks, OptionEnvironments
+from sharp_mj.planning.handover_checks import HandoverChecks, OptionEnvironments
 from sharp_mj.planning.reliability import episodes_to_show
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.tasks.environment import SharpEnvironment
@@ -108,8 +108,6 @@ class OptionRefiner:
         if prior is not None:
             self.reward_kwargs.update(r_t=PRIOR_TERMINATION_REWARD, r_p=PRIOR_DRIFT_PENALTY)
         self.prior = prior
-        # Where each option learned in this solve hands over (handover_checks.Arrivals).
-        self._arrivals: Arrivals = {}
         self.handovers = HandoverChecks(
             environments=self.environments,
             library=library,
@@ -118,7 +116,6 @@ class OptionRefiner:
             clock=clock,
             progress=progress,
             evaluator=evaluator,
-            arrivals=self._arrivals,
         )
         # The evaluation of each option deferred in this solve: SAC starts from it once a plan
         # keeps the option, without evaluating the same policy on the same episodes again.
@@ -281,7 +278,7 @@ class OptionRefiner:
                 deferred=stopped == "deferred",
             )
         )
-        self._arrivals[option.id] = list(ev.arrivals)
+        self.handovers.arrivals[option.id] = list(ev.arrivals)
         if stopped == "deferred":
             self._deferred[option.id] = ev
         record = {

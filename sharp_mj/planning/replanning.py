@@ -5,8 +5,9 @@ again when an option cannot be refined (no guide, or learned below ``min_success
 out) or when one is learned below its target (a new plan with its measured cost, once per
 option): :data:`~sharp_mj.planning.costs.RELIABLE_SUCCESS`, or with ``plan_success`` the plan's
 leg target (:func:`~sharp_mj.planning.reliability.leg_target`). :class:`Replanning` holds what
-those rules have decided so far in the solve: the options excluded, those that called for a new plan, and those of them a
-plan went around (which stay avoided while there is a way without them).
+those rules have decided so far in the solve: the options excluded, those that called for a new
+plan, and those of them a plan went around (which stay avoided while there is a way without
+them).
 """
 
 from __future__ import annotations

@@ -87,10 +87,8 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.kind = kind_of(self.robot)
-        if settings.profile is None:
-            settings = self.settings = replace(settings, profile=self.kind.default_profile)
-        assert settings.profile is not None
-        self.profile = profile(settings.profile)
+        self.profile = profile(settings.profile or self.kind.default_profile)
+        settings = self.settings = replace(settings, profile=self.profile.name)
         if settings.reward is None:
             reward = self.profile.reward or (PRIOR_REWARD if self.profile.prior else "paper")
             settings = self.settings = replace(settings, reward=reward)
