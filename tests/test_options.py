@@ -379,3 +379,50 @@ def test_an_option_planned_around_stays_out_while_there_is_a_way_without_it() ->
     plan = plan_avoiding(astar, {"c2-3"}, avoided, {"c0-1"})
     assert plan is not None and [o.id for o in plan.options] == ["c0-1", "c1-3"]
     assert plan_avoiding(astar, {"c2-3", "c1-3"}, avoided, {"c0-1"}) is None
+
+
+def test_the_motion_observation_is_the_papers_with_the_base_velocity_in_its_own_frame(
+    tmp_path,
+) -> None:
+    from sharp_mj import tasks
+    from sharp_mj.core.exceptions import ArgumentError
+    from sharp_mj.core.maps import save_map
+    from sharp_mj.options.task import (
+        make_option_environment,
+        option_observation,
+        policy_observation,
+    )
+    from tests.planner_maps import three_room_map
+
+    abstraction = three_room_abstraction("husky")
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    base = tasks.load("husky", path, task_kwargs={"start": (2.0, 2.0), "goal": (10.0, 2.0)})
+    world = base.physics.world
+    option = centroid_options(abstraction, 0.5)[0]
+    guide = PlanarGuidePlanner(abstraction, world.robot, world=world).plan(option, seed=0)
+    reward = PseudoReward(option, guide)
+    runs = {}
+    for kind in ("paper", "motion"):
+        env = make_option_environment(
+            base, abstraction, reward, seed=3, residual=True, observation=kind
+        )
+        ts = env.reset()
+        trajectory, observations = [], []
+        for _ in range(6):  # the follower itself: a zero correction
+            ts = env.step(np.zeros(world.robot.dim))
+            trajectory.append(env.physics.configuration())
+            observations.append(ts.observation["observation"])
+            if ts.last():
+                break
+        runs[kind] = (env, trajectory, observations)
+    env, trajectory, observations = runs["motion"]
+    # The observation changes what a policy sees, not what the follower does.
+    np.testing.assert_array_equal(np.array(trajectory), np.array(runs["paper"][1]))
+    q = env.physics.configuration()
+    paper = option_observation(world.robot, abstraction, reward, q)
+    x, y, yaw, forward, lateral, yaw_rate = env.physics.binding.measure(env.physics.data)
+    np.testing.assert_allclose(observations[-1][: len(paper)], paper)
+    np.testing.assert_allclose(observations[-1][len(paper) :], [forward, lateral, yaw_rate])
+    assert abs(forward) > 0.05  # the base is driving along its guide (either way), not at rest
+    with pytest.raises(ArgumentError, match="velocity"):
+        policy_observation(world.robot, abstraction, reward, q, "motion")

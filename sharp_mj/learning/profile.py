@@ -45,8 +45,9 @@ class LearningProfile:
         max_steps: Step cap.
         patience: Stop when this many evaluations in a row did not raise the best success rate
             so far (``None``: never); the best policy is kept.
-        observation: ``"paper"`` (the paper's option observation) or ``"local"`` (the
-            robot-frame observation of :mod:`sharp_mj.options.local_observation`).
+        observation: ``"paper"`` (the paper's option observation), ``"motion"`` (the paper's with
+            the measured velocity) or ``"local"`` (the robot-frame observation of
+            :mod:`sharp_mj.options.local_observation`).
         prior: Start every option from the robot's option prior (:mod:`sharp_mj.learning.prior`,
             ``"local"`` observation): used as it is where its evaluation meets the criterion,
             else fine-tuned with the same stopping rule.
@@ -110,7 +111,7 @@ class LearningProfile:
     threshold: float
     max_steps: int
     patience: int | None = None
-    observation: Literal["paper", "local"] = "paper"
+    observation: Literal["paper", "motion", "local"] = "paper"
     prior: bool = False
     prior_first: bool = True
     give_up_after: int | None = None

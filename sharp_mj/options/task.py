@@ -5,7 +5,8 @@ option's initiation set, whose reward is the option's pseudo-reward (Def. 9), an
 reaching the termination set (success), drifting into a foreign abstract state, or a collision
 (failures, rewarded ``r_p``). The observation is the paper's: the configuration (position relative
 to the termination centre, with a yaw DOF as its cosine and sine) and the vector from the robot to
-the nearest guide point.
+the nearest guide point; ``"motion"`` adds the measured velocity (a base's in its own frame), which
+a controller with state feedback acts on and the configuration alone does not tell.
 """
 
 from __future__ import annotations
@@ -60,8 +61,8 @@ def observation_size(robot: Robot, position_dim: int) -> int:
     )
 
 
-ObservationKind = Literal["paper", "local"]
-OBSERVATIONS: tuple[str, ...] = ("paper", "local")
+ObservationKind = Literal["paper", "motion", "local"]
+OBSERVATIONS: tuple[str, ...] = ("paper", "motion", "local")
 
 
 def policy_observation(
@@ -70,12 +71,19 @@ def policy_observation(
     reward: PseudoReward,
     q: NDArray[np.float64],
     kind: str = "paper",
+    *,
+    velocity: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """The option policy's observation at ``q``: the paper's (:func:`option_observation`) or the
+    """The option policy's observation at ``q``: the paper's (:func:`option_observation`), the
+    paper's with the measured ``velocity`` (``"motion"``, :func:`motion_observation`), or the
     robot-frame one of an option prior (``"local"``: :mod:`sharp_mj.options.local_observation` for a
     planar robot, :mod:`sharp_mj.options.arm_observation` for an arm)."""
     if kind == "paper":
         return option_observation(robot, abstraction, reward, q)
+    if kind == "motion":
+        if velocity is None:
+            raise ArgumentError("the motion option observation needs the measured velocity")
+        return motion_observation(robot, abstraction, reward, q, velocity)
     if kind != "local":
         raise UnknownNameError("option observation", kind, OBSERVATIONS)
     follower = guide_follower_action(robot, abstraction, reward, q)
@@ -145,6 +153,25 @@ def option_observation(
     return np.concatenate([q, p - centre, nearest])
 
 
+def motion_observation(
+    robot: Robot,
+    abstraction: StateAbstraction,
+    reward: PseudoReward,
+    q: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The paper's option observation with ``velocity`` (:meth:`RobotPhysics.velocity`, the rate
+    of each DOF) appended; a planar base's ``(vx, vy)`` turned into its own frame (forward and
+    lateral speed), since its controller reacts to those (a car keeps going on full lock only while
+    rolling toward its target)."""
+    v = np.asarray(velocity, dtype=float)
+    if robot.kind == "planar" and "yaw" in robot.dof_names:
+        yaw = float(q[robot.dof_names.index("yaw")])
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], *v[2:]])
+    return np.concatenate([option_observation(robot, abstraction, reward, q), v])
+
+
 class OptionTask(ReachTask):
     """Learn or evaluate one option.
 
@@ -163,8 +190,9 @@ class OptionTask(ReachTask):
             hands the robot over, moving; see :mod:`sharp_mj.learning.handover`.
         arrival_share: Share of episodes that start from one of ``arrivals`` (drawn uniformly)
             instead of a sampled configuration at rest.
-        observation: ``"paper"`` (:func:`option_observation`) or ``"local"`` (the robot-frame
-            observation of an option prior; actions are then in the robot's frame too).
+        observation: ``"paper"`` (:func:`option_observation`), ``"motion"``
+            (:func:`motion_observation`) or ``"local"`` (the robot-frame observation of an option
+            prior; actions are then in the robot's frame too).
         residual_scale: The largest residual correction in step bounds (``None``: the
             observation's own, see :func:`intended_change`).
     """
@@ -225,7 +253,11 @@ class OptionTask(ReachTask):
         self._potential = 0.0
         self._observation = observation
         self._residual_scale = residual_scale
-        self._obs_dim = len(policy_observation(robot, abstraction, reward, start, observation))
+        self._obs_dim = len(
+            policy_observation(
+                robot, abstraction, reward, start, observation, velocity=np.zeros(robot.dim)
+            )
+        )
         # Off while a policy that ignores its observation acts (the guide follower, see
         # :func:`~sharp_mj.learning.policy_action.constant_action`): observations are then zeros.
         self.observe = True
@@ -278,7 +310,7 @@ class OptionTask(ReachTask):
         }
 
     def before_step(self, action: ArrayLike, physics: RobotPhysics) -> None:
-        if self._residual or self._observation != "paper":
+        if self._residual or self._observation == "local":
             u = np.asarray(action, dtype=float)
             if u.shape == (self._robot.dim,):  # a bad shape fails in super()
                 action = intended_change(
@@ -331,9 +363,11 @@ class OptionTask(ReachTask):
         if not self.observe:
             return collections.OrderedDict(observation=np.zeros(self._obs_dim))
         q = physics.configuration()
+        velocity = physics.velocity() if self._observation == "motion" else None
         obs = policy_observation(
-            self._robot, self._abstraction, self._reward_fn, q, self._observation
-        )
+            self._robot, self._abstraction, self._reward_fn, q, self._observation,
+            velocity=velocity,
+        )  # fmt: skip
         return collections.OrderedDict(observation=obs)
 
     def _outcome(self, physics: RobotPhysics) -> tuple[bool, float, RewardEvent]:

@@ -136,17 +136,21 @@ class ComposedPolicy:
             allowed |= set(self.stages[self.index + 1].option.allowed)
         return state not in allowed
 
-    def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The active option's action for configuration ``q`` (an intended change ``u``)."""
+    def action(
+        self, q: NDArray[np.float64], velocity: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """The active option's action for configuration ``q`` and the measured ``velocity``
+        (which a ``"motion"`` observation needs), an intended change ``u``."""
         stage = self.active
         normalised = constant_action(stage.policy)  # the guide follower needs no observation
         if normalised is None:
             obs = policy_observation(
-                self.robot, self.abstraction, stage.reward, q, stage.observation
-            )
+                self.robot, self.abstraction, stage.reward, q, stage.observation,
+                velocity=velocity,
+            )  # fmt: skip
             normalised = deterministic_action(stage.policy, obs)
         u = np.clip(np.asarray(normalised, dtype=float), -1.0, 1.0) * self.robot.step_bound
-        if stage.residual or stage.observation != "paper":
+        if stage.residual or stage.observation == "local":
             u = intended_change(
                 self.robot, self.abstraction, stage.reward, q, u,
                 residual=stage.residual, kind=stage.observation, scale=stage.residual_scale,
@@ -169,7 +173,7 @@ def execute(
     # the step at which the active option has run for its step limit (computed at take-over)
     stalled = policy.active.step_limit if recovery is not None else -1
     while not ts.last():
-        ts = env.step(policy.action(q))
+        ts = env.step(policy.action(q, env.physics.velocity()))
         if ts.last():
             break
         q = env.physics.configuration()
