@@ -196,3 +196,18 @@ def test_tasks_and_gym_environments_refuse_malformed_actions_and_poses() -> None
         gym_env.step(np.full(3, np.nan, dtype=np.float32))
     with pytest.raises(ArgumentError):
         gym_env.reset(seed=-5)
+
+
+def test_a_damaged_hard_option_set_is_named_and_kept(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from tests.tool_scripts import load_tool
+
+    bench = load_tool("bench_hard_options")
+    (tmp_path / "options.json").write_text('{"options": ')
+    with pytest.raises(SystemExit) as exit_:
+        bench.main(["run", "--methods", "fast", "--dir", str(tmp_path)])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"{tmp_path / 'options.json'}: not an options file of collect" in err
+    assert (tmp_path / "options.json").read_text() == '{"options": '

@@ -17,7 +17,8 @@ every (option, method) is one line of ``results.jsonl``, so a killed run resumes
 stopped. ``starts`` evaluates each option's follower on 100 final-evaluation episodes too
 (``starts.jsonl``), the start the curves are compared with. ``report`` writes ``README.md``
 with the table and ``curves.png`` (median and quartiles over the options of the success by SAC
-steps, per method), all in ``--dir`` (default ``docs/results/hard_options``).
+steps, per method), all in ``--dir`` (default ``docs/results/hard_options``; ``run`` and
+``starts`` in a folder without an ``options.json`` learn the default folder's set).
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 
 ROOT = Path(__file__).resolve().parents[1]
+FIXED = ROOT / "docs" / "results" / "hard_options"  # the benchmark's own set and results
 SETTINGS = ("limo/s1", "limo/s2", "limo/s1@1.0", "limo/s2@1.0", "husky/s1@1.0", "husky/s2@1.0")
 CHECKPOINTS = (2000, 5000, 10000)
 HARD = (0.3, 0.9)  # follower success in [low, high)
@@ -363,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--shard", default="0/1", help="i/n: run only every n-th option from the i-th (0-based)"
     )
-    parser.add_argument("--dir", type=Path, default=ROOT / "docs" / "results" / "hard_options")
+    parser.add_argument("--dir", type=Path, default=FIXED)
     args = parser.parse_args(argv)
     index, _, count = args.shard.partition("/")
     if not (index.isdigit() and count.isdigit() and int(index) < int(count)):
@@ -374,6 +376,15 @@ def main(argv: list[str] | None = None) -> int:
         except (AttributeError, ValueError, SharpError) as error:
             parser.error(f"--methods {method}: {error}")
     options, results = args.dir / "options.json", args.dir / "results.jsonl"
+    if args.command in ("run", "starts") and not options.exists():
+        options = FIXED / "options.json"  # a new results folder learns the fixed set
+        if not options.exists():
+            parser.error(f"{args.dir / 'options.json'}: no such file (run collect first)")
+    if args.command in ("run", "starts"):
+        try:
+            json.loads(options.read_text())["options"]
+        except (ValueError, KeyError, TypeError) as error:
+            parser.error(f"{options}: not an options file of collect ({error})")
     if args.command == "collect":
         collect(args.settings, options)
     elif args.command == "run":
