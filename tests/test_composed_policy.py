@@ -254,3 +254,31 @@ def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tm
         guide_follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
         follower_action(robot, abstraction, far, np.array([1.0, 1.0])),
     )
+
+
+def test_a_motion_stage_observes_the_velocity_it_was_learned_on(tmp_path) -> None:
+    from sharp_mj.options.task import option_observation
+
+    abstraction = three_room_abstraction()
+    path = save_map(three_room_map(), tmp_path / "three.yaml")
+    env = tasks.load(
+        "point", path, task_kwargs={"start": (6.0, 2.0), "goal": (11.0, 3.0), "noise": 0.5}
+    )
+    robot = env.physics.robot
+    middle, right = (abstraction.alpha([x, 2.0]) for x in (6.0, 10.0))
+    option = next(o for o in centroid_options(abstraction, 0.5) if o.states == (middle, right))
+    reward = PseudoReward(option, PlanarGuidePlanner(abstraction, robot).plan(option, seed=0))
+    seen = []
+
+    class Watch(Zero):
+        def predict(self, observation, deterministic=True):
+            q, v = env.physics.configuration(), env.physics.velocity()
+            seen.append((observation, option_observation(robot, abstraction, reward, q), v))
+            return super().predict(observation, deterministic)
+
+    stage = Stage(option, reward, Watch(), residual=True, observation="motion")
+    result = execute(ComposedPolicy([stage], abstraction, robot), env)
+    assert result.steps > 10 and len(seen) == result.steps
+    for observation, paper, velocity in seen:
+        np.testing.assert_array_equal(observation, np.concatenate([paper, velocity]))
+    assert max(np.linalg.norm(v) for _, _, v in seen) > 0.1  # it moved: the velocity is seen
