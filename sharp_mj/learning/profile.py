@@ -199,11 +199,6 @@ PROFILES["fast-nstep"] = replace(PROFILES["fast-reference"], name="fast-nstep", 
 # ``fast-nstep`` with the fused SAC update.
 PROFILES["fast-fused"] = replace(PROFILES["fast-nstep"], name="fast-fused", update="fused")
 
-# ``fast-nstep`` on the paper's observation with the measured velocity (``"motion"``): a car's
-# controller acts on whether it is rolling toward its target, which the configuration does not
-# tell (docs/option_learning.md).
-PROFILES["fast-motion"] = replace(PROFILES["fast-nstep"], name="fast-motion", observation="motion")
-
 
 def profile(name: str, **overrides: Any) -> LearningProfile:
     """A named profile, optionally with fields replaced."""
