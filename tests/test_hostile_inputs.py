@@ -211,3 +211,17 @@ def test_a_damaged_hard_option_set_is_named_and_kept(
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert f"{tmp_path / 'options.json'}: not an options file of collect" in err
     assert (tmp_path / "options.json").read_text() == '{"options": '
+
+
+def test_follower_from_arrivals_names_an_option_the_map_lacks(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.tool_scripts import TOOLS, load_tool
+
+    monkeypatch.syspath_prepend(str(TOOLS))  # as when it runs as a script: its folder first
+    tool = load_tool("follower_from_arrivals")
+    with pytest.raises(SystemExit) as exit_:
+        tool.main(["--setting", "limo/s1", "--option", "c99-0", "--after", "c0-1"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "c99-0: no such centroid option in limo/s1" in err

@@ -116,7 +116,7 @@ def collect(settings: list[str], out: Path) -> None:
             if made is None:
                 continue
             seed, (train, evaluation, _) = made
-            ev = evaluate(_follower(train), evaluation, FOLLOWER_EPISODES)
+            ev = evaluate(follower_policy(train), evaluation, FOLLOWER_EPISODES)
             print(f"{name} {option_id}: follower {ev.success_rate:.0%}", flush=True)
             if HARD[0] <= ev.success_rate < HARD[1]:
                 found.append({"setting": name, "option": option_id, "follower": ev.success_rate})
@@ -126,7 +126,8 @@ def collect(settings: list[str], out: Path) -> None:
     print(f"wrote {out}: {len(found)} options ({follower.name} follower, {len(settings)} settings)")
 
 
-def _follower(train):  # type: ignore[no-untyped-def]
+def follower_policy(train):  # type: ignore[no-untyped-def]
+    """The guide follower as an SB3 policy of the option environment ``train``."""
     from stable_baselines3 import SAC
 
     from sharp_mj.learning.policy import option_gym, zero_correction
@@ -227,7 +228,7 @@ def starts(options: Path, out: Path, only: list[str] | None) -> None:
         )
         assert made is not None, key
         _, (train, _, final) = made
-        share = evaluate(_follower(train), final, FINAL_EPISODES).success_rate
+        share = evaluate(follower_policy(train), final, FINAL_EPISODES).success_rate
         append_result(out, {"key": key, "follower": share, "commit": commit})
         print(f"{key}: follower {share:.0%} on {FINAL_EPISODES} episodes", flush=True)
 
