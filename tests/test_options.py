@@ -420,7 +420,7 @@ def test_the_motion_observation_is_the_papers_with_the_base_velocity_in_its_own_
     np.testing.assert_array_equal(np.array(trajectory), np.array(runs["paper"][1]))
     q = env.physics.configuration()
     paper = option_observation(world.robot, abstraction, reward, q)
-    x, y, yaw, forward, lateral, yaw_rate = env.physics.binding.measure(env.physics.data)
+    *_, forward, lateral, yaw_rate = env.physics.binding.measure(env.physics.data)
     np.testing.assert_allclose(observations[-1][: len(paper)], paper)
     np.testing.assert_allclose(observations[-1][len(paper) :], [forward, lateral, yaw_rate])
     assert abs(forward) > 0.05  # the base is driving along its guide (either way), not at rest

@@ -173,7 +173,9 @@ def execute(
     # the step at which the active option has run for its step limit (computed at take-over)
     stalled = policy.active.step_limit if recovery is not None else -1
     while not ts.last():
-        ts = env.step(policy.action(q, env.physics.velocity()))
+        # only a "motion" stage observes the velocity: no extra work in the step otherwise
+        velocity = env.physics.velocity() if policy.active.observation == "motion" else None
+        ts = env.step(policy.action(q, velocity))
         if ts.last():
             break
         q = env.physics.configuration()
