@@ -9,6 +9,7 @@ import pytest
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.core.world import Scene, build_world, merge_rectangles, scene_from_map
+from sharp_mj.environments.buildings import shipped_map
 from sharp_mj.robots_xml import get_robot
 
 
@@ -57,6 +58,17 @@ def test_collision_function(two_room_map: OccupancyMap) -> None:
     assert checker.in_collision([0.25, 5.0])  # overlaps the boundary wall cells
     inflated = CollisionChecker(checker.world, margin=0.1)
     assert inflated.in_collision([7.85, 2.0]) and inflated.is_free([7.95, 2.0])
+
+
+def test_margin_inflates_the_walls_of_a_real_map_for_a_base_of_several_geoms() -> None:
+    # The Limo on S1, 8.3 m up, under the wall at y >= 8.5: its wheels are 0.09 m from it. The
+    # margin must count for a robot of several geoms against a wall body of several geoms.
+    world = build_world(get_robot("limo"), scene_from_map(shipped_map("s1")))
+    below_wall = [3.08, 8.3, 0.0]
+    assert CollisionChecker(world).is_free(below_wall)
+    assert CollisionChecker(world, margin=0.05).is_free(below_wall)
+    assert CollisionChecker(world, margin=0.15).in_collision(below_wall)
+    assert CollisionChecker(world, margin=0.15).is_free([3.08, 8.2, 0.0])
 
 
 def test_empty_scene_has_boundary_walls_only() -> None:

@@ -54,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         "--car-follower", choices=("step", "pursuit"), default=follower.CAR_FOLLOWER,
         help="a car's follower: step toward the look-ahead point, or regulated pure pursuit",
     )  # fmt: skip
+    parser.add_argument(
+        "--car-maneuver", choices=("clear", "controller"), default=follower.CAR_MANEUVER,
+        help="a car's manoeuvre: turned round when it drives into a wall, or the controller's",
+    )  # fmt: skip
     parser.add_argument("--lookahead", type=float, default=None, help="look-ahead [m]")
     parser.add_argument(
         "--lift-fallbacks", type=float, nargs="+", default=None,
@@ -63,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.lift_fallbacks is not None:
         guide_module.LIFT_FALLBACKS = tuple(args.lift_fallbacks)
     follower.CAR_FOLLOWER = args.car_follower
+    follower.CAR_MANEUVER = args.car_maneuver
     if args.lookahead is not None:
         follower.FOLLOW_LOOKAHEAD = args.lookahead
 

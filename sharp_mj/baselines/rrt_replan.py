@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.events import NULL_RECORDER, Recorder
 from sharp_mj.core.exceptions import ArgumentError
+from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.core.robot import Robot
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.core.world import World
@@ -88,13 +89,19 @@ class ReplanSettings:
 
 
 def follow(
-    robot: Robot, path: NDArray[np.float64], q: NDArray[np.float64], lookahead: float
+    robot: Robot,
+    path: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lookahead: float,
+    *,
+    occupancy: OccupancyMap | None = None,
 ) -> NDArray[np.float64]:
-    """The path follower of ``robot``: :func:`~sharp_mj.options.follower.follow_path` for a base,
+    """The path follower of ``robot``: :func:`~sharp_mj.options.follower.follow_path` for a base
+    (on the map ``occupancy``, as SHARP's guide follower),
     :func:`~sharp_mj.options.arm_guide.follow_configuration_path` for an arm (its own look-ahead)."""
     if robot.kind == "arm":
         return follow_configuration_path(robot, path, q)
-    return follow_path(robot, path, q, lookahead=lookahead)
+    return follow_path(robot, path, q, lookahead=lookahead, occupancy=occupancy)
 
 
 def distance_to_path(
@@ -110,16 +117,24 @@ def distance_to_path(
 class PathFollower:
     """Follows a fixed path with the robot's path follower (:func:`follow`; a controller)."""
 
-    def __init__(self, robot: Robot, path: NDArray[np.float64], *, lookahead: float) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        path: NDArray[np.float64],
+        *,
+        lookahead: float,
+        occupancy: OccupancyMap | None = None,
+    ) -> None:
         self.robot = robot
         self.path = np.asarray(path, dtype=float)
         self.lookahead = lookahead
+        self.occupancy = occupancy
 
     def reset(self) -> None:
         pass
 
     def action(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        return follow(self.robot, self.path, q, self.lookahead)
+        return follow(self.robot, self.path, q, self.lookahead, occupancy=self.occupancy)
 
 
 class SequenceTracker:
@@ -143,12 +158,17 @@ class SequenceTracker:
 
 
 def controller(
-    robot: Robot, path: NDArray[np.float64], settings: ReplanSettings
+    robot: Robot,
+    path: NDArray[np.float64],
+    settings: ReplanSettings,
+    *,
+    occupancy: OccupancyMap | None = None,
 ) -> PathFollower | SequenceTracker:
-    """How a plan is executed under ``settings.execution``."""
+    """How a plan is executed under ``settings.execution`` (the follower on the map
+    ``occupancy``)."""
     if settings.execution == "sequence":
         return SequenceTracker(robot, path)
-    return PathFollower(robot, path, lookahead=settings.lookahead)
+    return PathFollower(robot, path, lookahead=settings.lookahead, occupancy=occupancy)
 
 
 def planning_space(robot: Robot, world: World) -> PlanningSpace:
@@ -209,6 +229,7 @@ class RRTReplan:
         self.progress = progress or (lambda message: None)
         self.disturb = disturb
         self.space = planning_space(self.robot, env.physics.world)
+        self.occupancy = env.physics.world.scene.occupancy
         self._checkers = {
             f: CollisionChecker(env.physics.world, margin=f * settings.epsilon) for f in FALLBACKS
         }
@@ -264,7 +285,7 @@ class RRTReplan:
                     return None
                 continue  # no plan from here in this query: try again with another seed
             best, since = 0, 0
-            tracker = controller(self.robot, path, self.settings)
+            tracker = controller(self.robot, path, self.settings, occupancy=self.occupancy)
             while not ts.last():
                 ts = env.step(tracker.action(q))
                 q = env.physics.configuration()
@@ -315,7 +336,7 @@ class RRTReplan:
             return result
         result.status = "solved"
         result.time_to_policy_s = elapsed
-        follower = controller(self.robot, solution, self.settings)
+        follower = controller(self.robot, solution, self.settings, occupancy=self.occupancy)
         record_executions(
             result,
             self.env,

@@ -38,6 +38,9 @@ class CollisionChecker:
         model.geom_conaffinity[world.floor_geom] = 0
         if margin > 0:
             model.geom_margin[world.obstacle_geoms] = margin
+            # The midphase's bounding volumes of a body with several geoms are built when the
+            # model compiles, without a margin set afterwards: with it on, the margin is ignored.
+            model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
         self.model = model
         self.data = mujoco.MjData(model)
         self.binding = world.robot.bind(model)

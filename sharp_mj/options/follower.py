@@ -14,15 +14,21 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from sharp_mj.abstraction.planar import Abstraction
+from sharp_mj.core.maps import OccupancyMap
 from sharp_mj.core.robot import Robot
 from sharp_mj.options.arm_guide import follow_configuration_path
 from sharp_mj.options.endpoints import StateAbstraction
+from sharp_mj.options.maneuver import clear_maneuver
 from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.pursuit import nearest_configuration, pursue_path
 
 FOLLOW_LOOKAHEAD = 0.4  # [m], how far ahead on a configuration guide the follower aims
 # The follower of a car: "step" (toward the look-ahead point, as every base) or "pursuit".
 CAR_FOLLOWER = "step"
+# Whether a car's follower, given the map, turns a manoeuvre into a wall round ("clear",
+# :mod:`sharp_mj.options.maneuver`) or leaves the manoeuvre to the controller ("controller").
+CAR_MANEUVER = "clear"
 
 
 # The last follower action asked for: an option task with the robot-frame observation asks for it
@@ -67,8 +73,14 @@ def follower_action(
     if guide.configurations is not None and robot.kind == "planar":
         # The final option ends at the task's goal, whose heading may count.
         reversible = robot.turning_radius == 0.0 and reward.option.kind != "final"
+        occupancy = abstraction.occupancy if isinstance(abstraction, Abstraction) else None
         return follow_path(
-            robot, guide.configurations, q, lookahead=FOLLOW_LOOKAHEAD, reversible=reversible
+            robot,
+            guide.configurations,
+            q,
+            lookahead=FOLLOW_LOOKAHEAD,
+            reversible=reversible,
+            occupancy=occupancy,
         )
     if guide.configurations is not None and robot.kind == "arm":
         return follow_configuration_path(robot, guide.configurations, q)
@@ -82,7 +94,14 @@ def follower_action(
     if "yaw" in robot.dof_names:
         k = robot.dof_names.index("yaw")
         u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
-    return robot.clip_action(u)
+    u = robot.clip_action(u)
+    if (
+        isinstance(abstraction, Abstraction)
+        and robot.turning_radius > 0
+        and CAR_MANEUVER == "clear"
+    ):
+        u = clear_maneuver(robot, abstraction.occupancy, q, u)
+    return u
 
 
 def follow_path(
@@ -92,6 +111,7 @@ def follow_path(
     *,
     lookahead: float = FOLLOW_LOOKAHEAD,
     reversible: bool = False,
+    occupancy: OccupancyMap | None = None,
 ) -> NDArray[np.float64]:
     """Step toward the configuration of ``path`` ``lookahead`` [m] beyond the nearest one.
 
@@ -108,6 +128,9 @@ def follow_path(
     The position step keeps the direction to the look-ahead point (scaled down to the step
     bound, not clipped per axis), so the control noise on a short step does not swing a wheeled
     base's heading. ``path`` holds configurations of a planar robot.
+
+    Given the ``occupancy`` map, a car's step that would make its controller manoeuvre into a
+    wall is turned round (:func:`~sharp_mj.options.maneuver.clear_maneuver`).
     """
     if CAR_FOLLOWER == "pursuit" and robot.turning_radius > 0 and "yaw" in robot.dof_names:
         return pursue_path(robot, path, q, lookahead=lookahead)
@@ -118,4 +141,7 @@ def follow_path(
     bound = float(robot.step_bound[0])
     if dxy[aim] > bound:
         u[:2] *= bound / dxy[aim]
-    return robot.clip_action(u)
+    u = robot.clip_action(u)
+    if occupancy is not None and robot.turning_radius > 0 and CAR_MANEUVER == "clear":
+        u = clear_maneuver(robot, occupancy, q, u)
+    return u
