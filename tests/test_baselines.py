@@ -24,13 +24,14 @@ from sharp_mj.tasks.reach import Status
 
 
 def _shove(env: tasks.SharpEnvironment, distance: float) -> bool:
-    """Move the robot ``distance`` [m] sideways to a free configuration; False if none."""
+    """Move the robot ``distance`` [m] sideways to a free configuration in sight of where it was
+    (clear all the way, so a follower can drive back along the shove); False if none."""
     checker = CollisionChecker(env.physics.world, margin=0.1)
     q = env.physics.configuration()
     for angle in np.linspace(0, 2 * np.pi, 16, endpoint=False):
         moved = q.copy()
         moved[:2] += distance * np.array([np.cos(angle), np.sin(angle)])
-        if checker.is_free(moved):
+        if all(checker.is_free(q + f * (moved - q)) for f in np.linspace(0.1, 1.0, 10)):
             env.physics.set_configuration(moved)
             return True
     return False
@@ -41,7 +42,9 @@ def test_rrt_replan_replans_after_a_forced_deviation() -> None:
     shoved: list[int] = []
 
     def disturb(env: tasks.SharpEnvironment, step: int) -> None:
-        if step == 25 and not shoved and _shove(env, 1.0):
+        # 0.7 m: beyond the 0.5 m deviation at which it replans, and within twice the 0.4 m
+        # look-ahead, so the follower of the joined segments drives across the shove's gap.
+        if step == 25 and not shoved and _shove(env, 0.7):
             shoved.append(step)
 
     rrt = RRTReplan(env, budget_s=60.0, executions=3, seed=0, disturb=disturb)
