@@ -7,6 +7,7 @@ Prints the share of episodes that reach the termination set per option, the outc
 mean over options.
 
     python tools/follower_success.py --robot limo --env s1 --episodes 10
+    python tools/follower_success.py --compare before.md after.md  # printed tables side by side
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 
 # isort: split
 import argparse
+import re
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +46,29 @@ def follower_success(env, abstraction, reward, *, episodes: int, seed: int) -> d
     return outcomes
 
 
+ROW = re.compile(r"^\| (\S+) \| (?:lifted|position) \| (\d+)% \|")
+
+
+def compare(files: list[Path]) -> str:
+    """The per-option shares of tables this tool printed, side by side (options of the first)."""
+    shares = []
+    for path in files:
+        rows = (ROW.match(line) for line in path.read_text().splitlines())
+        found = {m.group(1): int(m.group(2)) for m in rows if m}
+        if not found:
+            raise SystemExit(f"{path}: no option rows of follower_success.py")
+        shares.append(found)
+    names = " | ".join(p.stem for p in files)
+    lines = [f"| option | {names} |", "|---|" + "---|" * len(files)]
+    for option in shares[0]:
+        cells = " | ".join(f"{s[option]}%" if option in s else "" for s in shares)
+        lines.append(f"| {option} | {cells} |")
+    means = " | ".join(f"{np.mean(list(s.values())) / 100:.2f}" for s in shares)
+    below = " | ".join(str(sum(v < 80 for v in s.values())) for s in shares)
+    lines += [f"| mean | {means} |", f"| below 80 % | {below} |"]
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="husky")
@@ -50,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--options", type=int, default=None, help="only the first N options")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--compare", type=Path, nargs="+", default=None,
+        help="print tables this tool printed side by side; run nothing",
+    )  # fmt: skip
     parser.add_argument(
         "--car-follower", choices=("step", "pursuit"), default=follower.CAR_FOLLOWER,
         help="a car's follower: step toward the look-ahead point, or regulated pure pursuit",
@@ -64,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         help="fractions of epsilon and of the state margin a guide's lift tries in turn",
     )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.compare is not None:
+        print(compare(args.compare))
+        return 0
     if args.lift_fallbacks is not None:
         guide_module.LIFT_FALLBACKS = tuple(args.lift_fallbacks)
     follower.CAR_FOLLOWER = args.car_follower
@@ -78,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     options = centroid_options(abstraction, 0.5)[: args.options]
     shares = []
     t0 = time.perf_counter()
-    print("| option | reached | outcomes |\n|---|---|---|")
+    print("| option | guide | reached | outcomes |\n|---|---|---|---|")
     for option in options:
         guide = planner.plan(option, seed=derive_seed(args.seed, f"guide:{option.id}"))
         if guide is None:

@@ -47,7 +47,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -58,6 +58,7 @@ from sharp_mj.abstraction.planar import Abstraction
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.core.robot import Robot
+from sharp_mj.core.seeding import derive_seed
 from sharp_mj.core.world import World
 from sharp_mj.motion.ompl_adapter import PlanningSpace, plan_path
 from sharp_mj.options.endpoints import Option
@@ -67,6 +68,7 @@ from sharp_mj.options.headings import (
     headings_along_travel,
     resample,
 )
+from sharp_mj.options.pursuit import travel_directions
 
 DEFAULT_EPSILON = 0.15  # [m]
 DEFAULT_STATE_MARGIN = 0.3  # [m]
@@ -75,12 +77,33 @@ CENTRING_STEP = 0.04  # [m] per iteration
 GUIDE_SPACING = 0.2  # [m], guide points are at most this far apart (and closer than t)
 FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin tried in turn
 LIFT_FALLBACKS = FALLBACKS  # the same for a guide's lift into configuration space
+# A car's lift at each margin: "forward" searches (from either start heading, twice seeded) for
+# a Reeds-Shepp plan that arrives along the guide without reversing and keeps the cheapest found
+# (:func:`car_guide_cost`); "first" keeps the first plan found, as for the other bases.
+CAR_LIFT = "forward"
+REVERSE_COST = 3.0  # [-], a metre driven in reverse costs this many metres forward
+CUSP_COST = 1.0  # [m], the cost of a change of direction
 GUIDE_CHECKS = 15_000  # validity checks per RRT-Connect attempt
 GUIDE_TIME_LIMIT = 10.0  # [s] per attempt, a backstop for a slow machine
 # A thorough search (``plan(..., thorough=True)``) spends this many times the validity checks
 # per attempt: a solve searches so once more for an option found infeasible when no plan is left
 # without it.
 THOROUGH_CHECKS = 4
+
+
+def reverse_length(path: NDArray[np.float64]) -> float:
+    """Metres a car's ``(x, y, yaw)`` path drives in reverse."""
+    segments = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
+    return float(segments[travel_directions(path)[:-1] < 0].sum())
+
+
+def car_guide_cost(path: NDArray[np.float64]) -> float:
+    """A car's guide cost [m]: its length, reverse driving :data:`REVERSE_COST` times over, and
+    :data:`CUSP_COST` per change of direction. A car under noise drifts more in reverse and at
+    cusps: on the Limo's S1 options the follower failed most on the guides that reverse."""
+    segments = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
+    cusps = int(np.count_nonzero(np.diff(travel_directions(path)) != 0))
+    return float(segments.sum()) + (REVERSE_COST - 1.0) * reverse_length(path) + CUSP_COST * cusps
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,8 +318,9 @@ class PlanarGuidePlanner:
     ) -> Guide | None:
         """Plan ``guide`` again in configuration space with the real footprint (module docs);
         ``None`` when there is no such plan."""
-        if self._robot.turning_radius > 0:
-            space = PlanningSpace.reeds_shepp(*bounds, turning_radius=self._robot.turning_radius)
+        radius = self._robot.turning_radius
+        if radius > 0:
+            space = PlanningSpace.reeds_shepp(*bounds, turning_radius=radius)
         else:
             space = PlanningSpace.se2(*bounds)
         pts = guide.points
@@ -315,17 +339,40 @@ class PlanarGuidePlanner:
             starts = end_headings(pts[0], first, valid)
             goals = end_headings(pts[-1], last, valid)
             pairs = [(a, b) for a in starts for b in goals]
-            for start, goal in pairs if fraction == LIFT_FALLBACKS[-1] else pairs[:1]:
-                q, seconds = self._solve(space, valid, start, goal, search)
+            tries = [(pair, search) for pair in pairs]
+            if fraction != LIFT_FALLBACKS[-1]:
+                tries = tries[:1]
+            if radius > 0 and CAR_LIFT == "forward" and goals:
+                # Arriving along the guide's direction, from either start heading; seeded again
+                # where that found a plan that reverses.
+                forward = [((a, goals[0]), search) for a in starts]
+                reseeded = replace(search, seed=derive_seed(search.seed, "lift:again"))
+                others = [t for t in tries if t[0][1] is not goals[0]]
+                tries = forward + [(pair, reseeded) for pair, _ in forward] + others
+            best: tuple[float, NDArray[np.float64]] | None = None
+            for (start, goal), attempt in tries:
+                if attempt is not search and best is None:
+                    continue  # seeded again only to improve on a plan found
+                q, seconds = self._solve(space, valid, start, goal, attempt)
                 spent += seconds
-                if q is not None:
-                    if self._robot.turning_radius == 0.0:
-                        t0 = time.perf_counter()
-                        q = headings_along_travel(q, valid)
-                        spent += time.perf_counter() - t0
-                    return Guide(
-                        option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
-                    )
+                if q is None:
+                    continue
+                if radius == 0.0:
+                    t0 = time.perf_counter()
+                    q = headings_along_travel(q, valid)
+                    spent += time.perf_counter() - t0
+                    best = (0.0, q)
+                    break
+                cost = car_guide_cost(q)
+                if best is None or cost < best[0]:
+                    best = (cost, q)
+                if CAR_LIFT != "forward" or reverse_length(q) == 0.0:
+                    break
+            if best is not None:
+                q = best[1]
+                return Guide(
+                    option.id, q[:, :2].copy(), fraction * self.epsilon, spent, configurations=q
+                )
         return None
 
     def _plan_positions(
