@@ -27,9 +27,11 @@ constraints on the position. The guide's ``points`` are then the positions of th
 ``configurations`` the plan itself, which the guide follower tracks. The start and end headings
 are the position guide's directions there, forwards or backwards. For a base that turns in place
 the plan's headings are then replaced by those it drives with, along the direction of travel
-(forwards or backwards, whichever turns it least), wherever those are valid. Each smaller margin is tried
-from the best-ranked pair of headings, the last (zero) from every pair. When no configuration-space
-plan is found the option is infeasible for the base, as when no position guide exists: the guide
+(forwards or backwards, whichever turns it least), wherever those are valid. Each smaller margin
+is tried from the best-ranked pair of headings, the last (zero) from every pair; a car's lift
+tries both start headings first and keeps the plan that reverses least (:func:`car_guide_cost`).
+When no configuration-space plan is found the option is infeasible for the base, as when no
+position guide exists: the guide
 follower on such a position guide seldom reaches the termination set (docs/option_learning.md).
 
 The planning spaces of a guide span the bounding box of the option's allowed states (one cell
