@@ -31,8 +31,8 @@ the plan's headings are then replaced by those it drives with, along the directi
 is tried from the best-ranked pair of headings, the last (zero) from every pair; a car's lift
 tries both start headings first and keeps the plan that reverses least (:func:`car_guide_cost`).
 When no configuration-space plan is found the option is infeasible for the base, as when no
-position guide exists: the guide
-follower on such a position guide seldom reaches the termination set (docs/option_learning.md).
+position guide exists: the guide follower on such a position guide seldom reaches the
+termination set (docs/option_learning.md).
 
 The planning spaces of a guide span the bounding box of the option's allowed states (one cell
 wider), not the whole map: no valid point lies outside it, and on a 75 m map RRT-Connect then
