@@ -225,3 +225,16 @@ def test_follower_from_arrivals_names_an_option_the_map_lacks(
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "c99-0: no such centroid option in limo/s1" in err
+
+
+def test_follower_tables_that_are_not_tables_are_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.tool_scripts import load_tool
+
+    tool = load_tool("follower_success")
+    notes = tmp_path / "notes.md"
+    notes.write_text("| a | b |\n")
+    assert tool.main(["--compare", str(notes), str(tmp_path / "missing.md")]) == 2
+    assert f"{notes}: no option rows of follower_success.py" in capsys.readouterr().err
+    assert notes.read_text() == "| a | b |\n"

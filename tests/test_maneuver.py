@@ -9,8 +9,8 @@ from robots_xml.limo import Limo
 from sharp_mj.core.collision import CollisionChecker
 from sharp_mj.core.world import build_world, scene_from_map
 from sharp_mj.environments.buildings import shipped_map
-from sharp_mj.options.guide import car_guide_cost, reverse_length
 from sharp_mj.options.maneuver import MARGIN, clear_maneuver, first_contact, footprint_outline
+from sharp_mj.options.pursuit import car_path_cost
 
 ROBOT = Limo()
 S1 = shipped_map("s1")
@@ -57,7 +57,8 @@ def test_a_car_guide_costs_its_reverse_metres_and_cusps_extra() -> None:
     xs = np.linspace(0.0, 1.0, 11)
     forward = np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)
     out_and_back = np.concatenate([forward, forward[::-1][1:]])  # heading kept: back in reverse
-    assert reverse_length(forward) == 0.0
-    assert math.isclose(reverse_length(out_and_back), 1.0)
-    assert math.isclose(car_guide_cost(forward), 1.0)
-    assert math.isclose(car_guide_cost(out_and_back), 1.0 + 3.0 * 1.0 + 1.0)
+    cost, reverse = car_path_cost(forward)
+    assert reverse == 0.0 and math.isclose(cost, 1.0)
+    cost, reverse = car_path_cost(out_and_back)
+    assert math.isclose(reverse, 1.0)
+    assert math.isclose(cost, 1.0 + 3.0 * 1.0 + 1.0)

@@ -17,6 +17,7 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 # isort: split
 import argparse
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -53,10 +54,14 @@ def compare(files: list[Path]) -> str:
     """The per-option shares of tables this tool printed, side by side (options of the first)."""
     shares = []
     for path in files:
-        rows = (ROW.match(line) for line in path.read_text().splitlines())
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"{path}: cannot be read ({error})") from None
+        rows = (ROW.match(line) for line in text.splitlines())
         found = {m.group(1): int(m.group(2)) for m in rows if m}
         if not found:
-            raise SystemExit(f"{path}: no option rows of follower_success.py")
+            raise ValueError(f"{path}: no option rows of follower_success.py")
         shares.append(found)
     names = " | ".join(p.stem for p in files)
     lines = [f"| option | {names} |", "|---|" + "---|" * len(files)]
@@ -95,7 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     args = parser.parse_args(argv)
     if args.compare is not None:
-        print(compare(args.compare))
+        try:
+            print(compare(args.compare))
+        except ValueError as error:
+            print(f"follower_success: {error}", file=sys.stderr)
+            return 2
         return 0
     if args.lift_fallbacks is not None:
         guide_module.LIFT_FALLBACKS = tuple(args.lift_fallbacks)

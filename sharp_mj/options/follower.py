@@ -94,14 +94,18 @@ def follower_action(
     if "yaw" in robot.dof_names:
         k = robot.dof_names.index("yaw")
         u[k] = math.remainder(math.atan2(u[1], u[0]) - q[k], 2 * math.pi)
-    u = robot.clip_action(u)
-    if (
-        isinstance(abstraction, Abstraction)
-        and robot.turning_radius > 0
-        and CAR_MANEUVER == "clear"
-    ):
-        u = clear_maneuver(robot, abstraction.occupancy, q, u)
-    return u
+    occupancy = abstraction.occupancy if isinstance(abstraction, Abstraction) else None
+    return _on_the_map(robot, occupancy, q, robot.clip_action(u))
+
+
+def _on_the_map(
+    robot: Robot, occupancy: OccupancyMap | None, q: NDArray[np.float64], u: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """A car's step with its manoeuvre turned round where it would drive into a wall (given the
+    map and ``CAR_MANEUVER == "clear"``); any other step as it is."""
+    if occupancy is None or robot.turning_radius == 0 or CAR_MANEUVER != "clear":
+        return u
+    return clear_maneuver(robot, occupancy, q, u)
 
 
 def follow_path(
@@ -141,7 +145,4 @@ def follow_path(
     bound = float(robot.step_bound[0])
     if dxy[aim] > bound:
         u[:2] *= bound / dxy[aim]
-    u = robot.clip_action(u)
-    if occupancy is not None and robot.turning_radius > 0 and CAR_MANEUVER == "clear":
-        u = clear_maneuver(robot, occupancy, q, u)
-    return u
+    return _on_the_map(robot, occupancy, q, robot.clip_action(u))

@@ -29,7 +29,7 @@ are the position guide's directions there, forwards or backwards. For a base tha
 the plan's headings are then replaced by those it drives with, along the direction of travel
 (forwards or backwards, whichever turns it least), wherever those are valid. Each smaller margin
 is tried from the best-ranked pair of headings, the last (zero) from every pair; a car's lift
-tries both start headings first and keeps the plan that reverses least (:func:`car_guide_cost`).
+tries both start headings first and keeps the plan that reverses least (:func:`~sharp_mj.options.pursuit.car_path_cost`).
 When no configuration-space plan is found the option is infeasible for the base, as when no
 position guide exists: the guide follower on such a position guide seldom reaches the
 termination set (docs/option_learning.md).
@@ -70,7 +70,7 @@ from sharp_mj.options.headings import (
     headings_along_travel,
     resample,
 )
-from sharp_mj.options.pursuit import travel_directions
+from sharp_mj.options.pursuit import car_path_cost
 
 DEFAULT_EPSILON = 0.15  # [m]
 DEFAULT_STATE_MARGIN = 0.3  # [m]
@@ -81,31 +81,14 @@ FALLBACKS = (1.0, 0.5, 0.0)  # fractions of epsilon and of the state margin trie
 LIFT_FALLBACKS = FALLBACKS  # the same for a guide's lift into configuration space
 # A car's lift at each margin: "forward" searches (from either start heading, twice seeded) for
 # a Reeds-Shepp plan that arrives along the guide without reversing and keeps the cheapest found
-# (:func:`car_guide_cost`); "first" keeps the first plan found, as for the other bases.
+# (:func:`~sharp_mj.options.pursuit.car_path_cost`); "first" keeps the first plan found, as for the other bases.
 CAR_LIFT = "forward"
-REVERSE_COST = 3.0  # [-], a metre driven in reverse costs this many metres forward
-CUSP_COST = 1.0  # [m], the cost of a change of direction
 GUIDE_CHECKS = 15_000  # validity checks per RRT-Connect attempt
 GUIDE_TIME_LIMIT = 10.0  # [s] per attempt, a backstop for a slow machine
 # A thorough search (``plan(..., thorough=True)``) spends this many times the validity checks
 # per attempt: a solve searches so once more for an option found infeasible when no plan is left
 # without it.
 THOROUGH_CHECKS = 4
-
-
-def reverse_length(path: NDArray[np.float64]) -> float:
-    """Metres a car's ``(x, y, yaw)`` path drives in reverse."""
-    segments = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
-    return float(segments[travel_directions(path)[:-1] < 0].sum())
-
-
-def car_guide_cost(path: NDArray[np.float64]) -> float:
-    """A car's guide cost [m]: its length, reverse driving :data:`REVERSE_COST` times over, and
-    :data:`CUSP_COST` per change of direction. A car under noise drifts more in reverse and at
-    cusps: on the Limo's S1 options the follower failed most on the guides that reverse."""
-    segments = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
-    cusps = int(np.count_nonzero(np.diff(travel_directions(path)) != 0))
-    return float(segments.sum()) + (REVERSE_COST - 1.0) * reverse_length(path) + CUSP_COST * cusps
 
 
 @dataclass(frozen=True, eq=False)
@@ -365,10 +348,10 @@ class PlanarGuidePlanner:
                     spent += time.perf_counter() - t0
                     best = (0.0, q)
                     break
-                cost = car_guide_cost(q)
+                cost, reverse = car_path_cost(q)
                 if best is None or cost < best[0]:
                     best = (cost, q)
-                if CAR_LIFT != "forward" or reverse_length(q) == 0.0:
+                if CAR_LIFT != "forward" or reverse == 0.0:
                     break
             if best is not None:
                 q = best[1]

@@ -13,13 +13,14 @@ asked. Every other step is left as it was.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sharp_mj.core.maps import OccupancyMap
-from sharp_mj.core.robot import Robot
+from sharp_mj.core.robot import Footprint, Robot
 from sharp_mj.options.pursuit import arc_step
 
 SWEEP = 0.3  # [m], how far along a manoeuvre's arc the footprint is checked
@@ -31,17 +32,21 @@ ARC_SHARE = 0.95  # [-], the commanded arc's curvature as a share of the reachab
 
 def footprint_outline(robot: Robot, *, margin: float = MARGIN) -> NDArray[np.float64]:
     """``(n, 2)`` points on the outline of the robot's footprint, grown by ``margin``, in its own
-    frame (x ahead), spaced at most 0.05 m apart."""
-    footprint = robot.footprint
-    if footprint is None:
+    frame (x ahead), spaced at most 0.05 m apart (computed once per footprint; read-only)."""
+    if robot.footprint is None:
         raise ValueError(f"robot {robot.name!r} has no footprint")
+    return _outline(robot.footprint, margin)
+
+
+@functools.cache
+def _outline(footprint: Footprint, margin: float) -> NDArray[np.float64]:
     half_l = footprint.length / 2 + margin
     half_w = footprint.width / 2 + margin
     nx = max(2, math.ceil(2 * half_l / 0.05) + 1)
     ny = max(2, math.ceil(2 * half_w / 0.05) + 1)
     xs = np.linspace(-half_l, half_l, nx)
     ys = np.linspace(-half_w, half_w, ny)
-    return np.concatenate(
+    outline = np.concatenate(
         [
             np.stack([xs, np.full(nx, -half_w)], axis=1),
             np.stack([xs, np.full(nx, half_w)], axis=1),
@@ -49,6 +54,8 @@ def footprint_outline(robot: Robot, *, margin: float = MARGIN) -> NDArray[np.flo
             np.stack([np.full(ny, half_l), ys], axis=1),
         ]
     )
+    outline.setflags(write=False)
+    return outline
 
 
 def first_contact(
@@ -63,21 +70,23 @@ def first_contact(
     reverse) from configuration ``q = (x, y, yaw)`` at which the outline first meets an occupied
     cell; ``inf`` if it stays clear for :data:`SWEEP`."""
     x, y, yaw = float(q[0]), float(q[1]), float(q[2])
-    c, s = math.cos(yaw), math.sin(yaw)
-    for length in np.linspace(SWEEP / SWEEP_POSES, SWEEP, SWEEP_POSES):
-        ahead, left, turn = arc_step(curvature, direction * float(length))
-        px, py = x + c * ahead - s * left, y + s * ahead + c * left
-        cy, sy = math.cos(yaw + turn), math.sin(yaw + turn)
-        points = np.stack(
-            [
-                px + cy * outline[:, 0] - sy * outline[:, 1],
-                py + sy * outline[:, 0] + cy * outline[:, 1],
-            ],
-            axis=1,
-        )
-        if occupancy.is_occupied_at(points).any():
-            return float(length)
-    return math.inf
+    lengths = np.linspace(SWEEP / SWEEP_POSES, SWEEP, SWEEP_POSES)
+    ahead, left, turn = np.array(
+        [arc_step(curvature, direction * float(length)) for length in lengths]
+    ).T
+    heading = yaw + turn  # of each pose along the arc
+    px = x + math.cos(yaw) * ahead - math.sin(yaw) * left
+    py = y + math.sin(yaw) * ahead + math.cos(yaw) * left
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    points = np.stack(
+        [
+            px[:, None] + c * outline[:, 0] - s * outline[:, 1],
+            py[:, None] + s * outline[:, 0] + c * outline[:, 1],
+        ],
+        axis=-1,
+    )
+    hit = np.flatnonzero(occupancy.is_occupied_at(points).any(axis=1))
+    return float(lengths[hit[0]]) if hit.size else math.inf
 
 
 def clear_maneuver(

@@ -27,6 +27,8 @@ from sharp_mj.core.robot import Robot
 
 MIN_RADIUS_SCALING = 0.9  # [m], below this turning radius the step shortens (Nav2's default)
 MIN_STEP_SHARE = 0.5  # [-], the shortest regulated step as a share of the step bound
+REVERSE_COST = 3.0  # [-], a metre driven in reverse costs this many metres forward
+CUSP_COST = 1.0  # [m], the cost of a change of direction
 
 
 def nearest_configuration(
@@ -69,6 +71,19 @@ def travel_directions(path: NDArray[np.float64]) -> NDArray[np.float64]:
     out[: moving[0]] = sign[0]
     out[-1] = out[-2]
     return out
+
+
+def car_path_cost(path: NDArray[np.float64]) -> tuple[float, float]:
+    """``(cost, reverse)`` of a car's ``(x, y, yaw)`` path [m]: its length with the ``reverse``
+    metres counted :data:`REVERSE_COST` times, plus :data:`CUSP_COST` per change of direction.
+    A car under noise drifts more in reverse and at cusps: on the Limo's S1 options the follower
+    failed most on the guides that reverse."""
+    segments = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
+    directions = travel_directions(path)
+    reverse = float(segments[directions[:-1] < 0].sum())
+    cusps = int(np.count_nonzero(np.diff(directions) != 0))
+    cost = float(segments.sum()) + (REVERSE_COST - 1.0) * reverse + CUSP_COST * cusps
+    return cost, reverse
 
 
 def arc_step(curvature: float, length: float) -> tuple[float, float, float]:
