@@ -121,7 +121,9 @@ def collect(settings: list[str], out: Path) -> None:
             if HARD[0] <= ev.success_rate < HARD[1]:
                 found.append({"setting": name, "option": option_id, "follower": ev.success_rate})
     out.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"hard": list(HARD), "episodes": FOLLOWER_EPISODES, "options": found}
+    payload = {
+        "hard": list(HARD), "episodes": FOLLOWER_EPISODES, "commit": _commit(), "options": found
+    }  # fmt: skip
     out.write_text(json.dumps(payload, indent=1) + "\n")
     print(f"wrote {out}: {len(found)} options ({follower.name} follower, {len(settings)} settings)")
 
@@ -274,6 +276,21 @@ def _with_interval(share: float) -> str:
     return f"{share:.0%} [{low:.0%}, {high:.0%}]"
 
 
+def _picked(options: Path) -> str:
+    """The line that says which guides and followers picked the set of ``options``."""
+    try:
+        collected = json.loads(options.read_text())
+    except (OSError, ValueError):
+        return "The set of options this folder learned is not in it (`options.json`)."
+    commit = collected.get("commit") or "an unrecorded commit"
+    return (
+        f"The set: {len(collected['options'])} options whose follower succeeded in at least "
+        f"{collected['hard'][0]:.0%} and under {collected['hard'][1]:.0%} of "
+        f"{collected['episodes']} episodes with the guides and followers of {commit} "
+        "(`options.json`)."
+    )
+
+
 def report(results: Path, out: Path) -> None:
     import matplotlib
 
@@ -294,6 +311,8 @@ def report(results: Path, out: Path) -> None:
         "method delivers (the best of its own 20-episode evaluations); `start` is the starting "
         "policy's 20-episode evaluation and `start100` the follower's on 100 final-evaluation "
         "episodes (`starts.jsonl`), which the acceptance columns compare with where measured.",
+        "",
+        _picked(results.with_name("options.json")),
         "",
         "The issue's acceptance, per setting and method: the share of options that reach >= 90 % "
         "within 10k steps (at a checkpoint or delivered), the options whose success after 10k "

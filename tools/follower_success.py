@@ -6,7 +6,7 @@ zero correction, i.e. the guide follower that the ``fast`` profile's policies st
 Prints the share of episodes that reach the termination set per option, the outcomes, and the
 mean over options.
 
-    python tools/follower_success.py --robot limo --env s1 --episodes 10
+    python tools/follower_success.py --robot limo --env s1 --episodes 10 [--noise 1.0]
     python tools/follower_success.py --compare before.md after.md  # printed tables side by side
 """
 
@@ -82,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--options", type=int, default=None, help="only the first N options")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--noise", type=float, default=None, help="control noise delta (default: the robot's)"
+    )
+    parser.add_argument(
         "--compare", type=Path, nargs="+", default=None,
         help="print tables this tool printed side by side; run nothing",
     )  # fmt: skip
@@ -113,7 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.lookahead is not None:
         follower.FOLLOW_LOOKAHEAD = args.lookahead
 
-    env = tasks.load(args.robot, args.env, task_kwargs={"task_id": 0})
+    task_kwargs: dict[str, object] = {"task_id": 0}
+    if args.noise is not None:
+        task_kwargs["noise"] = args.noise
+    env = tasks.load(args.robot, args.env, task_kwargs=task_kwargs)
     occupancy = env.physics.world.scene.occupancy
     abstraction = build_abstraction(robot=env.physics.robot, env=occupancy)
     planner = PlanarGuidePlanner(abstraction, env.physics.robot, world=env.physics.world)
