@@ -3,8 +3,9 @@
 For every centroid option of the map (or the first ``--options N``), plans its guide as
 ``sharp solve`` does and runs ``--episodes`` noisy episodes of the residual option task with a
 zero correction, i.e. the guide follower that the ``fast`` profile's policies start from.
-Prints the share of episodes that reach the termination set per option, the outcomes, and the
-mean over options.
+Prints the share of episodes that reach the termination set per option, the outcomes, how many
+failures came before a tenth of the guide (the start phase: a car turning onto its guide), and
+the mean over options.
 
     python tools/follower_success.py --robot limo --env s1 --episodes 10 [--noise 1.0]
     python tools/follower_success.py --compare before.md after.md  # printed tables side by side
@@ -34,16 +35,25 @@ from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 from sharp_mj.tasks.reach import Status
 
+EARLY = 0.1  # a failure "at the start": before this share of the guide's points
+
 
 def follower_success(env, abstraction, reward, *, episodes: int, seed: int) -> dict[str, int]:
+    """Outcome counts of ``episodes`` follower episodes, and under ``"early"`` how many failed
+    before ``EARLY`` of the guide (the nearest guide point where the episode ended)."""
     option_env = make_option_environment(env, abstraction, reward, seed=seed, residual=True)
-    outcomes: dict[str, int] = {}
+    outcomes: dict[str, int] = {"early": 0}
     zero = np.zeros(env.physics.robot.dim)
+    last = max(1, len(reward.guide.points) - 1)
     for _ in range(episodes):
         ts = option_env.reset()
         while not ts.last():
             ts = option_env.step(zero)
-        outcomes[option_env.status.value] = outcomes.get(option_env.status.value, 0) + 1
+        status = option_env.status.value
+        outcomes[status] = outcomes.get(status, 0) + 1
+        if status != Status.REACHED_GOAL.value:
+            p = abstraction.position(option_env.physics.configuration())
+            outcomes["early"] += reward.nearest(p) / last < EARLY
     return outcomes
 
 
@@ -126,11 +136,11 @@ def main(argv: list[str] | None = None) -> int:
     options = centroid_options(abstraction, 0.5)[: args.options]
     shares = []
     t0 = time.perf_counter()
-    print("| option | guide | reached | outcomes |\n|---|---|---|---|")
+    print("| option | guide | reached | outcomes | failed at the start |\n|---|---|---|---|---|")
     for option in options:
         guide = planner.plan(option, seed=derive_seed(args.seed, f"guide:{option.id}"))
         if guide is None:
-            print(f"| {option.id} | no guide | |")
+            print(f"| {option.id} | no guide | | | |")
             continue
         outcomes = follower_success(
             env,
@@ -141,9 +151,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         share = outcomes.get(Status.REACHED_GOAL.value, 0) / args.episodes
         shares.append(share)
+        early = outcomes.pop("early")
         text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
         lifted = "lifted" if guide.configurations is not None else "position"
-        print(f"| {option.id} | {lifted} | {share:.0%} | {text} |", flush=True)
+        print(f"| {option.id} | {lifted} | {share:.0%} | {text} | {early} |", flush=True)
     below = sum(s < 0.8 for s in shares)
     print(
         f"\n{len(shares)} options with a guide: mean {np.mean(shares):.2f}, {below} below 0.8 "
