@@ -4,7 +4,7 @@ episodes, and how each learning method lifts them (or does not).
     python tools/bench_hard_options.py collect [--settings limo/s1 limo/s1@1.0 ...]
     python tools/bench_hard_options.py run --methods fast fast-reference [--only limo/s1]
     python tools/bench_hard_options.py run --methods fast:n_steps=10 --shard 0/2   # and 1/2
-    python tools/bench_hard_options.py starts [--only limo/s1]
+    python tools/bench_hard_options.py starts [--only limo/s1] [--options c0-1 c12-0]
     python tools/bench_hard_options.py report
 
 ``collect`` plans the guides of every centroid option of each setting (robot/map, ``@noise`` for
@@ -217,11 +217,12 @@ def _built_setting(name: str) -> Setting:
     return Setting(name)
 
 
-def starts(options: Path, out: Path, only: list[str] | None) -> None:
-    """The follower of every hard option on ``FINAL_EPISODES`` final-evaluation episodes."""
+def starts(options: Path, out: Path, only: list[str] | None, ids: list[str] | None = None) -> None:
+    """The follower of every hard option (of ``only``'s settings and with an id in ``ids``, all:
+    ``None``) on ``FINAL_EPISODES`` final-evaluation episodes."""
     commit = _commit()
     done = {r["key"] for r in read_results(out, repair=True)}
-    for name, option_id in _hard_options(options, only, "0/1"):
+    for name, option_id in _hard_options(options, only, "0/1", ids):
         key = f"{name}/{option_id}"
         if key in done:
             continue
@@ -410,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "run":
         run(options, results, args.methods, args.only, args.shard, args.options)
     elif args.command == "starts":
-        starts(options, args.dir / "starts.jsonl", args.only)
+        starts(options, args.dir / "starts.jsonl", args.only, args.options)
     else:
         report(results, args.dir)
     return 0
