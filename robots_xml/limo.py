@@ -7,7 +7,10 @@ target configuration ``(x*, y*, yaw*)`` in the world frame:
 1. Pursuit: the circle through the rear-axle centre, tangent to the heading, that puts the chassis
    centre on the target has curvature ``kappa = 2 * left / d**2`` (``left`` the target's lateral
    offset and ``d`` its distance from the centre, both in the chassis frame; the offset from the
-   rear axle to the centre cancels). The car drives along it, forward when the target is ahead,
+   rear axle to the centre cancels). A target nearer than :data:`PURSUIT_DISTANCE` is pursued as
+   if it lay that far in its direction, ``kappa = 2 * left / (d * PURSUIT_DISTANCE)``: a step's
+   target is 0.1 m away, and its control noise sideways would otherwise ask for full lock at
+   every step. The car drives along the arc, forward when the target is ahead,
    backward when it is behind, at a speed proportional to ``d`` and capped by the braking
    distance and the top speed.
 2. Full lock: a target inside the tightest turning circle (``|kappa| > kappa_max``) cannot be
@@ -75,6 +78,8 @@ HOLD_DISTANCE = 0.03  # [m], below this the car only closes the distance along i
 MANEUVER_DEPTH = 0.15  # [m], how far inside the tightest circle a target may be to keep going
 ROLLING_SPEED = 0.05  # [m/s], speed above which the car counts as rolling toward the target
 MANEUVER_SPEED = 0.6  # [m/s], top speed on full lock (precision over speed)
+# [m], a nearer target is steered toward as if it lay this far in its direction (step 1 above)
+PURSUIT_DISTANCE = 0.4
 
 
 class LimoBinding(FreeBaseBinding):
@@ -104,7 +109,7 @@ class LimoBinding(FreeBaseBinding):
             curvature = 0.0
             reach = ahead
         else:
-            curvature = 2.0 * left / (distance * distance)
+            curvature = self.robot.pursuit_curvature(ahead, left)
             reach = math.copysign(distance, ahead)
             if abs(curvature) > REACHABLE_CURVATURE:  # inside the tightest turning circle
                 maneuvering = True
@@ -172,6 +177,7 @@ class Limo(Robot):
     default_noise: ClassVar[float] = 0.5
     footprint: ClassVar[Footprint | None] = Footprint(LENGTH, WIDTH)
     turning_radius: ClassVar[float] = 1.0 / REACHABLE_CURVATURE
+    pursuit_distance: ClassVar[float] = PURSUIT_DISTANCE
     root_body: ClassVar[str] = "limo"
     xml_file: ClassVar[str] = "limo.xml"
 

@@ -224,6 +224,18 @@ def test_limo_respects_steering_limits() -> None:
         assert np.all(np.abs(ctrl) <= sim.model.actuator_ctrlrange[:, 1] + 1e-9)
 
 
+def test_limo_steers_toward_a_one_step_target_in_proportion_to_its_offset() -> None:
+    """A step's target lies 0.1 m ahead, and its sideways control noise is a few centimetres:
+    the controller steers in proportion to the offset instead of on full lock (docs/robots.md)."""
+    sim = Sim("limo")
+    step = float(sim.robot.step_bound[0])
+    curvatures = [sim.binding.arc(sim.data, step, left)[0] for left in (0.01, 0.02, 0.03)]
+    top = 1.0 / sim.robot.turning_radius
+    assert all(0.0 < k <= top for k in curvatures), curvatures
+    assert curvatures[1] == pytest.approx(2 * curvatures[0], rel=0.05)
+    assert sim.binding.arc(sim.data, step, -0.02)[0] == pytest.approx(-curvatures[1])
+
+
 # -- controller: step sequences x <- x + u -------------------------------------------------------
 def _guide_arc(radius: float, angle: float) -> NDArray[np.float64]:
     th = np.arange(0.0, angle, 0.01 / radius)

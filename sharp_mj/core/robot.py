@@ -153,6 +153,8 @@ class Robot(abc.ABC):
         footprint: Planar footprint, for planar robots.
         turning_radius: Tightest turning radius of a planar base with a yaw DOF [m]; ``0`` for
             bases that turn in place (option guides of car-like bases use Reeds-Shepp curves).
+        pursuit_distance: A car's controller steers toward a target nearer than this [m] as if
+            it lay this far in the target's direction (:meth:`pursuit_curvature`).
         root_body: Name of the robot's root body in its MJCF.
         xml_file: File name of the MJCF inside ``sharp_mj.robots_xml``.
     """
@@ -166,6 +168,7 @@ class Robot(abc.ABC):
     default_noise: ClassVar[float] = 0.5
     footprint: ClassVar[Footprint | None] = None
     turning_radius: ClassVar[float] = 0.0
+    pursuit_distance: ClassVar[float] = 0.0
     root_body: ClassVar[str]
     xml_file: ClassVar[str]
 
@@ -178,6 +181,17 @@ class Robot(abc.ABC):
     @property
     def dof_names(self) -> tuple[str, ...]:
         return tuple(d.name for d in self.dofs)
+
+    def pursuit_curvature(self, ahead: float, left: float) -> float:
+        """The curvature a car's controller asks for toward a target at ``(ahead, left)`` in the
+        car's frame: the arc tangent to the heading through the target, or through the point
+        ``pursuit_distance`` away in the target's direction when the target is nearer. A step's
+        target lies one step (0.1 m) away, where a few centimetres of noise sideways would
+        otherwise ask for full lock (docs/robots.md)."""
+        distance = math.hypot(ahead, left)
+        if distance == 0.0:
+            return 0.0
+        return 2.0 * left / (distance * max(distance, self.pursuit_distance))
 
     @property
     def step_bound(self) -> NDArray[np.float64]:
