@@ -13,8 +13,8 @@ target configuration ``(x*, y*, yaw*)`` in the world frame:
    every step. The car drives along the arc, forward when the target is ahead,
    backward when it is behind, at a speed proportional to ``d`` and capped by the braking
    distance and the top speed.
-2. Full lock: a target inside the tightest turning circle (``|kappa| > kappa_max``) cannot be
-   reached on one arc. If the car is already rolling toward it and a full-lock arc passes within
+2. Full lock: a target whose ``kappa`` (step 1) exceeds ``kappa_max`` cannot be reached on one
+   arc. If the car is already rolling toward it and a full-lock arc passes within
    :data:`MANEUVER_DEPTH` of it, the car keeps going on full lock (this is how a lagging car
    catches up with a curve). The measured motion is the hysteresis: no controller state is kept.
 3. Manoeuvre: otherwise the car drives the other way on full opposite lock, which turns its
