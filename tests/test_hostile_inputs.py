@@ -3,6 +3,7 @@ problem, exit code 2, nothing lost (a damaged file is kept aside, never replaced
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -211,6 +212,23 @@ def test_a_damaged_hard_option_set_is_named_and_kept(
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert f"{tmp_path / 'options.json'}: not an options file of collect" in err
     assert (tmp_path / "options.json").read_text() == '{"options": '
+
+
+def test_a_hard_option_set_names_the_commit_of_each_collection(tmp_path: Path) -> None:
+    from tests.tool_scripts import load_tool
+
+    bench = load_tool("bench_hard_options")
+    options = tmp_path / "options.json"
+    entries = [
+        {"setting": "limo/s1", "option": "c0-1", "follower": 0.5},
+        {"setting": "husky/s1@1.0", "option": "c1-0", "follower": 0.8, "commit": "abc1234"},
+    ]
+    options.write_text(json.dumps({"hard": [0.3, 0.9], "episodes": 20, "commit": "def5678",
+                                   "options": entries}))  # fmt: skip
+    line = bench._picked(options)
+    assert "2 options" in line and "husky/s1@1.0 at abc1234; limo/s1 at def5678" in line
+    options.write_text('{"options": [{"setting": 3}]}')
+    assert "not in it" in bench._picked(options)
 
 
 def test_follower_from_arrivals_names_an_option_the_map_lacks(

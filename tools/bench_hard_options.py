@@ -278,17 +278,26 @@ def _with_interval(share: float) -> str:
 
 
 def _picked(options: Path) -> str:
-    """The line that says which guides and followers picked the set of ``options``."""
+    """The line that says which guides and followers picked the set of ``options`` (an entry's
+    own ``commit``, where a set merges collections, else the file's)."""
     try:
         collected = json.loads(options.read_text())
-    except (OSError, ValueError):
+        default = collected.get("commit") or "an unrecorded commit"
+        by_commit: dict[str, set[str]] = {}
+        for entry in collected["options"]:
+            by_commit.setdefault(entry.get("commit", default), set()).add(entry["setting"])
+        hard, episodes = collected["hard"], collected["episodes"]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return "The set of options this folder learned is not in it (`options.json`)."
-    commit = collected.get("commit") or "an unrecorded commit"
+    sources = "; ".join(
+        f"{', '.join(sorted(settings))} at {commit}"
+        for commit, settings in sorted(by_commit.items())
+    )
     return (
         f"The set: {len(collected['options'])} options whose follower succeeded in at least "
-        f"{collected['hard'][0]:.0%} and under {collected['hard'][1]:.0%} of "
-        f"{collected['episodes']} episodes with the guides and followers of {commit} "
-        "(`options.json`)."
+        f"{hard[0]:.0%} and under {hard[1]:.0%} of {episodes} episodes with the guides and "
+        "followers of their commit "
+        f"({sources}; `options.json`)."
     )
 
 
