@@ -109,9 +109,9 @@ class LimoBinding(FreeBaseBinding):
             curvature = 0.0
             reach = ahead
         else:
-            curvature = self.robot.pursuit_curvature(ahead, left)
+            curvature = self.robot.pursuit_curvature(left, distance)
             reach = math.copysign(distance, ahead)
-            if abs(curvature) > REACHABLE_CURVATURE:  # inside the tightest turning circle
+            if abs(curvature) > REACHABLE_CURVATURE:  # tighter than the car turns
                 maneuvering = True
                 radius = 1.0 / REACHABLE_CURVATURE
                 depth = radius - math.hypot(ahead, radius - abs(left))

@@ -38,11 +38,14 @@ from sharp_mj.tasks.reach import Status
 EARLY = 0.1  # a failure "at the start": before this share of the guide's points
 
 
-def follower_success(env, abstraction, reward, *, episodes: int, seed: int) -> dict[str, int]:
-    """Outcome counts of ``episodes`` follower episodes, and under ``"early"`` how many failed
-    before ``EARLY`` of the guide (the nearest guide point where the episode ended)."""
+def follower_success(
+    env, abstraction, reward, *, episodes: int, seed: int
+) -> tuple[dict[str, int], int]:
+    """Outcome counts of ``episodes`` follower episodes, and how many failed before ``EARLY`` of
+    the guide (the nearest guide point where the episode ended)."""
     option_env = make_option_environment(env, abstraction, reward, seed=seed, residual=True)
-    outcomes: dict[str, int] = {"early": 0}
+    outcomes: dict[str, int] = {}
+    early = 0
     zero = np.zeros(env.physics.robot.dim)
     last = max(1, len(reward.guide.points) - 1)
     for _ in range(episodes):
@@ -53,8 +56,8 @@ def follower_success(env, abstraction, reward, *, episodes: int, seed: int) -> d
         outcomes[status] = outcomes.get(status, 0) + 1
         if status != Status.REACHED_GOAL.value:
             p = abstraction.position(option_env.physics.configuration())
-            outcomes["early"] += reward.nearest(p) / last < EARLY
-    return outcomes
+            early += reward.nearest(p) / last < EARLY
+    return outcomes, early
 
 
 ROW = re.compile(r"^\| (\S+) \| (?:lifted|position) \| (\d+)% \|")
@@ -142,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         if guide is None:
             print(f"| {option.id} | no guide | | | |")
             continue
-        outcomes = follower_success(
+        outcomes, early = follower_success(
             env,
             abstraction,
             PseudoReward(option, guide),
@@ -151,7 +154,6 @@ def main(argv: list[str] | None = None) -> int:
         )
         share = outcomes.get(Status.REACHED_GOAL.value, 0) / args.episodes
         shares.append(share)
-        early = outcomes.pop("early")
         text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
         lifted = "lifted" if guide.configurations is not None else "position"
         print(f"| {option.id} | {lifted} | {share:.0%} | {text} | {early} |", flush=True)

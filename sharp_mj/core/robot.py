@@ -182,13 +182,12 @@ class Robot(abc.ABC):
     def dof_names(self) -> tuple[str, ...]:
         return tuple(d.name for d in self.dofs)
 
-    def pursuit_curvature(self, ahead: float, left: float) -> float:
-        """The curvature a car's controller asks for toward a target at ``(ahead, left)`` in the
-        car's frame: the arc tangent to the heading through the target, or through the point
-        ``pursuit_distance`` away in the target's direction when the target is nearer. A step's
-        target lies one step (0.1 m) away, where a few centimetres of noise sideways would
-        otherwise ask for full lock (docs/robots.md)."""
-        distance = math.hypot(ahead, left)
+    def pursuit_curvature(self, left: float, distance: float) -> float:
+        """The curvature a car's controller asks for toward a target ``distance`` [m] away and
+        ``left`` of its heading (the car's frame): the arc tangent to the heading through the
+        target, or through the point ``pursuit_distance`` away in the target's direction when the
+        target is nearer. A step's target lies one step (0.1 m) away, where a few centimetres of
+        noise sideways would otherwise ask for full lock (docs/robots.md)."""
         if distance == 0.0:
             return 0.0
         return 2.0 * left / (distance * max(distance, self.pursuit_distance))

@@ -105,7 +105,7 @@ def clear_maneuver(
     left = -s * float(u[0]) + c * float(u[1])
     distance = math.hypot(ahead, left)
     top = 1.0 / robot.turning_radius
-    if distance < MIN_REACH or abs(robot.pursuit_curvature(ahead, left)) <= top:
+    if distance < MIN_REACH or abs(robot.pursuit_curvature(left, distance)) <= top:
         return u  # reachable on one arc: the controller drives it as asked
     toward = 1.0 if ahead >= 0 else -1.0
     side = 1.0 if left >= 0 else -1.0
