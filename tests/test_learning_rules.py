@@ -3,6 +3,7 @@ after SAC confirmed, SAC that waits for a new plan, and learning that gives up."
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
@@ -15,6 +16,7 @@ from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 
 from sharp_mj import tasks
+from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.core.maps import save_map
 from sharp_mj.learning.policy import Evaluation, evaluate, learn_option
 from sharp_mj.learning.profile import profile
@@ -292,3 +294,48 @@ def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path
     assert given_up.evaluations[0][1] == 1.0
     assert given_up.stopped == "no_progress" and given_up.steps == 100
     assert given_up.evaluation.success_rate == 1.0  # the start, kept
+
+
+@pytest.mark.parametrize("name", ["fast", "fast-nstep"])
+def test_a_critic_burn_in_moves_the_critics_alone_before_the_actor(
+    tmp_path: Path, name: str
+) -> None:
+    _, _, _, train, evaluation, _ = _probe(tmp_path)
+
+    def parameters(module: torch.nn.Module) -> list[torch.Tensor]:
+        return [p.detach().clone() for p in module.parameters()]
+
+    seen: dict[int, tuple[list[torch.Tensor], list[torch.Tensor], float]] = {}
+
+    def recording(m: Any, env: Any, episodes: int, **kwargs: Any) -> Evaluation:
+        actor = [p for n, p in m.actor.named_parameters() if not n.startswith("log_std")]
+        entropy = float(m.log_ent_coef.exp()) if m.log_ent_coef is not None else math.nan
+        seen[int(m.num_timesteps)] = (
+            [p.detach().clone() for p in actor],
+            parameters(m.critic),
+            entropy,
+        )
+        return evaluate(m, env, episodes, **kwargs)
+
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=200, warmup_steps=50, threshold=1.01,
+        settle_steps=20, hopeless_below=None, give_up_after=None, patience=None,
+        critic_burn_in=100,
+    )  # fmt: skip
+    learned = learn_option(train, evaluation, profile(name, **small), seed=0, evaluator=recording)
+    assert learned.steps == 200 and sorted(seen) == [0, 100, 200]
+    (actor0, critic0, _), (actor1, critic1, entropy1), (actor2, _, _) = (
+        seen[k] for k in (0, 100, 200)
+    )
+    # The burn-in (settling included) changed the critics and held the actor, whose residual
+    # is still the follower's zero correction, and the narrowed entropy coefficient.
+    assert any(not torch.equal(a, b) for a, b in zip(critic0, critic1, strict=True))
+    assert all(torch.equal(a, b) for a, b in zip(actor0, actor1, strict=True))
+    assert entropy1 == pytest.approx(0.05)
+    # After it SAC's own updates move the actor.
+    assert any(not torch.equal(a, b) for a, b in zip(actor1, actor2, strict=True))
+
+
+def test_a_negative_critic_burn_in_is_refused() -> None:
+    with pytest.raises(ArgumentError, match="critic_burn_in"):
+        profile("fast", critic_burn_in=-1)

@@ -9,11 +9,11 @@ separate environment whose episodes use their own seeds.
 from __future__ import annotations
 
 import json
-import math
 import time
 import warnings
 import zipfile
 from collections.abc import Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -23,12 +23,12 @@ import torch
 from gymnasium.wrappers import RescaleAction
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import Logger
 
 from sharp_mj.core.exceptions import ArgumentError, UnknownNameError
+from sharp_mj.learning.critic_fit import actor_held, quiet_logger, settle
 from sharp_mj.learning.evaluation import Evaluation, Evaluator, evaluate
 from sharp_mj.learning.fused_sac import fused_class
-from sharp_mj.learning.profile import SETTLE_CRITIC_STEPS, LearningProfile
+from sharp_mj.learning.profile import LearningProfile
 from sharp_mj.learning.reference_sac import ReferenceSAC
 from sharp_mj.options.follower import guide_follower_action
 from sharp_mj.options.kinds import kind_of
@@ -263,7 +263,7 @@ def _learn(
     learning = learning and not deferred
     if prof.warmup == "guided" and learning:
         _guided_warmup(model, gym_env, train_env, prof.warmup_steps, np.random.default_rng(seed))
-    if initial_model is not None and learning:
+    if learning and (initial_model is not None or prof.critic_burn_in > 0):
         settle(model, prof.batch_size, prof.settle_steps)
     history: list[tuple[int, float, float]] = []
     steps = 0
@@ -280,8 +280,12 @@ def _learn(
     best = _Best(model, evaluation)
     while steps < prof.max_steps:
         chunk = min(prof.eval_every, prof.max_steps - steps)
+        burning_in = steps < prof.critic_burn_in
+        if burning_in:
+            chunk = min(chunk, prof.critic_burn_in - steps)
         before = model.num_timesteps
-        model.learn(chunk, reset_num_timesteps=False, callback=_StopAt(deadline))
+        with actor_held(model) if burning_in else nullcontext():
+            model.learn(chunk, reset_num_timesteps=False, callback=_StopAt(deadline))
         steps += model.num_timesteps - before
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
         if prof.confirm and _met(prof, evaluation):
@@ -315,12 +319,6 @@ def _learn(
     )
 
 
-def quiet_logger() -> Logger:
-    """An SB3 logger that writes nothing. ``SAC.learn`` without one of its own configures a
-    logger that creates an empty log directory under the temporary directory on every call."""
-    return Logger(folder=None, output_formats=[])
-
-
 def zero_correction(model: SAC) -> SAC:
     """Zero the actor's output layer: a residual policy then is the guide follower, whatever
     the input (its critics and the rest of the actor stay). Returns ``model``."""
@@ -328,44 +326,6 @@ def zero_correction(model: SAC) -> SAC:
         for parameter in model.actor.mu.parameters():
             parameter.zero_()
     return model
-
-
-# Fine-tuning a policy whose critics never saw its task (a residual policy accepted before any
-# SAC step, or one learned elsewhere) first fits the critics to the warm-up data with the actor
-# held, and starts from a narrow exploration: the untrained critics' gradients and SAC's initial
-# entropy bonus (exploration noise of the whole action range) otherwise undo the policy first.
-SETTLE_LOG_STD = -1.5  # initial log standard deviation of the exploration (before the tanh)
-SETTLE_ENT_COEF = 0.05  # initial entropy coefficient (SAC's automatic tuning goes on from it)
-
-
-class _Held(torch.optim.Adam):
-    """An optimizer that takes no step (SB3 still sets its learning rate)."""
-
-    def step(self, closure: Any = None) -> None:  # type: ignore[override]
-        return None
-
-
-def settle(model: SAC, batch_size: int, steps: int = SETTLE_CRITIC_STEPS) -> None:
-    """Narrow ``model``'s exploration and fit its critics to its replay buffer, actor held."""
-    with torch.no_grad():
-        log_std = model.actor.log_std
-        if isinstance(log_std, torch.nn.Linear):
-            log_std.weight.zero_()
-            log_std.bias.fill_(SETTLE_LOG_STD)
-        if model.log_ent_coef is not None:
-            model.log_ent_coef.fill_(math.log(SETTLE_ENT_COEF))
-    if steps <= 0 or model.replay_buffer is None or model.replay_buffer.size() == 0:
-        return
-    if not hasattr(model, "_logger"):  # set by ``learn``; training before it needs one
-        model.set_logger(quiet_logger())
-    actor_optimizer, ent_optimizer = model.actor.optimizer, model.ent_coef_optimizer
-    model.actor.optimizer = _Held(model.actor.parameters())
-    if ent_optimizer is not None and model.log_ent_coef is not None:
-        model.ent_coef_optimizer = _Held([model.log_ent_coef])
-    try:
-        model.train(steps, batch_size)
-    finally:
-        model.actor.optimizer, model.ent_coef_optimizer = actor_optimizer, ent_optimizer
 
 
 class _StopAt(BaseCallback):

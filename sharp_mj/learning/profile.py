@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from sharp_mj.core.exceptions import ArgumentError, UnknownNameError
 
-# Critic updates before fine-tuning a policy (:func:`sharp_mj.learning.policy.settle`).
+# Critic updates before fine-tuning a policy (:func:`sharp_mj.learning.critic_fit.settle`).
 SETTLE_CRITIC_STEPS = 1000
 
 
@@ -69,7 +69,11 @@ class LearningProfile:
             around anyway. Mobile bases only: an arm's SAC does lift such options, and without
             them no plan of M1's tasks 1-4 is left (docs/option_learning.md).
         settle_steps: Critic updates that fit a starting policy's critics to its warm-up
-            transitions before SAC goes on from it (:func:`~sharp_mj.learning.policy.settle`).
+            transitions before SAC goes on from it (:func:`~sharp_mj.learning.critic_fit.settle`).
+        critic_burn_in: SAC's first steps in which the critics alone learn, the actor and the
+            entropy coefficient held, after the critics are settled on the warm-up data (a new
+            policy too, then): the actor moves only once the critics rate the starting
+            policy's actions (residual RL's critic burn-in, Johannink et al. 2019).
         confirm: An evaluation that meets the criterion after SAC steps is confirmed on
             ``eval_episodes`` more (fresh) episodes, and learning stops only where the pooled
             evaluation meets it too (else it goes on, the pooled evaluation in its history).
@@ -126,8 +130,14 @@ class LearningProfile:
     reward: str | None = None
     update: Literal["sb3", "fused"] = "sb3"
     critic_layer_norm: bool = False
+    critic_burn_in: int = 0
 
     def __post_init__(self) -> None:
+        if self.critic_burn_in < 0:
+            raise ArgumentError(
+                f"learning profile {self.name!r}: critic_burn_in must be >= 0, not "
+                f"{self.critic_burn_in}"
+            )
         if self.critic_layer_norm and self.update != "fused":
             raise ArgumentError(
                 f"learning profile {self.name!r}: critic_layer_norm needs update='fused'"
