@@ -27,8 +27,8 @@ from sharp_mj.options.arm_observation import (
 from sharp_mj.options.endpoints import Option, Region
 from sharp_mj.options.follower import guide_follower_action
 from sharp_mj.options.guide import Guide
+from sharp_mj.options.observation import intended_change
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import intended_change
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.robots_xml.fetch import NOMINAL_Q
 

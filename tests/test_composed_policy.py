@@ -257,7 +257,7 @@ def test_the_follower_gives_its_last_action_again_only_for_the_same_arguments(tm
 
 
 def test_a_motion_stage_observes_the_velocity_it_was_learned_on(tmp_path) -> None:
-    from sharp_mj.options.task import option_observation
+    from sharp_mj.options.observation import option_observation
 
     abstraction = three_room_abstraction()
     path = save_map(three_room_map(), tmp_path / "three.yaml")

@@ -26,8 +26,9 @@ from sharp_mj.options.endpoints import Option, Region
 from sharp_mj.options.follower import guide_follower_action
 from sharp_mj.options.guide import Guide
 from sharp_mj.options.local_observation import local_observation, local_observation_size
+from sharp_mj.options.observation import intended_change
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import intended_change, make_option_environment
+from sharp_mj.options.task import make_option_environment
 from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.robots_xml import get_robot
 from sharp_mj.tasks.gym import SharpGymEnv

@@ -387,11 +387,8 @@ def test_the_motion_observation_is_the_papers_with_the_base_velocity_in_its_own_
     from sharp_mj import tasks
     from sharp_mj.core.exceptions import ArgumentError
     from sharp_mj.core.maps import save_map
-    from sharp_mj.options.task import (
-        make_option_environment,
-        option_observation,
-        policy_observation,
-    )
+    from sharp_mj.options.observation import option_observation, policy_observation
+    from sharp_mj.options.task import make_option_environment
     from tests.planner_maps import three_room_map
 
     abstraction = three_room_abstraction("husky")

@@ -16,8 +16,9 @@ from sharp_mj.learning.profile import profile
 from sharp_mj.learning.reference_sac import ReferenceSAC
 from sharp_mj.options.endpoints import Option, Region
 from sharp_mj.options.guide import Guide
+from sharp_mj.options.observation import intended_change
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import intended_change, make_option_environment
+from sharp_mj.options.task import make_option_environment
 from tests.planner_maps import three_room_abstraction, three_room_map
 
 

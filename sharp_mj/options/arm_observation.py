@@ -1,6 +1,6 @@
 """The option prior's observation for an arm: the option as the arm sees it, from its shoulder.
 
-The paper's option observation of an arm (:func:`~sharp_mj.options.task.option_observation`) holds
+The paper's option observation of an arm (:func:`~sharp_mj.options.observation.option_observation`) holds
 the configuration and the end effector's position relative to the termination centre in the world
 frame, so a policy learned on it is tied to where in the workspace the option lies. An arm's
 option prior (:mod:`sharp_mj.learning.prior`) acts on options of scenes it has never seen, so

@@ -1,6 +1,6 @@
 """The option prior's observation: the option as the robot sees it, in its own frame.
 
-The paper's option observation (:func:`~sharp_mj.options.task.option_observation`) holds the
+The paper's option observation (:func:`~sharp_mj.options.observation.option_observation`) holds the
 robot's position relative to the termination centre and its yaw in the map frame, so a policy
 learned on it is tied to where the option lies and how it is turned. A policy meant for every
 option of a robot, on maps it has never seen (:mod:`sharp_mj.learning.prior`), needs an observation
@@ -46,7 +46,7 @@ RAY_COUNT = 8
 RAY_RANGE = 1.0  # [m]
 RAY_STEP = 0.05  # [m]
 # A residual policy on this observation corrects the guide follower by at most this share of the
-# step bound (see :func:`sharp_mj.options.task.intended_change`).
+# step bound (see :func:`sharp_mj.options.observation.intended_change`).
 LOCAL_RESIDUAL_SCALE = 0.3
 _RAY_RADII = np.arange(RAY_STEP, RAY_RANGE + 1e-9, RAY_STEP)
 

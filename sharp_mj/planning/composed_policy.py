@@ -28,13 +28,9 @@ from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.core.robot import Robot
 from sharp_mj.learning.policy_action import Policy, constant_action, deterministic_action
 from sharp_mj.options.endpoints import Option, Region
+from sharp_mj.options.observation import intended_change, policy_observation
 from sharp_mj.options.pseudo_reward import PseudoReward
-from sharp_mj.options.task import (
-    StateAbstraction,
-    intended_change,
-    policy_observation,
-    step_limit,
-)
+from sharp_mj.options.task import StateAbstraction, step_limit
 from sharp_mj.planning.result import ExecutionResult, Recovered
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
