@@ -225,10 +225,10 @@ def test_a_hard_option_set_names_the_commit_of_each_collection(tmp_path: Path) -
     ]
     options.write_text(json.dumps({"hard": [0.3, 0.9], "episodes": 20, "commit": "def5678",
                                    "options": entries}))  # fmt: skip
-    line = bench._picked(options)
+    line = bench.picked_from(options)
     assert "2 options" in line and "husky/s1@1.0 at abc1234; limo/s1 at def5678" in line
     options.write_text('{"options": [{"setting": 3}]}')
-    assert "not in it" in bench._picked(options)
+    assert "not in it" in bench.picked_from(options)
 
 
 def test_follower_from_arrivals_names_an_option_the_map_lacks(

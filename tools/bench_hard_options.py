@@ -277,7 +277,7 @@ def _with_interval(share: float) -> str:
     return f"{share:.0%} [{low:.0%}, {high:.0%}]"
 
 
-def _picked(options: Path) -> str:
+def picked_from(options: Path) -> str:
     """The line that says which guides and followers picked the set of ``options`` (an entry's
     own ``commit``, where a set merges collections, else the file's)."""
     try:
@@ -322,7 +322,7 @@ def report(results: Path, out: Path) -> None:
         "policy's 20-episode evaluation and `start100` the follower's on 100 final-evaluation "
         "episodes (`starts.jsonl`), which the acceptance columns compare with where measured.",
         "",
-        _picked(results.with_name("options.json")),
+        picked_from(results.with_name("options.json")),
         "",
         "The issue's acceptance, per setting and method: the share of options that reach >= 90 % "
         "within 10k steps (at a checkpoint or delivered), the options whose success after 10k "

@@ -128,7 +128,7 @@ def _full_state(physics: Any) -> np.ndarray:
     return state
 
 
-def _random_rollout(env: tasks.SharpEnvironment, actions: np.ndarray) -> np.ndarray:
+def random_rollout(env: tasks.SharpEnvironment, actions: np.ndarray) -> np.ndarray:
     env.task.set_next_episode(0)
     env.reset()
     for a in actions:
@@ -143,12 +143,12 @@ def bench_step(robot: str, env_name: str, steps: int, repeats: int) -> dict[str,
     spec = env.action_spec()
     actions = np.random.default_rng(0).uniform(spec.minimum, spec.maximum, (steps, spec.shape[0]))
     recording = _Recording(env)
-    final = _random_rollout(env, actions)
+    final = random_rollout(env, actions)
     recording.close()
     env_times, raw_times = [], []
     for _ in range(repeats):
         start = time.perf_counter()
-        again = _random_rollout(env, actions)
+        again = random_rollout(env, actions)
         env_times.append(time.perf_counter() - start)
         seconds, replayed = recording.replay()
         raw_times.append(seconds)
