@@ -339,3 +339,18 @@ def test_a_critic_burn_in_moves_the_critics_alone_before_the_actor(
 def test_a_negative_critic_burn_in_is_refused() -> None:
     with pytest.raises(ArgumentError, match="critic_burn_in"):
         profile("fast", critic_burn_in=-1)
+
+
+def test_a_profile_learns_with_as_many_critics_as_it_names(tmp_path: Path) -> None:
+    _, _, _, train, evaluation, _ = _probe(tmp_path)
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, threshold=1.01,
+        hopeless_below=None, give_up_after=None, n_critics=5,
+    )  # fmt: skip
+    learned = learn_option(train, evaluation, profile("fast-nstep", **small), seed=0)
+    assert learned.steps == 100
+    obs = torch.zeros((3, train.observation_spec()["observation"].shape[0]))
+    values = learned.model.critic(obs, torch.zeros((3, train.action_spec().shape[0])))
+    assert len(values) == 5 and all(v.shape == (3, 1) for v in values)
+    with pytest.raises(ArgumentError, match="n_critics"):
+        profile("fast", n_critics=0)

@@ -218,6 +218,8 @@ def _learn(
         policy_kwargs: dict[str, Any] = {"net_arch": list(prof.net_arch)}
         if prof.critic_layer_norm:
             policy_kwargs["critic_layer_norm"] = True
+        if prof.n_critics != 2:
+            policy_kwargs["n_critics"] = prof.n_critics
         model = sac_class(reference=prof.reference, update=prof.update)(
             "MlpPolicy",
             gym_env,

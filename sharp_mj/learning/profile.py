@@ -74,6 +74,9 @@ class LearningProfile:
             entropy coefficient held, after the critics are settled on the warm-up data (a new
             policy too, then): the actor moves only once the critics rate the starting
             policy's actions (residual RL's critic burn-in, Johannink et al. 2019).
+        n_critics: Critics whose lowest value is the policy's (SAC's twin critics: 2); more
+            of them rate actions away from the data lower (REDQ's ensemble, Chen et al. 2021),
+            where the reference's action, which the data hold, stays well rated.
         confirm: An evaluation that meets the criterion after SAC steps is confirmed on
             ``eval_episodes`` more (fresh) episodes, and learning stops only where the pooled
             evaluation meets it too (else it goes on, the pooled evaluation in its history).
@@ -131,8 +134,13 @@ class LearningProfile:
     update: Literal["sb3", "fused"] = "sb3"
     critic_layer_norm: bool = False
     critic_burn_in: int = 0
+    n_critics: int = 2
 
     def __post_init__(self) -> None:
+        if self.n_critics < 1:
+            raise ArgumentError(
+                f"learning profile {self.name!r}: n_critics must be >= 1, not {self.n_critics}"
+            )
         if self.critic_burn_in < 0:
             raise ArgumentError(
                 f"learning profile {self.name!r}: critic_burn_in must be >= 0, not "
