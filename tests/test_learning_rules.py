@@ -296,7 +296,7 @@ def test_learning_gives_up_when_sac_does_not_improve_on_its_start(tmp_path: Path
     assert given_up.evaluation.success_rate == 1.0  # the start, kept
 
 
-@pytest.mark.parametrize("name", ["fast", "fast-nstep"])
+@pytest.mark.parametrize("name", ["fast", "fast-nstep", "fast-ln-burn-in"])
 def test_a_critic_burn_in_moves_the_critics_alone_before_the_actor(
     tmp_path: Path, name: str
 ) -> None:

@@ -216,6 +216,11 @@ PROFILES["fast-anchored"] = replace(PROFILES["fast-reference"], name="fast-ancho
 PROFILES["fast-nstep"] = replace(PROFILES["fast-reference"], name="fast-nstep", n_steps=10)
 # ``fast-nstep`` with the fused SAC update.
 PROFILES["fast-fused"] = replace(PROFILES["fast-nstep"], name="fast-fused", update="fused")
+# ``fast-fused`` with LayerNorm critics and a critic burn-in of 2k SAC steps: on the hard-option
+# benchmark the pair keeps every option near or above its follower (docs/option_learning.md).
+PROFILES["fast-ln-burn-in"] = replace(
+    PROFILES["fast-fused"], name="fast-ln-burn-in", critic_layer_norm=True, critic_burn_in=2000
+)
 
 
 def profile(name: str, **overrides: Any) -> LearningProfile:
