@@ -26,6 +26,17 @@ def test_the_committed_tables_are_generated_from_the_committed_results() -> None
         assert _tool().table(folders) == (RESULTS / f"{name}.md").read_text(), name
 
 
+def test_the_burn_in_comparison_is_generated_from_its_results() -> None:
+    results = ROOT / "docs" / "results"
+    folders = [
+        results / "critic_burn_in" / "limo-s1-noise1-fast-nstep",
+        results / "critic_burn_in" / "limo-s1-noise1-fast-ln-burn-in",
+        results / "car_controller" / "limo-s1-noise1-rrt-replan",
+    ]
+    expected = (results / "critic_burn_in" / "limo-s1-noise1.md").read_text()
+    assert _tool().table(folders) == expected
+
+
 def test_a_missing_folder_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     assert _tool().main([str(tmp_path / "nothing")]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
