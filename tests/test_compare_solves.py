@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
+import pytest
+
 from tests.tool_scripts import load_tool
 
 ROOT = Path(__file__).parents[1]
@@ -26,15 +28,37 @@ def test_the_committed_tables_are_generated_from_the_committed_results() -> None
         assert _tool().table(folders) == (RESULTS / f"{name}.md").read_text(), name
 
 
-def test_the_burn_in_comparison_is_generated_from_its_results() -> None:
+COMPARISONS = {
+    "critic_burn_in/limo-s1-noise1": (
+        "critic_burn_in/limo-s1-noise1-fast-nstep",
+        "critic_burn_in/limo-s1-noise1-fast-ln-burn-in",
+        "car_controller/limo-s1-noise1-rrt-replan",
+    ),
+    "plan_success/limo-s1-noise1": (
+        "critic_burn_in/limo-s1-noise1-fast-nstep",
+        "plan_success/limo-s1-noise1-fast-nstep-plan0.9",
+        "critic_burn_in/limo-s1-noise1-fast-ln-burn-in",
+        "plan_success/limo-s1-noise1-fast-ln-burn-in-plan0.9",
+        "car_controller/limo-s1-noise1-rrt-replan",
+    ),
+    "plan_success/limo-s1": (
+        "car_controller/limo-s1-sharp",
+        "plan_success/limo-s1-fast-nstep-plan0.9",
+        "car_controller/limo-s1-rrt-replan",
+    ),
+    "plan_success/husky-s1-noise1": (
+        "clearance/husky-s1-noise1-sharp-after",
+        "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
+        "clearance/husky-s1-noise1-rrt-replan-after",
+    ),
+}
+
+
+@pytest.mark.parametrize("table", sorted(COMPARISONS))
+def test_later_comparisons_are_generated_from_their_results(table: str) -> None:
     results = ROOT / "docs" / "results"
-    folders = [
-        results / "critic_burn_in" / "limo-s1-noise1-fast-nstep",
-        results / "critic_burn_in" / "limo-s1-noise1-fast-ln-burn-in",
-        results / "car_controller" / "limo-s1-noise1-rrt-replan",
-    ]
-    expected = (results / "critic_burn_in" / "limo-s1-noise1.md").read_text()
-    assert _tool().table(folders) == expected
+    folders = [results / folder for folder in COMPARISONS[table]]
+    assert _tool().table(folders) == (results / f"{table}.md").read_text()
 
 
 def test_a_missing_folder_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
