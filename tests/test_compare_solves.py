@@ -46,6 +46,15 @@ COMPARISONS = {
         "plan_success/limo-s1-fast-nstep-plan0.9",
         "car_controller/limo-s1-rrt-replan",
     ),
+    "plan_success/limo-s2": (
+        "car_controller/limo-s2-sharp",
+        "plan_success/limo-s2-fast-nstep-plan0.9",
+        "car_controller/limo-s2-rrt-replan",
+    ),
+    "plan_success/husky-s2-noise1": (
+        "plan_success/husky-s2-noise1-fast-nstep-plan0.9",
+        "plan_success/husky-s2-noise1-rrt-replan",
+    ),
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
