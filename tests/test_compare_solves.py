@@ -55,6 +55,13 @@ COMPARISONS = {
         "plan_success/husky-s2-noise1-fast-nstep-plan0.9",
         "plan_success/husky-s2-noise1-rrt-replan",
     ),
+    **{
+        f"plan_success/husky-{env}": (
+            f"clearance/husky-{env}-sharp-after",
+            f"plan_success/husky-{env}-fast-nstep-plan0.9",
+        )
+        for env in ("s1", "s2")
+    },
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
