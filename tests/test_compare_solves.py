@@ -62,6 +62,11 @@ COMPARISONS = {
         )
         for env in ("s1", "s2")
     },
+    "limo_l1/limo-l1": (
+        "limo_l1/limo-l1-fast-nstep",
+        "limo_l1/limo-l1-fast-nstep-plan0.9",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
