@@ -9,7 +9,6 @@ residual policy's action corrects the guide follower's (:func:`intended_change`)
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +27,6 @@ from sharp_mj.options.local_observation import (
 )
 from sharp_mj.options.pseudo_reward import PseudoReward
 
-ObservationKind = Literal["paper", "motion", "local"]
 OBSERVATIONS: tuple[str, ...] = ("paper", "motion", "local")
 
 
