@@ -34,7 +34,7 @@ import torch
 
 from sharp_mj import tasks
 from sharp_mj.baselines.methods import solve as solve_method
-from sharp_mj.bench.harness import append_result, read_results
+from sharp_mj.bench.harness import BenchError, append_result, read_results
 from sharp_mj.core.exceptions import SharpError
 from sharp_mj.planning.composed_policy import execute
 from sharp_mj.planning.result import SolveResult, record_executions
@@ -63,6 +63,12 @@ def _executions(result: SolveResult) -> dict[str, Any]:
         "recovered_executions": sum(bool(e.get("recoveries")) for e in runs),
         "recoveries_by_reason": dict(Counter(r["reason"] for r in recoveries)),
         "successes": [bool(e["success"]) for e in runs],
+        # where the failed executions ended: their last option, by status
+        "failed_in": dict(
+            Counter(
+                f"{e['status']} in {e['option_sequence'][-1]}" for e in runs if not e["success"]
+            )
+        ),
         "time_s": result.stage_times_s.get("execution"),
     }
 
@@ -175,12 +181,23 @@ def _row(line: dict[str, Any]) -> str:
     return (
         f"| {line['robot']} | {line['env']} | {line['task']} | {line['noise']:g} | "
         f"{_target(line)} | {sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
-        f"{_rate(with_)} | {recov} | {flips} | {_rate(rrt)} | {rrt['time_to_policy_s']:.1f} |"
+        f"{_rate(with_)} | {recov} | {flips} | {_rate(rrt)} | {rrt['time_to_policy_s']:.1f} | "
+        f"{_failed_in(line.get('without'))} |"
     )
+
+
+def _failed_in(part: dict[str, Any] | None) -> str:
+    """Where the executions without recovery failed, most often first (``-``: not recorded)."""
+    if part is None or "failed_in" not in part:
+        return "-"
+    where = sorted(part["failed_in"].items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{k} x{n}" for k, n in where) or "none"
 
 
 def report(args: argparse.Namespace) -> int:
     folder = Path(args.dir)
+    if not (folder / "results.jsonl").is_file():
+        raise BenchError(f"{folder / 'results.jsonl'}: no results to report")
     runs = read_results(folder / "results.jsonl")
     commits = sorted({str(r.get("commit")) for r in runs})
     lines = [
@@ -194,12 +211,13 @@ def report(args: argparse.Namespace) -> int:
         "(the same episodes: the same start perturbations and noise), and RRT-replan with the "
         "same follower and budget. *Recoveries*: in all (executions with one). *Flips*: "
         "executions that succeed without recovery and fail with it / fail without and "
-        "succeed with it. *Leg target*: 90 % for every option (the fixed rule) or derived "
+        "succeed with it. *Failed in*: the status and the active option at the end of each "
+        "failed execution without recovery (recorded from 2026-12-24 on). *Leg target*: 90 % for every option (the fixed rule) or derived "
         "from the plan's length for a composed success P (`--plan-success P`, docs/planning.md).",
         "",
         "| robot | map | task | noise | leg target | SHARP | options | time to policy [s] | without "
-        "recovery | with recovery | recoveries | flips | RRT-replan | RRT time [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "recovery | with recovery | recoveries | flips | RRT-replan | RRT time [s] | failed in |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     order = sorted(runs, key=lambda r: (r["robot"], r["env"], r["task"], _target(r)))
     lines += [_row(r) for r in order]
