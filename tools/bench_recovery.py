@@ -84,6 +84,7 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
         library_dir=Path(args.library),
         recoveries=0,
         plan_success=args.plan_success,
+        options=args.options,
     )
     env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
     solver = Solver(env, settings, progress=lambda m: print(f"  {m}", flush=True))
@@ -92,6 +93,7 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
         "key": _key(args, task),
         "commit": commit,
         "plan_success": args.plan_success,
+        "options": args.options,
         "robot": args.robot,
         "env": args.env,
         "task": task,
@@ -157,6 +159,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _key(args: argparse.Namespace, task: int) -> str:
     key = f"{args.robot}/{args.env}/{task}/noise={args.noise}"
+    if args.options != "centroid":
+        key = f"{key}/options={args.options}"
     return key if args.plan_success is None else f"{key}/plan_success={args.plan_success}"
 
 
@@ -180,7 +184,7 @@ def _row(line: dict[str, Any]) -> str:
     rrt = line["rrt_replan"]
     return (
         f"| {line['robot']} | {line['env']} | {line['task']} | {line['noise']:g} | "
-        f"{_target(line)} | {sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
+        f"{_target(line)} | {line.get('options', 'centroid')} | {sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
         f"{_rate(with_)} | {recov} | {flips} | {_rate(rrt)} | {rrt['time_to_policy_s']:.1f} | "
         f"{_failed_in(line.get('without'))} |"
     )
@@ -213,13 +217,17 @@ def report(args: argparse.Namespace) -> int:
         "executions that succeed without recovery and fail with it / fail without and "
         "succeed with it. *Failed in*: the status and the active option at the end of each "
         "failed execution without recovery (recorded from 2026-12-24 on). *Leg target*: 90 % for every option (the fixed rule) or derived "
-        "from the plan's length for a composed success P (`--plan-success P`, docs/planning.md).",
+        "from the plan's length for a composed success P (`--plan-success P`, docs/planning.md). "
+        "*Option set*: centroid or interface options (`--options`, the paper's Def. 5 and 7).",
         "",
-        "| robot | map | task | noise | leg target | SHARP | options | time to policy [s] | without "
+        "| robot | map | task | noise | leg target | option set | SHARP | options | time to policy [s] | without "
         "recovery | with recovery | recoveries | flips | RRT-replan | RRT time [s] | failed in |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    order = sorted(runs, key=lambda r: (r["robot"], r["env"], r["task"], _target(r)))
+    order = sorted(
+        runs,
+        key=lambda r: (r["robot"], r["env"], r["task"], _target(r), r.get("options", "centroid")),
+    )
     lines += [_row(r) for r in order]
     (folder / "README.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {folder / 'README.md'}")
@@ -242,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=None,
         help="derive each leg's target from this composed success (default: 90 %% per option)",
+    )
+    r.add_argument(
+        "--options",
+        choices=("centroid", "interface"),
+        default="centroid",
+        help="the option set SHARP solves with (give interface options their own --library)",
     )
     r.add_argument("--library", default="runs/recovery-library")
     r.set_defaults(func=run)
