@@ -190,3 +190,32 @@ def test_a_cars_first_leg_may_turn_in_the_neighbours_of_its_start_state(room: bo
     first = task_chain(legs, plan, start, middle, goal, right)[0]
     assert (left in first.allowed) is room
     assert middle in first.allowed
+
+
+def test_an_interface_plan_from_the_goals_own_state_is_the_leg_to_the_goal() -> None:
+    """A recovery whose robot drifted into the goal's state plans no option; with interface
+    options that plan's one node is the state itself (not an interface pair)."""
+    from sharp_mj.options.endpoints import interface_options
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+    from sharp_mj.planning.high_level_plan import plan_options
+
+    abstraction = three_room_abstraction()
+    here, goal = np.array([9.0, 2.0]), np.array([10.0, 2.0])
+    state = abstraction.alpha(goal)
+    assert abstraction.alpha(here) == state
+    plan = plan_options(
+        interface_options(abstraction, 0.5),
+        start_state=state,
+        goal_state=state,
+        start_position=here,
+        goal_position=goal,
+        costs={},
+        step_length=0.1,
+        interfaces=abstraction.interfaces,
+    )
+    assert plan is not None and plan.options == () and plan.nodes == (state,)
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.3, interface=True)
+    chain = task_chain(legs, plan, here, state, goal, state)
+    assert len(chain) == 1
+    assert chain[0].termination.center == tuple(goal.tolist())
+    assert chain[0].termination.radius == 0.3

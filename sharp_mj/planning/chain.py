@@ -60,9 +60,8 @@ def task_chain(
     t, abstraction = legs.radius, legs.abstraction
     if plan.options:
         first, last = plan.options[0].initiation, plan.options[-1].termination
-    elif legs.interface and plan.nodes:
+    elif legs.interface and plan.nodes and isinstance(plan.nodes[0], tuple):
         node = plan.nodes[0]
-        assert isinstance(node, tuple)
         first = last = interface_region(abstraction, int(node[0]), int(node[1]), t)
     elif s_i == s_g:
         first = last = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
