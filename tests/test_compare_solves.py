@@ -67,6 +67,11 @@ COMPARISONS = {
         "limo_l1/limo-l1-fast-nstep-plan0.9",
         "limo_l1/limo-l1-rrt-replan",
     ),
+    "option_sets/limo-s1-noise1": (
+        "option_sets/limo-s1-noise1-centroid",
+        "option_sets/limo-s1-noise1-interface",
+        "car_controller/limo-s1-noise1-rrt-replan",
+    ),
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
