@@ -219,3 +219,30 @@ def test_an_interface_plan_from_the_goals_own_state_is_the_leg_to_the_goal() -> 
     assert len(chain) == 1
     assert chain[0].termination.center == tuple(goal.tolist())
     assert chain[0].termination.radius == 0.3
+
+
+def test_the_first_leg_may_visit_the_states_a_jittered_start_lies_in() -> None:
+    """``start_room``: a start perturbed across a border is inside the first leg's states."""
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+    from sharp_mj.planning.high_level_plan import plan_options
+
+    abstraction = three_room_abstraction()
+    start, goal = np.array([6.0, 2.0]), np.array([10.0, 2.0])
+    left, middle = abstraction.alpha(np.array([2.0, 2.0])), abstraction.alpha(start)
+    right = abstraction.alpha(goal)
+    plan = plan_options(
+        centroid_options(abstraction, 0.5),
+        start_state=middle,
+        goal_state=right,
+        start_position=start,
+        goal_position=goal,
+        costs={},
+        step_length=0.1,
+    )
+    assert plan is not None
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.3)
+    plain = task_chain(legs, plan, start, middle, goal, right)[0]
+    jittered = task_chain(legs, plan, start, middle, goal, right, start_room=(left,))[0]
+    assert left not in plain.allowed
+    assert left in jittered.allowed and set(plain.allowed) <= set(jittered.allowed)

@@ -9,6 +9,7 @@ library tells one task's legs from another's.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -54,9 +55,12 @@ def task_chain(
     s_i: int,
     goal_p: np.ndarray,
     s_g: int,
+    *,
+    start_room: Sequence[int] = (),
 ) -> list[Option]:
     """``pi_0, o_1..o_n, pi_{n+1}`` for ``plan`` from position ``start_p`` in state ``s_i`` to
-    ``goal_p`` in ``s_g``."""
+    ``goal_p`` in ``s_g``; ``pi_0`` may also visit the states of ``start_room`` (those the task's
+    start perturbation can put the robot in: a start jittered across a border is no drift)."""
     t, abstraction = legs.radius, legs.abstraction
     if plan.options:
         first, last = plan.options[0].initiation, plan.options[-1].termination
@@ -69,7 +73,7 @@ def task_chain(
         first = last = centroid_region(abstraction, s_g, t)
     start = f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
     goal = f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
-    room = abstraction.neighbours_of(s_i) if legs.turning_room else ()
+    room = (*(abstraction.neighbours_of(s_i) if legs.turning_room else ()), *start_room)
     pi_0 = initial_option(start_p, s_i, first, t, room=room)
     pi_0 = renamed(pi_0, f"{start}>{region_key(first)}")
     chain = [pi_0, *plan.options]

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sharp_mj.abstraction.planar import Abstraction
 from sharp_mj.core.events import (
@@ -257,7 +258,10 @@ class Solver:
                 )
                 return None
             self.recorder.emit(PlanComputed(tuple(o.id for o in plan.options), plan.cost))
-            chain = task_chain(self._task_legs(), plan, start_p, s_i, goal_p, s_g)
+            chain = task_chain(
+                self._task_legs(), plan, start_p, s_i, goal_p, s_g,
+                start_room=self._start_room(start_p),
+            )  # fmt: skip
             scaled = f", estimates x{scale:.2f} + {offset:.0f}" if scale > 1.0 or offset else ""
             self.progress(
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated"
@@ -293,6 +297,19 @@ class Solver:
                 result.options_in_plan = [o.id for o in chain]
                 settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
+
+    def _start_room(self, start_p: NDArray[np.float64]) -> tuple[int, ...]:
+        """The abstract states the task's start perturbation can put a base in (its box, sampled
+        on a 5 x 5 grid): a start jittered across a border would otherwise drift at once, which
+        no policy can prevent (Husky L1 task 1: 5 of 20 executions, docs/planning.md)."""
+        jitter = self.env.task.jitter
+        if jitter is None or self.robot.kind != "planar":
+            return ()
+        half = np.asarray(jitter.scale[:2], dtype=float)
+        grid = np.linspace(-1.0, 1.0, 5)
+        points = [np.asarray(start_p[:2], dtype=float) + half * (a, b) for a in grid for b in grid]
+        assert isinstance(self.abstraction, Abstraction)
+        return tuple(sorted({int(s) for s in self.abstraction.alpha_many(points)} - {-1}))
 
     def _task_legs(self) -> TaskLegs:
         """What the task's own first and last legs are made of."""
