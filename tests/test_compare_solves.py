@@ -67,6 +67,10 @@ COMPARISONS = {
         "limo_l1/limo-l1-fast-nstep-plan0.9",
         "limo_l1/limo-l1-rrt-replan",
     ),
+    "start_room/husky-s1-noise1": (
+        "clearance/husky-s1-noise1-sharp-after",
+        "start_room/husky-s1-noise1-sharp",
+    ),
     "option_sets/limo-s1-noise1": (
         "option_sets/limo-s1-noise1-centroid",
         "option_sets/limo-s1-noise1-interface",
