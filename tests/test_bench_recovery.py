@@ -18,7 +18,7 @@ def _tool() -> ModuleType:
     return load_tool("bench_recovery")
 
 
-@pytest.mark.parametrize("folder", ["recovery", "long_plans"])
+@pytest.mark.parametrize("folder", ["recovery", "long_plans", "start_room/long_plans"])
 def test_the_committed_table_is_generated_from_the_committed_results(
     folder: str, tmp_path: Path
 ) -> None:
