@@ -163,12 +163,10 @@ def test_every_recovery_shows_in_the_recordings_and_replay_info(solved, tmp_path
     assert rows == 2 + len(episode.switches) + 1
 
 
-@pytest.mark.parametrize("room", [False, True])
-def test_a_cars_first_leg_may_turn_in_the_neighbours_of_its_start_state(room: bool) -> None:
-    """A start in the middle room, a goal in the right one: the first leg may visit the left
-    room only with ``turning_room`` (a car's turn to its first heading)."""
+def _middle_to_right() -> tuple[Any, Any, np.ndarray, np.ndarray, int, int, int]:
+    """The three-room abstraction, a start in the middle room, a goal in the right one, and
+    the centroid plan between them: ``(abstraction, plan, start, goal, left, middle, right)``."""
     from sharp_mj.options.endpoints import centroid_options
-    from sharp_mj.planning.chain import TaskLegs, task_chain
     from sharp_mj.planning.high_level_plan import plan_options
 
     abstraction = three_room_abstraction()
@@ -186,6 +184,16 @@ def test_a_cars_first_leg_may_turn_in_the_neighbours_of_its_start_state(room: bo
         step_length=0.1,
     )
     assert plan is not None
+    return abstraction, plan, start, goal, left, middle, right
+
+
+@pytest.mark.parametrize("room", [False, True])
+def test_a_cars_first_leg_may_turn_in_the_neighbours_of_its_start_state(room: bool) -> None:
+    """A start in the middle room, a goal in the right one: the first leg may visit the left
+    room only with ``turning_room`` (a car's turn to its first heading)."""
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+
+    abstraction, plan, start, goal, left, middle, right = _middle_to_right()
     legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.3, turning_room=room)
     first = task_chain(legs, plan, start, middle, goal, right)[0]
     assert (left in first.allowed) is room
@@ -223,24 +231,9 @@ def test_an_interface_plan_from_the_goals_own_state_is_the_leg_to_the_goal() -> 
 
 def test_the_first_leg_may_visit_the_states_a_jittered_start_lies_in() -> None:
     """``start_room``: a start perturbed across a border is inside the first leg's states."""
-    from sharp_mj.options.endpoints import centroid_options
     from sharp_mj.planning.chain import TaskLegs, task_chain
-    from sharp_mj.planning.high_level_plan import plan_options
 
-    abstraction = three_room_abstraction()
-    start, goal = np.array([6.0, 2.0]), np.array([10.0, 2.0])
-    left, middle = abstraction.alpha(np.array([2.0, 2.0])), abstraction.alpha(start)
-    right = abstraction.alpha(goal)
-    plan = plan_options(
-        centroid_options(abstraction, 0.5),
-        start_state=middle,
-        goal_state=right,
-        start_position=start,
-        goal_position=goal,
-        costs={},
-        step_length=0.1,
-    )
-    assert plan is not None
+    abstraction, plan, start, goal, left, middle, right = _middle_to_right()
     legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.3)
     plain = task_chain(legs, plan, start, middle, goal, right)[0]
     jittered = task_chain(legs, plan, start, middle, goal, right, start_room=(left,))[0]

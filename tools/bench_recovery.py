@@ -36,6 +36,7 @@ from sharp_mj import tasks
 from sharp_mj.baselines.methods import solve as solve_method
 from sharp_mj.bench.harness import BenchError, append_result, read_results
 from sharp_mj.core.exceptions import SharpError
+from sharp_mj.options.endpoints import ENDPOINT_KINDS
 from sharp_mj.planning.composed_policy import execute
 from sharp_mj.planning.result import SolveResult, record_executions
 from sharp_mj.planning.solver import Solver, SolveSettings
@@ -253,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     r.add_argument(
         "--options",
-        choices=("centroid", "interface"),
+        choices=ENDPOINT_KINDS,
         default="centroid",
         help="the option set SHARP solves with (give interface options their own --library)",
     )

@@ -236,6 +236,7 @@ class Solver:
         rules = Replanning(self.library, self.settings, progress=self.progress)
         step = self.kind.estimate_step(self.robot)
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
+        start_room = self._start_room(start_p)
         while True:
             self.clock.check()
             t = time.monotonic()
@@ -259,9 +260,8 @@ class Solver:
                 return None
             self.recorder.emit(PlanComputed(tuple(o.id for o in plan.options), plan.cost))
             chain = task_chain(
-                self._task_legs(), plan, start_p, s_i, goal_p, s_g,
-                start_room=self._start_room(start_p),
-            )  # fmt: skip
+                self._task_legs(), plan, start_p, s_i, goal_p, s_g, start_room=start_room
+            )
             scaled = f", estimates x{scale:.2f} + {offset:.0f}" if scale > 1.0 or offset else ""
             self.progress(
                 f"plan: {' -> '.join(o.id for o in chain)} ({plan.cost:.0f} steps estimated"
