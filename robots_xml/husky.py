@@ -18,7 +18,9 @@ controller tick (every ``controller_substeps`` physics steps) with the target co
    feeds the desired yaw rate forward through an effective track (the kinematic track divided by
    :data:`SCRUB_EFFICIENCY`, the idea of ``wheel_separation_multiplier`` in Clearpath's
    controller) and closes a proportional loop on the measured yaw rate. When a wheel would exceed
-   its top speed in the position phase, turning keeps priority and the forward speed gives way.
+   its top speed in the position phase, turning keeps priority and the forward speed gives way,
+   except where the base must turn in place while still moving (:data:`TURN_BRAKE_SPEED`): then
+   it brakes first, since wheels spun against each other do not slow it and it would coast on.
 
 "Reaching" a target means position within 0.05 m and yaw within 0.1 rad.
 """
@@ -65,6 +67,10 @@ ALIGN_DISTANCE = 0.04  # [m], below this the yaw target takes over
 # control noise causes) are then corrected while the base keeps moving instead of stopping it.
 DRIVE_HEADING = 0.5  # [rad]
 DRIVE_TURN_SHARE = 0.35  # [-]
+# A base that must turn in place (heading error of DRIVE_HEADING or more) while still moving faster
+# than this brakes first: spinning its wheels against each other brakes it not at all, so it would
+# coast on while turning (docs/robots.md).
+TURN_BRAKE_SPEED = 0.1  # [m/s]
 
 
 class HuskyBinding(FreeBaseBinding):
@@ -109,6 +115,11 @@ class HuskyBinding(FreeBaseBinding):
         half_diff = yaw_cmd * TRACK / (2 * SCRUB_EFFICIENCY)
         speed = min(max(speed, -MAX_SPEED), MAX_SPEED)
         if aligning:  # holding the position comes first
+            room = MAX_SPEED - abs(speed)
+            half_diff = min(max(half_diff, -room), room)
+        elif abs(heading_error) >= DRIVE_HEADING and abs(forward_speed) > TURN_BRAKE_SPEED:
+            # turning in place while still moving: braking to a stop comes first
+            speed = min(max(-SPEED_FEEDBACK_GAIN * forward_speed, -MAX_SPEED), MAX_SPEED)
             room = MAX_SPEED - abs(speed)
             half_diff = min(max(half_diff, -room), room)
         else:  # driving: turning toward the target comes first, unless the heading is nearly right

@@ -203,6 +203,21 @@ def test_husky_reaches_and_holds_target(target: tuple[float, float, float]) -> N
     assert reached[-10:].all(), f"final error {pos[-1]:.3f} m, {yaw[-1]:.3f} rad"
 
 
+def test_husky_brakes_before_it_turns_in_place_at_speed() -> None:
+    """Wheels spun against each other do not slow a skid-steer base: told to turn in place while
+    driving at ~0.6 m/s, it brakes first instead of coasting on (0.22 m before the rule) into
+    whatever lies ahead (docs/robots.md)."""
+    sim = Sim("husky")
+    ahead, beside = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.1, 0.0])
+    for _ in range(15):
+        sim.period(sim.q() + ahead)
+    assert sim.data.qvel[0] > 0.5
+    x0 = sim.q()[0]
+    traj = np.array([sim.period(sim.q() + beside) for _ in range(10)])
+    assert traj[:, 0].max() - x0 < 0.12
+    assert abs(traj[-1, 2]) > 0.8  # and then it turns (to drive there backwards)
+
+
 @pytest.mark.parametrize(
     "target",
     [(1.0, 0.0, 0.0), (1.0, 0.5, 0.0), (0.6, -0.6, 0.0), (-0.8, 0.0, 0.0), (0.0, 0.5, 0.0)],
