@@ -18,7 +18,9 @@ def _tool() -> ModuleType:
     return load_tool("bench_recovery")
 
 
-@pytest.mark.parametrize("folder", ["recovery", "long_plans", "start_room/long_plans"])
+@pytest.mark.parametrize(
+    "folder", ["recovery", "long_plans", "start_room/long_plans", "turn_brake/long_plans"]
+)
 def test_the_committed_table_is_generated_from_the_committed_results(
     folder: str, tmp_path: Path
 ) -> None:
@@ -52,3 +54,16 @@ def test_a_folder_without_results_is_one_line_and_exit_2(
     assert _tool().main(["report", "--dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(tmp_path / "results.jsonl") in err
+
+
+def test_each_setting_has_its_own_key_so_a_rerun_resumes_only_its_own_tasks() -> None:
+    def key(*extra: str) -> str:
+        argv = ["run", "--robot", "husky", "--env", "l2", *extra]
+        parser_args = _tool().parse_run_args(argv)
+        return str(_tool()._key(parser_args, 3))
+
+    assert key() == "husky/l2/3/noise=None"
+    assert key("--options", "interface") == "husky/l2/3/noise=None/options=interface"
+    assert key("--plan-success", "0.9", "--profile", "fast-ln-burn-in") == (
+        "husky/l2/3/noise=None/plan_success=0.9/profile=fast-ln-burn-in"
+    )

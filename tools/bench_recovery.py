@@ -36,6 +36,7 @@ from sharp_mj import tasks
 from sharp_mj.baselines.methods import solve as solve_method
 from sharp_mj.bench.harness import BenchError, append_result, read_results
 from sharp_mj.core.exceptions import SharpError
+from sharp_mj.learning.profile import PROFILES
 from sharp_mj.options.endpoints import ENDPOINT_KINDS
 from sharp_mj.planning.composed_policy import execute
 from sharp_mj.planning.result import SolveResult, record_executions
@@ -86,6 +87,7 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
         recoveries=0,
         plan_success=args.plan_success,
         options=args.options,
+        profile=args.profile,
     )
     env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
     solver = Solver(env, settings, progress=lambda m: print(f"  {m}", flush=True))
@@ -95,6 +97,7 @@ def run_task(args: argparse.Namespace, task: int, commit: str | None) -> dict[st
         "commit": commit,
         "plan_success": args.plan_success,
         "options": args.options,
+        "profile": solver.profile.name,
         "robot": args.robot,
         "env": args.env,
         "task": task,
@@ -162,7 +165,9 @@ def _key(args: argparse.Namespace, task: int) -> str:
     key = f"{args.robot}/{args.env}/{task}/noise={args.noise}"
     if args.options != "centroid":
         key = f"{key}/options={args.options}"
-    return key if args.plan_success is None else f"{key}/plan_success={args.plan_success}"
+    if args.plan_success is not None:
+        key = f"{key}/plan_success={args.plan_success}"
+    return key if args.profile is None else f"{key}/profile={args.profile}"
 
 
 def _rate(part: dict[str, Any] | None) -> str:
@@ -185,7 +190,8 @@ def _row(line: dict[str, Any]) -> str:
     rrt = line["rrt_replan"]
     return (
         f"| {line['robot']} | {line['env']} | {line['task']} | {line['noise']:g} | "
-        f"{_target(line)} | {line.get('options', 'centroid')} | {sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
+        f"{_target(line)} | {line.get('options', 'centroid')} | {line.get('profile', '-')} | "
+        f"{sharp['status']} | {plan} | {ttp_text} | {_rate(line.get('without'))} | "
         f"{_rate(with_)} | {recov} | {flips} | {_rate(rrt)} | {rrt['time_to_policy_s']:.1f} | "
         f"{_failed_in(line.get('without'))} |"
     )
@@ -219,15 +225,24 @@ def report(args: argparse.Namespace) -> int:
         "succeed with it. *Failed in*: the status and the active option at the end of each "
         "failed execution without recovery (recorded from 2026-12-24 on). *Leg target*: 90 % for every option (the fixed rule) or derived "
         "from the plan's length for a composed success P (`--plan-success P`, docs/planning.md). "
-        "*Option set*: centroid or interface options (`--options`, the paper's Def. 5 and 7).",
+        "*Option set*: centroid or interface options (`--options`, the paper's Def. 5 and 7). "
+        "*Profile*: the learning profile of the solve (`--profile`; `-`: the robot's default, not "
+        "recorded before 2026-12-24).",
         "",
-        "| robot | map | task | noise | leg target | option set | SHARP | options | time to policy [s] | without "
+        "| robot | map | task | noise | leg target | option set | profile | SHARP | options | time to policy [s] | without "
         "recovery | with recovery | recoveries | flips | RRT-replan | RRT time [s] | failed in |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     order = sorted(
         runs,
-        key=lambda r: (r["robot"], r["env"], r["task"], _target(r), r.get("options", "centroid")),
+        key=lambda r: (
+            r["robot"],
+            r["env"],
+            r["task"],
+            _target(r),
+            r.get("options", "centroid"),
+            r.get("profile", ""),
+        ),
     )
     lines += [_row(r) for r in order]
     (folder / "README.md").write_text("\n".join(lines) + "\n")
@@ -235,7 +250,7 @@ def report(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="solve, execute with and without recovery, RRT-replan")
@@ -258,13 +273,28 @@ def main(argv: list[str] | None = None) -> int:
         default="centroid",
         help="the option set SHARP solves with (give interface options their own --library)",
     )
+    r.add_argument(
+        "--profile",
+        choices=sorted(PROFILES),
+        default=None,
+        help="the learning profile SHARP solves with (default: the robot's; its own --library)",
+    )
     r.add_argument("--library", default="runs/recovery-library")
     r.set_defaults(func=run)
     p = sub.add_parser("report", help="write README.md from results.jsonl")
     p.set_defaults(func=report)
     for command in (r, p):
         command.add_argument("--dir", default=str(ROOT / "docs/results/recovery"))
-    args = parser.parse_args(argv)
+    return parser
+
+
+def parse_run_args(argv: list[str]) -> argparse.Namespace:
+    """The arguments of a command line (what keys a result, without running it)."""
+    return _parser().parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     try:
         return int(args.func(args))
     except SharpError as error:
