@@ -230,6 +230,15 @@ def test_an_option_hands_over_only_once_the_base_is_clear_and_free_to_turn(tmp_p
     assert free.is_free(stuck) and not clear.is_free(stuck)
     assert clear.is_free(cramped)
     assert [handover(q, near_door) for q in (stuck, cramped, inside)] == [False, False, True]
+    # Within half a set's radius of its centre, a base is handed over only if it is about as free
+    # as the centre: 0.2 m short of a centre where it could turn, its rear still by the jamb, it
+    # is not; where the centre is no freer (a set in a narrow passage), it is.
+    short = np.array([4.3, 2.0, 0.0])
+    freer, cramped_too = Region((4.5, 2.0), 0.5, (middle,)), Region((4.45, 2.0), 0.5, (middle,))
+    assert clear.is_free(short) and all(
+        r.contains(short[:2], abstraction.alpha(short)) for r in (freer, cramped_too)
+    )
+    assert not handover(short, freer) and handover(short, cramped_too)
 
     env.reset()
     task = env.task

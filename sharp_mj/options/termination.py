@@ -25,6 +25,9 @@ from sharp_mj.options.endpoints import Region
 # guide is epsilon-clear). A base placed across a door, which no composed policy produces and
 # which cannot turn there, is not a start.
 START_MARGIN = 0.1  # [m]
+# How much less free than its set's centre a base within half the set's radius may be and still be
+# handed over: one map cell, the resolution of the distance transform.
+CENTRE_SLACK = 0.1  # [m]
 
 
 class HandoverTest:
@@ -34,8 +37,11 @@ class HandoverTest:
     a successor that turns at once and sweeps its corners into the jamb (every failed Husky
     execution of the earlier composed policies did; docs/option_learning.md). So a robot with a footprint is handed over
     only once it is START_MARGIN clear and either free to turn in place (no obstacle within its
-    circumscribed radius plus START_MARGIN) or within half the set's radius of its centre (a set
-    in a narrow corridor, where turning is never free).
+    circumscribed radius plus START_MARGIN) or within half the set's radius of its centre and as
+    free as the centre, to within CENTRE_SLACK (a set in a narrow corridor, where turning is never
+    free: there the centre is no freer than the rest of the corridor). The last condition keeps a
+    base whose rear is still in a door from being handed over 0.2 m short of a centre where it
+    could turn (Husky S2 task 1: four of 20 executions swept a corner into the jamb).
     """
 
     def __init__(self, world: World) -> None:
@@ -86,11 +92,19 @@ class HandoverTest:
         if not self.clear.is_free(q):
             return False
         p = np.asarray(q[:2], dtype=float)
+        free = self._free_at(p)
+        if free >= self._turning:
+            return True
+        centre = np.asarray(region.center, dtype=float)
+        if np.linalg.norm(p - centre) > 0.5 * region.radius:
+            return False
+        return bool(free >= min(self._turning, self._free_at(centre)) - CENTRE_SLACK)
+
+    def _free_at(self, p: NDArray[np.float64]) -> float:
+        """Distance [m] from ``p`` to the nearest obstacle (0 off the map)."""
         row, col = self._occupancy.cell_of(p)
         rows, cols = self._distance.shape
-        if 0 <= row < rows and 0 <= col < cols and self._distance[row, col] >= self._turning:
-            return True
-        return bool(np.linalg.norm(p - np.asarray(region.center)) <= 0.5 * region.radius)
+        return float(self._distance[row, col]) if 0 <= row < rows and 0 <= col < cols else 0.0
 
 
 _HANDOVER_TESTS: weakref.WeakKeyDictionary[World, HandoverTest] = weakref.WeakKeyDictionary()
