@@ -76,6 +76,27 @@ COMPARISONS = {
         "option_sets/limo-s1-noise1-interface",
         "car_controller/limo-s1-noise1-rrt-replan",
     ),
+    "turn_brake/husky-s1": (
+        "clearance/husky-s1-sharp-after",
+        "turn_brake/husky-s1-sharp-brake",
+        "turn_brake/husky-s1-rrt-replan-brake",
+    ),
+    "turn_brake/husky-s2": (
+        "clearance/husky-s2-sharp-after",
+        "turn_brake/husky-s2-sharp-brake",
+        "turn_brake/husky-s2-rrt-replan-brake",
+    ),
+    "turn_brake/husky-s1-noise1": (
+        "start_room/husky-s1-noise1-sharp",
+        "turn_brake/husky-s1-noise1-sharp-brake",
+        "clearance/husky-s1-noise1-rrt-replan-after",
+        "turn_brake/husky-s1-noise1-rrt-replan-brake",
+    ),
+    "turn_brake/husky-s2-noise1": (
+        "plan_success/husky-s2-noise1-rrt-replan",
+        "turn_brake/husky-s2-noise1-sharp-brake",
+        "turn_brake/husky-s2-noise1-rrt-replan-brake",
+    ),
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
