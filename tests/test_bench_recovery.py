@@ -19,7 +19,15 @@ def _tool() -> ModuleType:
 
 
 @pytest.mark.parametrize(
-    "folder", ["recovery", "long_plans", "start_room/long_plans", "turn_brake/long_plans"]
+    "folder",
+    [
+        "recovery",
+        "long_plans",
+        "start_room/long_plans",
+        "turn_brake/long_plans",
+        "turn_brake/long_plans_centre",
+        "turn_brake/l3_task4_profiles",
+    ],
 )
 def test_the_committed_table_is_generated_from_the_committed_results(
     folder: str, tmp_path: Path
