@@ -114,12 +114,15 @@ class HuskyBinding(FreeBaseBinding):
         yaw_cmd = yaw_rate + YAW_RATE_GAIN * (yaw_rate - measured_yaw_rate)
         half_diff = yaw_cmd * TRACK / (2 * SCRUB_EFFICIENCY)
         speed = min(max(speed, -MAX_SPEED), MAX_SPEED)
-        if aligning:  # holding the position comes first
-            room = MAX_SPEED - abs(speed)
-            half_diff = min(max(half_diff, -room), room)
-        elif abs(heading_error) >= DRIVE_HEADING and abs(forward_speed) > TURN_BRAKE_SPEED:
-            # turning in place while still moving: braking to a stop comes first
+        # Turning in place while still moving: braking to a stop comes first.
+        braking = (
+            not aligning
+            and abs(heading_error) >= DRIVE_HEADING
+            and abs(forward_speed) > TURN_BRAKE_SPEED
+        )
+        if braking:
             speed = min(max(-SPEED_FEEDBACK_GAIN * forward_speed, -MAX_SPEED), MAX_SPEED)
+        if aligning or braking:  # holding the position, or stopping, comes first
             room = MAX_SPEED - abs(speed)
             half_diff = min(max(half_diff, -room), room)
         else:  # driving: turning toward the target comes first, unless the heading is nearly right

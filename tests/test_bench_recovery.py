@@ -69,7 +69,7 @@ def test_a_folder_without_results_is_one_line_and_exit_2(
 def test_each_setting_has_its_own_key_so_a_rerun_resumes_only_its_own_tasks() -> None:
     def key(*extra: str) -> str:
         argv = ["run", "--robot", "husky", "--env", "l2", *extra]
-        parser_args = _tool().parse_run_args(argv)
+        parser_args = _tool()._parser().parse_args(argv)
         return str(_tool()._key(parser_args, 3))
 
     assert key() == "husky/l2/3/noise=None"

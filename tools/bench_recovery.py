@@ -288,11 +288,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def parse_run_args(argv: list[str]) -> argparse.Namespace:
-    """The arguments of a command line (what keys a result, without running it)."""
-    return _parser().parse_args(argv)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
