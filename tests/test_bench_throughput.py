@@ -39,3 +39,14 @@ def test_the_step_section_reports_a_ratio(tmp_path: Path) -> None:
     tool.report(argparse.Namespace(dir=tmp_path))
     text = (tmp_path / "README.md").read_text()
     assert "| point | s1 |" in text and f"{row['ratio']:.2f}" in text
+
+
+def test_the_sac_floor_counts_the_products_of_one_update() -> None:
+    """Observations of 3, one action, one hidden layer of 4, batch 2, counted by hand: the
+    actor on 4 rows (48 + 32), six critic passes (6 x 40), weight gradients (40 + 80), input
+    gradients (16 + 16 + 80)."""
+    tool = load_tool("bench_throughput")
+    products = tool.sac_products(3, 1, (4,), 2)
+    assert sum(m * k * n for m, k, n in products) == 552
+    assert (4, 3, 4) in products and products.count((2, 4, 4)) == 8
+    assert tool.time_products(products, 1) > 0.0

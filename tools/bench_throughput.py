@@ -16,7 +16,9 @@
   process and with one evaluation worker (:class:`EvaluationPool`, the same evaluation).
 * ``sac``: SAC updates per second of each update (SB3's ``SAC.train``, :class:`ReferenceSAC`,
   and the fused ones of :mod:`sharp_mj.learning.fused_sac`) at [64, 64] / batch 128 and
-  [256, 256] / batch 256, on a replay buffer of real transitions of a Husky option.
+  [256, 256] / batch 256, on a replay buffer of real transitions of a Husky option; beside
+  them the floor of any implementation in float32 on this CPU: the matrix products one update
+  must compute (:func:`sac_products`), timed alone.
 * ``ttp``: ``sharp solve`` (profile ``fast``, budget 600 s, no recording) of the ``--ttp``
   tasks from an empty library, with the time of each stage; the floor is what a solve needs
   before any evaluation: abstraction (with the prediction), options, planning and guides.
@@ -33,6 +35,7 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 # isort: split
 import argparse
 import json
+import math
 import platform
 import statistics
 import subprocess
@@ -68,6 +71,7 @@ SAC_SIZES = (((64, 64), 128), ((256, 256), 256))
 SAC_CLASSES = {"SB3 SAC": None, "ReferenceSAC": ReferenceSAC, "fused SAC": FusedSAC,
                "fused ReferenceSAC": FusedReferenceSAC}  # fmt: skip
 FLOOR_STAGES = ("abstraction", "options", "planning", "guides")
+PRODUCTS = "its matrix products alone"  # the sac section's floor row
 
 
 class _Recording:
@@ -221,6 +225,37 @@ def _transitions(steps: int) -> tuple[Any, list[tuple[np.ndarray, ...]]]:
     return gym_env, out
 
 
+def sac_products(obs_dim: int, act_dim: int, net_arch: tuple[int, ...], batch: int
+                 ) -> list[tuple[int, int, int]]:  # fmt: skip
+    """The matrix products ``(rows, inner, cols)`` any implementation of one SAC update with
+    twin critics must compute: the actor on the batch's observations and next observations;
+    both target critics on the next ones; both critics on the batch, with their weight
+    gradients and their input gradients below the first layer; both critics on the actor's
+    actions, input gradients only; the actor's weight gradients and input gradients below its
+    first layer on the batch (the mean and log-std heads as one product)."""
+    actor = list(zip((obs_dim, *net_arch), (*net_arch, 2 * act_dim), strict=True))
+    critic = list(zip((obs_dim + act_dim, *net_arch), (*net_arch, 1), strict=True))
+    forward = [(2 * batch, k, o) for k, o in actor] + 3 * 2 * [(batch, k, o) for k, o in critic]
+    weight_grads = [(k, batch, o) for k, o in actor] + 2 * [(k, batch, o) for k, o in critic]
+    input_grads = [(batch, o, k) for k, o in actor[1:]] + 2 * [(batch, o, k) for k, o in critic[1:]]
+    input_grads += 2 * [(batch, o, k) for k, o in critic]  # down to the actor's actions
+    return forward + weight_grads + input_grads
+
+
+def time_products(products: list[tuple[int, int, int]], repeats: int) -> float:
+    """Seconds the float32 matrix products take, one after the other, on preallocated
+    operands (the fastest of ``repeats`` rounds of 200)."""
+    operands = [(torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)) for m, k, n in products]
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(200):
+            for a, b, out in operands:
+                torch.mm(a, b, out=out)
+        best = min(best, (time.perf_counter() - start) / 200)
+    return best
+
+
 def bench_sac(updates: int, repeats: int) -> list[dict[str, Any]]:
     """SAC updates per second of each update implementation and network size."""
     from stable_baselines3 import SAC
@@ -252,6 +287,14 @@ def bench_sac(updates: int, repeats: int) -> list[dict[str, Any]]:
                 "update_ms": 1e3 * statistics.median(t) / updates,
                 "speedup": base / statistics.median(t),
             })  # fmt: skip
+        products = sac_products(gym_env.observation_space.shape[0],
+                                gym_env.action_space.shape[0], net_arch, batch)  # fmt: skip
+        floor = time_products(products, repeats)
+        rows.append({
+            "net_arch": list(net_arch), "batch_size": batch, "update": PRODUCTS,
+            "update_ms": 1e3 * floor, "speedup": base / (updates * floor),
+            "multiply_adds": sum(m * k * n for m, k, n in products),
+        })  # fmt: skip
     return rows
 
 
