@@ -15,7 +15,8 @@
   of a map, against the MuJoCo time of its physics steps (replayed the same way), in this
   process and with one evaluation worker (:class:`EvaluationPool`, the same evaluation).
 * ``sac``: SAC updates per second of each update (SB3's ``SAC.train``, :class:`ReferenceSAC`,
-  and the fused ones of :mod:`sharp_mj.learning.fused_sac`) at [64, 64] / batch 128 and
+  the fused ones of :mod:`sharp_mj.learning.fused_sac` and the NumPy ones of
+  :mod:`sharp_mj.learning.array_sac`) at [64, 64] / batch 128 and
   [256, 256] / batch 256, on a replay buffer of real transitions of a Husky option; beside
   them the floor of any implementation in float32 on this CPU: the matrix products one update
   must compute (:func:`sac_products`), timed alone.
@@ -52,6 +53,7 @@ import torch
 from sharp_mj import tasks
 from sharp_mj.bench.options import first_options
 from sharp_mj.core.numerics import current as current_numerics
+from sharp_mj.learning.array_sac import ArrayReferenceSAC, ArraySAC
 from sharp_mj.learning.evaluation import EvaluationPool, evaluate
 from sharp_mj.learning.fused_sac import FusedReferenceSAC, FusedSAC
 from sharp_mj.learning.policy import option_gym, quiet_logger, zero_correction
@@ -69,7 +71,8 @@ STATE = (
 )
 SAC_SIZES = (((64, 64), 128), ((256, 256), 256))
 SAC_CLASSES = {"SB3 SAC": None, "ReferenceSAC": ReferenceSAC, "fused SAC": FusedSAC,
-               "fused ReferenceSAC": FusedReferenceSAC}  # fmt: skip
+               "fused ReferenceSAC": FusedReferenceSAC, "array SAC": ArraySAC,
+               "array ReferenceSAC": ArrayReferenceSAC}  # fmt: skip
 FLOOR_STAGES = ("abstraction", "options", "planning", "guides")
 PRODUCTS = "its matrix products alone"  # the sac section's floor row
 

@@ -40,6 +40,12 @@ class _Held(torch.optim.Adam):
         return None
 
 
+def holds_still(optimizer: torch.optim.Optimizer) -> bool:
+    """Whether ``optimizer`` is one :func:`actor_held` put in place (its step changes nothing,
+    so an update may skip the gradients it would apply)."""
+    return isinstance(optimizer, _Held)
+
+
 @contextmanager
 def actor_held(model: SAC) -> Iterator[SAC]:
     """Within the block SAC's updates change the critics only: the actor's and the entropy

@@ -25,6 +25,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sharp_mj.core.exceptions import ArgumentError, UnknownNameError
+from sharp_mj.learning.array_sac import array_class
 from sharp_mj.learning.critic_fit import actor_held, quiet_logger, settle
 from sharp_mj.learning.evaluation import Evaluation, Evaluator, evaluate
 from sharp_mj.learning.fused_sac import fused_class
@@ -388,8 +389,10 @@ def sac_class(*, reference: bool, update: str) -> type[SAC]:
     fused one."""
     if update == "fused":
         return fused_class(reference)
+    if update == "array":
+        return array_class(reference)
     if update != "sb3":
-        raise UnknownNameError("SAC update", update, ("sb3", "fused"))
+        raise UnknownNameError("SAC update", update, ("sb3", "fused", "array"))
     return ReferenceSAC if reference else SAC
 
 
@@ -397,7 +400,8 @@ def load_model(path: Path) -> SAC:
     """Read a policy written by :func:`save_model`, as the class it was saved from (its
     ``reference`` and ``update`` attributes, in the zip's ``data`` record)."""
     data = _saved_data(path)
-    cls = sac_class(reference="reference" in data, update="fused" if "update" in data else "sb3")
+    update = data.get("update", "sb3")
+    cls = sac_class(reference="reference" in data, update=update if isinstance(update, str) else "")
     with warnings.catch_warnings():
         # SB3 warns that n_steps is ignored for the saved NStepReplayBuffer class, but the saved
         # replay_buffer_kwargs carry n_steps and gamma: the loaded buffer is n-step as saved.

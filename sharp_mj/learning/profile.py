@@ -95,11 +95,14 @@ class LearningProfile:
             ``1 / n_steps`` of the updates.
         reward: The pseudo-reward variant the profile learns with (``None``: the solver's
             default, ``"paper"``, or ``"potential"`` for a profile with ``prior``).
-        update: How a new policy's SAC updates run: ``"sb3"`` (SB3's ``SAC.train``) or
+        update: How a new policy's SAC updates run: ``"sb3"`` (SB3's ``SAC.train``),
             ``"fused"`` (:mod:`sharp_mj.learning.fused_sac`: the same losses with ensemble
-            critics and one backward pass per update; docs/benchmarks.md has its speed).
+            critics and one backward pass per update) or ``"array"``
+            (:mod:`sharp_mj.learning.array_sac`: the fused losses computed in NumPy);
+            docs/benchmarks.md has their speed.
         critic_layer_norm: Normalise the critics' hidden layers (RLPD's LayerNorm critics, which
-            keep an update-to-data ratio above one stable); needs ``update="fused"``.
+            keep an update-to-data ratio above one stable); needs ``update="fused"`` or
+            ``"array"``.
     """
 
     name: str
@@ -131,7 +134,7 @@ class LearningProfile:
     anchor: float = 0.0
     n_steps: int = 1
     reward: str | None = None
-    update: Literal["sb3", "fused"] = "sb3"
+    update: Literal["sb3", "fused", "array"] = "sb3"
     critic_layer_norm: bool = False
     critic_burn_in: int = 0
     n_critics: int = 2
@@ -146,9 +149,9 @@ class LearningProfile:
                 f"learning profile {self.name!r}: critic_burn_in must be >= 0, not "
                 f"{self.critic_burn_in}"
             )
-        if self.critic_layer_norm and self.update != "fused":
+        if self.critic_layer_norm and self.update == "sb3":
             raise ArgumentError(
-                f"learning profile {self.name!r}: critic_layer_norm needs update='fused'"
+                f"learning profile {self.name!r}: critic_layer_norm needs update='fused' or 'array'"
             )
 
 
@@ -220,6 +223,10 @@ PROFILES["fast-fused"] = replace(PROFILES["fast-nstep"], name="fast-fused", upda
 # benchmark the pair keeps every option near or above its follower (docs/option_learning.md).
 PROFILES["fast-ln-burn-in"] = replace(
     PROFILES["fast-fused"], name="fast-ln-burn-in", critic_layer_norm=True, critic_burn_in=2000
+)
+# ``fast-ln-burn-in`` with the same losses computed in NumPy (docs/benchmarks.md has its speed).
+PROFILES["fast-ln-array"] = replace(
+    PROFILES["fast-ln-burn-in"], name="fast-ln-array", update="array"
 )
 
 
