@@ -49,4 +49,4 @@ def test_the_sac_floor_counts_the_products_of_one_update() -> None:
     products = tool.sac_products(3, 1, (4,), 2)
     assert sum(m * k * n for m, k, n in products) == 552
     assert (4, 3, 4) in products and products.count((2, 4, 4)) == 8
-    assert tool.time_products(products, 1) > 0.0
+    assert all(tool.time_products(products, 1, library=lib) > 0.0 for lib in ("torch", "numpy"))

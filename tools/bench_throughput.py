@@ -19,7 +19,7 @@
   :mod:`sharp_mj.learning.array_sac`) at [64, 64] / batch 128 and
   [256, 256] / batch 256, on a replay buffer of real transitions of a Husky option; beside
   them the floor of any implementation in float32 on this CPU: the matrix products one update
-  must compute (:func:`sac_products`), timed alone.
+  must compute (:func:`sac_products`), timed alone with torch and with NumPy.
 * ``ttp``: ``sharp solve`` (profile ``fast``, budget 600 s, no recording) of the ``--ttp``
   tasks from an empty library, with the time of each stage; the floor is what a solve needs
   before any evaluation: abstraction (with the prediction), options, planning and guides.
@@ -245,16 +245,23 @@ def sac_products(obs_dim: int, act_dim: int, net_arch: tuple[int, ...], batch: i
     return forward + weight_grads + input_grads
 
 
-def time_products(products: list[tuple[int, int, int]], repeats: int) -> float:
-    """Seconds the float32 matrix products take, one after the other, on preallocated
-    operands (the fastest of ``repeats`` rounds of 200)."""
-    operands = [(torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)) for m, k, n in products]
+def time_products(products: list[tuple[int, int, int]], repeats: int, *, library: str) -> float:
+    """Seconds the float32 matrix products take with ``library`` (``"torch"`` or ``"numpy"``),
+    one after the other, on preallocated operands (the fastest of ``repeats`` rounds of 200)."""
+    rng = np.random.default_rng(0)
+    operands = [(rng.standard_normal((m, k), dtype=np.float32),
+                 rng.standard_normal((k, n), dtype=np.float32),
+                 np.empty((m, n), np.float32)) for m, k, n in products]  # fmt: skip
+    multiply: Any = np.matmul
+    if library == "torch":
+        operands = [tuple(torch.from_numpy(x) for x in ops) for ops in operands]
+        multiply = torch.mm
     best = math.inf
     for _ in range(repeats):
         start = time.perf_counter()
         for _ in range(200):
             for a, b, out in operands:
-                torch.mm(a, b, out=out)
+                multiply(a, b, out=out)
         best = min(best, (time.perf_counter() - start) / 200)
     return best
 
@@ -292,12 +299,14 @@ def bench_sac(updates: int, repeats: int) -> list[dict[str, Any]]:
             })  # fmt: skip
         products = sac_products(gym_env.observation_space.shape[0],
                                 gym_env.action_space.shape[0], net_arch, batch)  # fmt: skip
-        floor = time_products(products, repeats)
-        rows.append({
-            "net_arch": list(net_arch), "batch_size": batch, "update": PRODUCTS,
-            "update_ms": 1e3 * floor, "speedup": base / (updates * floor),
-            "multiply_adds": sum(m * k * n for m, k, n in products),
-        })  # fmt: skip
+        for library in ("torch", "numpy"):
+            floor = time_products(products, repeats, library=library)
+            rows.append({
+                "net_arch": list(net_arch), "batch_size": batch,
+                "update": f"{PRODUCTS}, {library}", "update_ms": 1e3 * floor,
+                "speedup": base / (updates * floor),
+                "multiply_adds": sum(m * k * n for m, k, n in products),
+            })  # fmt: skip
     return rows
 
 
