@@ -29,6 +29,7 @@ def _tool() -> ModuleType:
         "turn_brake/l3_task4_profiles",
         "turn_brake/long_plans_ln",
         "turn_brake/long_plans_ln_derived",
+        "turn_brake/long_plans_ln_derived_suites",
     ],
 )
 def test_the_committed_table_is_generated_from_the_committed_results(
