@@ -97,6 +97,13 @@ COMPARISONS = {
         "turn_brake/husky-s2-noise1-sharp-brake",
         "turn_brake/husky-s2-noise1-rrt-replan-brake",
     ),
+    **{
+        f"turn_brake/executions100/husky-{m}": (
+            f"turn_brake/executions100/husky-{m}-sharp-library",
+            f"turn_brake/executions100/husky-{m}-rrt-replan",
+        )
+        for m in ("l1", "l3")
+    },
     "plan_success/husky-s1-noise1": (
         "clearance/husky-s1-noise1-sharp-after",
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
