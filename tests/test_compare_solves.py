@@ -97,6 +97,11 @@ COMPARISONS = {
         "turn_brake/husky-s2-noise1-sharp-brake",
         "turn_brake/husky-s2-noise1-rrt-replan-brake",
     ),
+    "turn_brake/husky-s1-ln": (
+        "turn_brake/husky-s1-sharp-brake",
+        "turn_brake/husky-s1-ln-plan0.9",
+        "turn_brake/husky-s1-rrt-replan-brake",
+    ),
     **{
         f"turn_brake/executions100/husky-{m}": (
             f"turn_brake/executions100/husky-{m}-sharp-library",
