@@ -97,11 +97,14 @@ COMPARISONS = {
         "turn_brake/husky-s2-noise1-sharp-brake",
         "turn_brake/husky-s2-noise1-rrt-replan-brake",
     ),
-    "turn_brake/husky-s1-ln": (
-        "turn_brake/husky-s1-sharp-brake",
-        "turn_brake/husky-s1-ln-plan0.9",
-        "turn_brake/husky-s1-rrt-replan-brake",
-    ),
+    **{
+        f"turn_brake/husky-{m}-ln": (
+            f"turn_brake/husky-{m}-sharp-brake",
+            f"turn_brake/husky-{m}-ln-plan0.9",
+            f"turn_brake/husky-{m}-rrt-replan-brake",
+        )
+        for m in ("s1", "s2")
+    },
     **{
         f"turn_brake/executions100/husky-{m}": (
             f"turn_brake/executions100/husky-{m}-sharp-library",
