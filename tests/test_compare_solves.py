@@ -103,7 +103,7 @@ COMPARISONS = {
             f"turn_brake/husky-{m}-ln-plan0.9",
             f"turn_brake/husky-{m}-rrt-replan-brake",
         )
-        for m in ("s1", "s2", "s2-noise1")
+        for m in ("s1", "s2", "s1-noise1", "s2-noise1")
     },
     **{
         f"turn_brake/executions100/husky-{m}": (
