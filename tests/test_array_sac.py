@@ -1,5 +1,6 @@
-"""The NumPy SAC update: its gradients are torch autograd's of the fused update's losses, it
-learns, and an array policy saves and loads as what it is."""
+"""The NumPy SAC update: its gradients are torch autograd's of the fused update's losses (that
+it fits the critics is tested with the fused update's), and an array policy saves and loads as
+what it is."""
 
 from __future__ import annotations
 
@@ -114,30 +115,6 @@ def test_an_update_with_the_actor_held_changes_the_critics_only(tmp_path: Path) 
     assert not any(
         torch.equal(c, p) for c, p in zip(critic, model.critic.parameters(), strict=True)
     )
-
-
-@pytest.mark.parametrize("layer_norm", [False, True])
-def test_the_array_update_fits_the_critics_to_terminal_rewards(
-    tmp_path: Path, layer_norm: bool
-) -> None:
-    """Every transition ends its episode with reward 1: each critic's value goes to 1."""
-    _, _, _, env = _option_env(tmp_path)
-    gym_env = option_gym(env)
-    kwargs = {"net_arch": [32, 32], "critic_layer_norm": layer_norm}
-    model = ArrayReferenceSAC("MlpPolicy", gym_env, policy_kwargs=kwargs, seed=0,
-                              learning_rate=3e-3, batch_size=64)  # fmt: skip
-    model.set_logger(quiet_logger())
-    rng = np.random.default_rng(0)
-    dim = gym_env.observation_space.shape[0]
-    for _ in range(256):
-        obs = rng.normal(size=(1, dim)).astype(np.float32)
-        model.replay_buffer.add(obs, obs, rng.uniform(-1, 1, (1, 2)), np.ones(1), np.ones(1),
-                                [{}])  # fmt: skip
-    model.train(400, 64)
-    data = model.replay_buffer.sample(256)
-    with torch.no_grad():
-        values = model.critic.values(data.observations, data.actions)
-    assert float((values - 1.0).abs().mean()) < 0.05
 
 
 def test_an_array_policy_saves_and_loads_as_one(tmp_path: Path) -> None:

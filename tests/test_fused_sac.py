@@ -11,6 +11,7 @@ import torch
 from stable_baselines3 import SAC
 
 from sharp_mj.core.exceptions import ArgumentError
+from sharp_mj.learning.array_sac import ArrayReferenceSAC
 from sharp_mj.learning.batched_adam import BatchedAdam, step_together
 from sharp_mj.learning.ensemble_critic import EnsembleCritic
 from sharp_mj.learning.fused_sac import FusedReferenceSAC, FusedSAC
@@ -77,13 +78,19 @@ def test_the_batched_adam_step_is_torchs_adam_step() -> None:
 
 @pytest.mark.parametrize(
     ("cls", "layer_norm"),
-    [(FusedSAC, False), (FusedReferenceSAC, False), (FusedReferenceSAC, True)],
+    [
+        (FusedSAC, False),
+        (FusedReferenceSAC, False),
+        (FusedReferenceSAC, True),
+        (ArrayReferenceSAC, False),
+        (ArrayReferenceSAC, True),
+    ],  # fmt: skip
 )
 def test_the_fused_update_fits_the_critics_to_terminal_rewards(
     tmp_path: Path, cls: type, layer_norm: bool
 ) -> None:
     """Every transition ends its episode with reward 1: each critic's value goes to 1 (with
-    LayerNorm critics too)."""
+    LayerNorm critics too, and with the NumPy update)."""
     _, _, _, env = _option_env(tmp_path)
     gym_env = option_gym(env)
     kwargs = {"net_arch": [32, 32], "critic_layer_norm": layer_norm}

@@ -180,33 +180,29 @@ def array_updates(
     model._n_updates += gradient_steps
 
 
-class ArraySAC(FusedSAC):
-    """SB3's SAC with :func:`array_updates` and the ensemble critic."""
+class _ArrayUpdates:
+    """What both array classes add to their fused class: the update's name, saved with the
+    model, and the update's own state left out of the saved file."""
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": EnsemblePolicy}
 
     def _setup_model(self) -> None:
-        super()._setup_model()
+        super()._setup_model()  # type: ignore[misc]
         self.update = UPDATE
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_array_rng", "_array_update"]
+        return [*super()._excluded_save_params(), "_array_rng", "_array_update"]  # type: ignore[misc]
+
+
+class ArraySAC(_ArrayUpdates, FusedSAC):
+    """SB3's SAC with :func:`array_updates` and the ensemble critic."""
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         array_updates(self, gradient_steps, batch_size, reference=False)
 
 
-class ArrayReferenceSAC(FusedReferenceSAC):
+class ArrayReferenceSAC(_ArrayUpdates, FusedReferenceSAC):
     """:class:`~sharp_mj.learning.reference_sac.ReferenceSAC` with :func:`array_updates`."""
-
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": EnsemblePolicy}
-
-    def _setup_model(self) -> None:
-        super()._setup_model()
-        self.update = UPDATE
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_array_rng", "_array_update"]
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         array_updates(self, gradient_steps, batch_size, reference=True, anchor=self.anchor)
