@@ -62,22 +62,26 @@ def task_chain(
     ``goal_p`` in ``s_g``; ``pi_0`` may also visit the states of ``start_room`` (those the task's
     start perturbation can put the robot in: a start jittered across a border is no drift)."""
     t, abstraction = legs.radius, legs.abstraction
+    # Start to goal in one leg: one state, and the plan has not moved its ends elsewhere.
+    direct = s_i == s_g and not plan.options and plan.nodes in ((), (s_i,))
     if plan.options:
         first, last = plan.options[0].initiation, plan.options[-1].termination
     elif legs.interface and plan.nodes and isinstance(plan.nodes[0], tuple):
         node = plan.nodes[0]
         first = last = interface_region(abstraction, int(node[0]), int(node[1]), t)
-    elif s_i == s_g:
+    elif direct:
         first = last = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
-    else:
-        first = last = centroid_region(abstraction, s_g, t)
+    else:  # the plan's one state, whose centroid the first leg ends at and the last leaves
+        state = plan.nodes[0] if plan.nodes else s_g
+        assert isinstance(state, int | np.integer)
+        first = last = centroid_region(abstraction, int(state), t)
     start = f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
     goal = f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
     room = (*(abstraction.neighbours_of(s_i) if legs.turning_room else ()), *start_room)
     pi_0 = initial_option(start_p, s_i, first, t, room=room)
     pi_0 = renamed(pi_0, f"{start}>{region_key(first)}")
     chain = [pi_0, *plan.options]
-    if s_i == s_g and not plan.options:
+    if direct:
         goal_region = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
         pi_0 = initial_option(start_p, s_i, goal_region, t, room=room)
         chain[0] = renamed(pi_0, f"{start}>{goal}")

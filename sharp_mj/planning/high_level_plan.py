@@ -71,6 +71,8 @@ def plan_options(
     interfaces: Mapping[tuple[int, int], tuple[float, ...]] | None = None,
     estimate_scale: float = 1.0,
     estimate_offset: float = 0.0,
+    first_states: Collection[int] | None = None,
+    last_states: Collection[int] | None = None,
 ) -> HighLevelPlan | None:
     """The cheapest sequence of options from ``start_state`` to ``goal_state``, or ``None``.
 
@@ -80,6 +82,10 @@ def plan_options(
     every neighbouring pair, so a start and goal in neighbouring states are joined even when no
     interface option touches their border. Estimates are multiplied by ``estimate_scale``
     (at least 1), and options' estimates get ``estimate_offset`` steps more (at least 0).
+
+    A centroid plan begins at one of ``first_states`` and ends at one of ``last_states``
+    (default: the start's and the goal's own states, :class:`PlanEnds`); the task's legs to and
+    from another state's centroid cost their Euclidean estimate.
     """
     if not (np.isfinite(estimate_scale) and estimate_scale >= 1.0):
         raise PlanningError(f"estimate_scale must be a number >= 1, got {estimate_scale!r}")
@@ -88,8 +94,14 @@ def plan_options(
     usable = [o for o in options if o.id not in excluded]
     estimate = _Estimate(step_length / estimate_scale, estimate_offset)
     if all(o.kind == "centroid" for o in usable) and interfaces is None:
+        ends = PlanEnds(
+            start_state,
+            goal_state,
+            frozenset({start_state} if first_states is None else first_states),
+            frozenset({goal_state} if last_states is None else last_states),
+        )
         return _plan_centroid(
-            usable, start_state, goal_state, goal_position, costs, estimate, step_length
+            usable, ends, start_position, goal_position, costs, estimate, step_length
         )
     return _plan_interface(
         usable,
@@ -133,38 +145,76 @@ def _cost(option: Option, costs: Mapping[str, float], estimate: _Estimate) -> fl
     return float(value)
 
 
+@dataclass(frozen=True)
+class PlanEnds:
+    """Where a centroid plan may begin and end.
+
+    The task's first leg ``pi_0`` runs from the start to the centroid of the plan's first state,
+    and its last leg from the centroid of the plan's last state to the goal. These are the
+    start's and the goal's own states, unless a leg to or from such a centroid cannot be
+    refined (a centroid squeezed against its state's border, beside an obstacle): the leg may
+    then run to or from the centroid of a neighbouring state instead, through both states
+    (:meth:`~sharp_mj.planning.replanning.Replanning.leave_out`).
+
+    Attributes:
+        start: The start's abstract state.
+        goal: The goal's abstract state.
+        first: The states a plan may begin at.
+        last: The states a plan may end at.
+    """
+
+    start: int
+    goal: int
+    first: frozenset[int]
+    last: frozenset[int]
+
+
 def _plan_centroid(
     options: Sequence[Option],
-    start: int,
-    goal: int,
+    ends: PlanEnds,
+    start_position: ArrayLike,
     goal_position: ArrayLike,
     costs: Mapping[str, float],
     estimate: _Estimate,
     step_length: float,
 ) -> HighLevelPlan | None:
-    if start == goal:
-        return HighLevelPlan((), 0.0, (start,))
+    if ends.start == ends.goal and ends.start in ends.first and ends.goal in ends.last:
+        return HighLevelPlan((), 0.0, (ends.start,))
     graph = nx.DiGraph()
-    centre = {}
+    centre: dict[object, tuple[float, ...]] = {
+        _START: tuple(np.asarray(start_position, float)),
+        _GOAL: tuple(np.asarray(goal_position, float)),
+    }
     for o in options:
         graph.add_edge(o.states[0], o.states[1], weight=_cost(o, costs, estimate), option=o)
         centre[o.states[0]] = o.initiation.center
         centre[o.states[1]] = o.termination.center
-    if start not in graph or goal not in graph:
+    # The task's legs: free to the start's and goal's own states (the paper's plan begins and
+    # ends there), their Euclidean estimate to and from another state's centroid.
+    for state in ends.first:
+        if state in centre:
+            far = state != ends.start
+            weight = _distance(centre[_START], centre[state]) / estimate.step if far else 0.0
+            graph.add_edge(_START, state, weight=weight)
+    for state in ends.last:
+        if state in centre:
+            far = state != ends.goal
+            weight = _distance(centre[state], centre[_GOAL]) / estimate.step if far else 0.0
+            graph.add_edge(state, _GOAL, weight=weight)
+    if _START not in graph or _GOAL not in graph:
         return None
 
-    def heuristic(node: int, _target: int) -> float:
-        return _distance(centre[node], goal_position) / step_length
+    def heuristic(node: object, _target: object) -> float:
+        return 0.0 if node == _GOAL else _distance(centre[node], goal_position) / step_length
 
     try:
-        nodes = nx.astar_path(graph, start, goal, heuristic=heuristic, weight="weight")
+        nodes = nx.astar_path(graph, _START, _GOAL, heuristic=heuristic, weight="weight")
     except nx.NetworkXNoPath:
         return None
     pairs = list(zip(nodes, nodes[1:], strict=False))
-    chosen = tuple(graph.edges[a, b]["option"] for a, b in pairs)
-    return HighLevelPlan(
-        chosen, float(sum(graph.edges[a, b]["weight"] for a, b in pairs)), tuple(nodes)
-    )
+    chosen = tuple(graph.edges[a, b]["option"] for a, b in pairs if "option" in graph.edges[a, b])
+    weight = float(sum(graph.edges[a, b]["weight"] for a, b in pairs))
+    return HighLevelPlan(chosen, weight, tuple(nodes[1:-1]))
 
 
 def _plan_interface(

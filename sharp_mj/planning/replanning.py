@@ -13,6 +13,7 @@ them).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import Protocol
 
 import numpy as np
@@ -27,7 +28,7 @@ from sharp_mj.planning.costs import (
     reliability,
     unlearned_estimate,
 )
-from sharp_mj.planning.high_level_plan import HighLevelPlan
+from sharp_mj.planning.high_level_plan import HighLevelPlan, PlanEnds
 from sharp_mj.planning.reliability import leg_target
 from sharp_mj.planning.result import SolveResult
 from sharp_mj.planning.settings import SolveSettings
@@ -73,12 +74,16 @@ class Replanning:
         settings: The solve's settings (``min_success``, ``failure_cost``, ``handover``,
             ``calibrate_estimates``).
         progress: Called with one-line progress messages.
+        ends: Where centroid plans begin and end (``None``: interface plans, whose task legs
+            are not moved).
+        neighbours: The neighbours of an abstract state (needed with ``ends``).
 
     Attributes:
         excluded: Options no plan may use: infeasible, or learned below ``min_success``, or
             blocking a task's own leg that cannot be refined.
         replanned: Options that called for a new plan with their measured cost.
         avoided: Those of them a plan went around.
+        ends: Where the next centroid plan may begin and end.
     """
 
     def __init__(
@@ -87,10 +92,16 @@ class Replanning:
         settings: SolveSettings,
         *,
         progress: Progress | None = None,
+        ends: PlanEnds | None = None,
+        neighbours: Callable[[int], tuple[int, ...]] | None = None,
     ) -> None:
+        if ends is not None and neighbours is None:
+            raise ValueError("Replanning: ends need the neighbours of the abstract states")
         self.library = library
         self.settings = settings
         self.progress = progress or (lambda message: None)
+        self.ends = ends
+        self._neighbours = neighbours
         self.excluded = {
             k
             for k, e in library.items()
@@ -232,13 +243,58 @@ class Replanning:
 
     def leave_out(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool:
         """Exclude what ``option``, which cannot be refined, blocks from the next plans; when
-        nothing can be left out, mark ``result`` ``no_plan`` and return ``False``."""
+        nothing can be left out, mark ``result`` ``no_plan`` and return ``False``.
+
+        A task leg of a centroid plan moves its end instead (:class:`PlanEnds`): every plan
+        from the start's state shares the leg to its centroid, so leaving out the plan's first
+        option would only try the same leg again with another."""
+        if option.kind in ("initial", "final"):
+            moved = self._move_end(option, plan, result)
+            if moved is not None:
+                return moved
         blocked = blocked_by(option, plan)
         if blocked is None:
             result.status = "no_plan"
             result.reason = f"the task-specific option {option.id} cannot be refined"
             return False
         self.excluded.add(blocked)
+        return True
+
+    def _move_end(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool | None:
+        """For ``option``, a task leg of a centroid plan that cannot be refined: no plan ends at
+        its state any more, and where that was the start's (goal's) own state, the leg may run
+        to (from) the centroid of any of its neighbours instead; ``False`` (``no_plan``) when
+        no state is left; ``None`` where ends do not apply."""
+        ends = self.ends
+        if ends is None or self._neighbours is None or not plan.nodes:
+            return None
+        initial = option.kind == "initial"
+        node = plan.nodes[0] if initial else plan.nodes[-1]
+        states = set(ends.first if initial else ends.last)
+        if not isinstance(node, int | np.integer) or int(node) not in states:
+            return None
+        node = int(node)
+        own = ends.start if initial else ends.goal
+        states.discard(node)
+        if node == own:
+            states |= set(self._neighbours(own))
+        leg = "first" if initial else "last"
+        if not states:
+            result.status = "no_plan"
+            result.reason = (
+                f"the task-specific option {option.id} cannot be refined, nor the {leg} leg "
+                "through any state next to it"
+            )
+            return False
+        if initial:
+            self.ends = replace(ends, first=frozenset(states))
+        else:
+            self.ends = replace(ends, last=frozenset(states))
+        where = ", ".join(str(s) for s in sorted(states))
+        self.progress(
+            f"  {option.id} cannot be refined; the {leg} leg may now run "
+            f"{'to' if initial else 'from'} the centroid of state {where}"
+        )
         return True
 
 

@@ -50,7 +50,7 @@ from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.costs import (
     planning_cost,
 )
-from sharp_mj.planning.high_level_plan import plan_options
+from sharp_mj.planning.high_level_plan import PlanEnds, plan_options
 from sharp_mj.planning.recovery import LibraryRecovery
 from sharp_mj.planning.refinement import OptionRefiner
 from sharp_mj.planning.replanning import Replanning
@@ -233,9 +233,17 @@ class Solver:
             result.status = "no_plan"
             result.reason = "start or goal lies outside the abstraction's free space"
             return None
-        rules = Replanning(self.library, self.settings, progress=self.progress)
         step = self.kind.estimate_step(self.robot)
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
+        ends = (
+            None
+            if interfaces is not None
+            else PlanEnds(s_i, s_g, frozenset({s_i}), frozenset({s_g}))
+        )
+        rules = Replanning(
+            self.library, self.settings, progress=self.progress, ends=ends,
+            neighbours=abstraction.neighbours_of,
+        )  # fmt: skip
         start_room = self._start_room(start_p)
         while True:
             self.clock.check()
@@ -247,6 +255,8 @@ class Solver:
                 plan_options, options, start_state=s_i, goal_state=s_g,
                 start_position=start_p, goal_position=goal_p, costs=costs, step_length=step,
                 interfaces=interfaces, estimate_scale=scale, estimate_offset=offset,
+                first_states=rules.ends.first if rules.ends else None,
+                last_states=rules.ends.last if rules.ends else None,
             )  # fmt: skip
             plan = rules.next_plan(astar)
             self.clock.timed("planning", t)
