@@ -423,3 +423,38 @@ def test_the_motion_observation_is_the_papers_with_the_base_velocity_in_its_own_
     assert abs(forward) > 0.05  # the base is driving along its guide (either way), not at rest
     with pytest.raises(ArgumentError, match="velocity"):
         policy_observation(world.robot, abstraction, reward, q, "motion")
+
+
+def test_a_centroid_plan_may_begin_and_end_at_a_neighbouring_state(abstraction) -> None:
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+
+    options = centroid_options(abstraction, 0.5)
+    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    start, goal = np.array([1.0, 2.0]), np.array([11.0, 2.0])
+    kwargs = dict(
+        start_state=left, goal_state=right, start_position=start, goal_position=goal,
+        step_length=0.1, costs={},
+    )  # fmt: skip
+    paper = plan_options(options, **kwargs)
+    assert plan_options(options, first_states={left}, last_states={right}, **kwargs) == paper
+    # The first leg runs past the start's centroid to the middle room's: its Euclidean estimate
+    # is the plan's cost beside the one option left.
+    moved = plan_options(options, first_states={middle}, **kwargs)
+    assert [o.states for o in moved.options] == [(middle, right)]
+    assert moved.nodes == (middle, right)
+    assert moved.cost == pytest.approx(
+        np.linalg.norm(start - abstraction.centroids[middle]) / 0.1
+        + paper.options[1].euclidean_cost / 0.1
+    )
+    both = plan_options(options, first_states={middle}, last_states={middle}, **kwargs)
+    assert both.options == () and both.nodes == (middle,)
+    onward = next(o.id for o in options if o.states == (middle, right))
+    assert plan_options(options, first_states={middle}, excluded={onward}, **kwargs) is None
+    # The chain's legs: to the middle centroid, through the start's state and the middle's.
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.2)
+    chain = task_chain(legs, both, start, left, goal, right)
+    assert [o.kind for o in chain] == ["initial", "final"]
+    assert chain[0].termination.states == (middle,) and set(chain[0].allowed) == {left, middle}
+    assert chain[1].initiation == chain[0].termination
+    assert set(chain[1].allowed) == {middle, right}
+    np.testing.assert_allclose(chain[0].termination.center, abstraction.centroids[middle])

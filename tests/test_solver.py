@@ -443,3 +443,58 @@ def test_unlearned_options_are_estimated_like_the_learned_ones(tmp_path: Path) -
     assert rules.estimates(options, few, step) == (1.0, 0.0)
     paper = Replanning({}, SolveSettings(library_dir=tmp_path / "lib", calibrate_estimates=False))
     assert paper.estimates(options, learned, step) == (1.0, 0.0)
+
+
+def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
+    tmp_path: Path,
+) -> None:
+    from functools import partial
+
+    from sharp_mj.options.endpoints import centroid_options
+    from sharp_mj.planning.chain import TaskLegs, task_chain
+    from sharp_mj.planning.high_level_plan import PlanEnds, plan_options
+    from sharp_mj.planning.result import SolveResult
+
+    abstraction = three_room_abstraction()
+    options = centroid_options(abstraction, 0.5)
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    start, goal = np.array([1.0, 2.0]), np.array([11.0, 2.0])
+    settings = SolveSettings(library_dir=tmp_path / "lib")
+    ends = PlanEnds(left, right, frozenset({left}), frozenset({right}))
+    rules = Replanning({}, settings, ends=ends, neighbours=abstraction.neighbours_of)
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.2)
+
+    def plan_now():  # type: ignore[no-untyped-def]
+        astar = partial(
+            plan_options, options, start_state=left, goal_state=right, start_position=start,
+            goal_position=goal, costs={}, step_length=0.1,
+            first_states=rules.ends.first, last_states=rules.ends.last,
+        )  # fmt: skip
+        plan = rules.next_plan(astar)
+        return plan, task_chain(legs, plan, start, left, goal, right)
+
+    plan, chain = plan_now()
+    result = SolveResult("running")
+    # The leg to the start's own centroid fails: the next plan's first leg runs to the middle
+    # room's, and no abstract option is left out for it.
+    assert rules.leave_out(chain[0], plan, result) and not rules.excluded
+    assert rules.ends.first == {middle}
+    plan, chain = plan_now()
+    assert [o.states for o in plan.options] == [(middle, right)]
+    assert chain[0].termination.states == (middle,)
+    # The last leg fails from the goal's centroid: it leaves from the middle room's.
+    assert rules.leave_out(chain[-1], plan, result) and rules.ends.last == {middle}
+    plan, chain = plan_now()
+    assert plan.options == () and [o.kind for o in chain] == ["initial", "final"]
+    # No state left for the first leg: no plan, and the reason names the leg.
+    assert not rules.leave_out(chain[0], plan, result)
+    assert result.status == "no_plan" and chain[0].id in result.reason
+    # Without ends (interface plans) the plan's first option is left out, as before.
+    old = Replanning({}, settings)
+    paper = plan_options(options, start_state=left, goal_state=right, start_position=start,
+                         goal_position=goal, costs={}, step_length=0.1)  # fmt: skip
+    first = task_chain(legs, paper, start, left, goal, right)[0]
+    assert old.leave_out(first, paper, SolveResult("running"))
+    assert old.excluded == {paper.options[0].id}
+    with pytest.raises(ValueError, match="neighbours"):
+        Replanning({}, settings, ends=ends)
