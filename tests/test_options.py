@@ -436,20 +436,27 @@ def test_a_centroid_plan_may_begin_and_end_at_a_neighbouring_state(abstraction) 
         step_length=0.1, costs={},
     )  # fmt: skip
     paper = plan_options(options, **kwargs)
-    assert plan_options(options, first_states={left}, last_states={right}, **kwargs) == paper
+    assert (
+        plan_options(options, first_states={left: 0.0}, last_states={right: 0.0}, **kwargs) == paper
+    )
     # The first leg runs past the start's centroid to the middle room's: its Euclidean estimate
     # is the plan's cost beside the one option left.
-    moved = plan_options(options, first_states={middle}, **kwargs)
+    moved = plan_options(options, first_states={middle: None}, **kwargs)
     assert [o.states for o in moved.options] == [(middle, right)]
     assert moved.nodes == (middle, right)
     assert moved.cost == pytest.approx(
         np.linalg.norm(start - abstraction.centroids[middle]) / 0.1
         + paper.options[1].euclidean_cost / 0.1
     )
-    both = plan_options(options, first_states={middle}, last_states={middle}, **kwargs)
+    both = plan_options(options, first_states={middle: None}, last_states={middle: None}, **kwargs)
     assert both.options == () and both.nodes == (middle,)
     onward = next(o.id for o in options if o.states == (middle, right))
-    assert plan_options(options, first_states={middle}, excluded={onward}, **kwargs) is None
+    assert plan_options(options, first_states={middle: None}, excluded={onward}, **kwargs) is None
+    # A learned leg costs what it measured: the start's own leg at 500 steps loses to the
+    # estimated leg past it, at 5 it wins.
+    for own, via in ((500.0, (middle, right)), (5.0, (left, middle))):
+        chosen = plan_options(options, first_states={left: own, middle: None}, **kwargs)
+        assert chosen.options[0].states == via
     # The chain's legs: to the middle centroid, through the start's state and the middle's.
     legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.2)
     chain = task_chain(legs, both, start, left, goal, right)

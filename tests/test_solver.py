@@ -460,7 +460,7 @@ def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
     left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
     start, goal = np.array([1.0, 2.0]), np.array([11.0, 2.0])
     settings = SolveSettings(library_dir=tmp_path / "lib")
-    ends = PlanEnds(left, right, frozenset({left}), frozenset({right}))
+    ends = PlanEnds.of(left, right)
     rules = Replanning({}, settings, ends=ends, neighbours=abstraction.neighbours_of)
     legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.2)
 
@@ -468,7 +468,7 @@ def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
         astar = partial(
             plan_options, options, start_state=left, goal_state=right, start_position=start,
             goal_position=goal, costs={}, step_length=0.1,
-            first_states=rules.ends.first, last_states=rules.ends.last,
+            first_states=dict.fromkeys(rules.ends.first), last_states=dict.fromkeys(rules.ends.last),
         )  # fmt: skip
         plan = rules.next_plan(astar)
         return plan, task_chain(legs, plan, start, left, goal, right)
@@ -498,3 +498,33 @@ def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
     assert old.excluded == {paper.options[0].id}
     with pytest.raises(ValueError, match="neighbours"):
         Replanning({}, settings, ends=ends)
+
+
+def test_a_task_leg_learned_below_its_target_lets_plans_begin_at_a_neighbour(
+    tmp_path: Path,
+) -> None:
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import Option, Region
+    from sharp_mj.planning.high_level_plan import PlanEnds
+    from sharp_mj.planning.result import SolveResult
+
+    abstraction = three_room_abstraction()
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    leg = Option("start[1.00,2.00]>0@1.95,1.95", "initial", (left,), Region((1.0, 2.0), 0.5, (left,)),
+                 Region((1.95, 1.95), 0.5, (left,)), (left,))  # fmt: skip
+    weak = LibraryEntry(leg.id, "learned", cost=30.0, success_rate=0.8, episodes=20)
+    settings = SolveSettings(library_dir=tmp_path / "lib")
+    rules = Replanning({leg.id: weak}, settings, ends=PlanEnds.of(left, right),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    learned = SolveResult("running", options_learned=[leg.id])
+    assert rules.replan_after(leg, learned)
+    assert rules.ends.first == {left, middle} and rules.ends.last == {right}
+    assert not rules.replan_after(leg, learned)  # once
+    # Reused from an earlier solve, or measured at the target: the plan's ends stay.
+    for library, result in (({leg.id: weak}, SolveResult("running")),
+                            ({leg.id: replace(weak, success_rate=1.0)}, learned)):  # fmt: skip
+        keep = Replanning(library, settings, ends=PlanEnds.of(left, right),
+                          neighbours=abstraction.neighbours_of)  # fmt: skip
+        assert not keep.replan_after(leg, result) and keep.ends == PlanEnds.of(left, right)
+    # Without ends (interface plans) a task leg never calls for a new plan.
+    assert not Replanning({leg.id: weak}, settings).replan_after(leg, learned)

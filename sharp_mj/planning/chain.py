@@ -75,8 +75,7 @@ def task_chain(
         state = plan.nodes[0] if plan.nodes else s_g
         assert isinstance(state, int | np.integer)
         first = last = centroid_region(abstraction, int(state), t)
-    start = f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
-    goal = f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
+    start, goal = _start_key(start_p), _goal_key(goal_p)
     room = (*(abstraction.neighbours_of(s_i) if legs.turning_room else ()), *start_room)
     pi_0 = initial_option(start_p, s_i, first, t, room=room)
     pi_0 = renamed(pi_0, f"{start}>{region_key(first)}")
@@ -91,6 +90,28 @@ def task_chain(
     return chain
 
 
+def first_leg_id(legs: TaskLegs, start_p: np.ndarray, state: int) -> str:
+    """The id of the first leg of a centroid plan that begins at ``state``."""
+    return (
+        f"{_start_key(start_p)}>{region_key(centroid_region(legs.abstraction, state, legs.radius))}"
+    )
+
+
+def last_leg_id(legs: TaskLegs, state: int, goal_p: np.ndarray) -> str:
+    """The id of the last leg of a centroid plan that ends at ``state``."""
+    return (
+        f"{region_key(centroid_region(legs.abstraction, state, legs.radius))}>{_goal_key(goal_p)}"
+    )
+
+
+def _start_key(start_p: np.ndarray) -> str:
+    return f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
+
+
+def _goal_key(goal_p: np.ndarray) -> str:
+    return f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
+
+
 def region_key(region: Region) -> str:
     """``<states>@<centre>``: a region's name in the ids of the task's legs."""
     states = "-".join(str(s) for s in region.states)
@@ -102,4 +123,4 @@ def renamed(option: Option, new_id: str) -> Option:
     return replace(option, id=new_id)
 
 
-__all__ = ["TaskLegs", "region_key", "renamed", "task_chain"]
+__all__ = ["TaskLegs", "first_leg_id", "last_leg_id", "region_key", "renamed", "task_chain"]

@@ -71,8 +71,8 @@ def plan_options(
     interfaces: Mapping[tuple[int, int], tuple[float, ...]] | None = None,
     estimate_scale: float = 1.0,
     estimate_offset: float = 0.0,
-    first_states: Collection[int] | None = None,
-    last_states: Collection[int] | None = None,
+    first_states: Mapping[int, float | None] | None = None,
+    last_states: Mapping[int, float | None] | None = None,
 ) -> HighLevelPlan | None:
     """The cheapest sequence of options from ``start_state`` to ``goal_state``, or ``None``.
 
@@ -84,8 +84,9 @@ def plan_options(
     (at least 1), and options' estimates get ``estimate_offset`` steps more (at least 0).
 
     A centroid plan begins at one of ``first_states`` and ends at one of ``last_states``
-    (default: the start's and the goal's own states, :class:`PlanEnds`); the task's legs to and
-    from another state's centroid cost their Euclidean estimate.
+    (:class:`PlanEnds`), each mapped to the cost of the task's leg to or from its centroid in
+    steps (``None``: the leg's estimate, as for an option not learned yet). The default, the
+    start's and the goal's own states at no cost, is the paper's plan.
     """
     if not (np.isfinite(estimate_scale) and estimate_scale >= 1.0):
         raise PlanningError(f"estimate_scale must be a number >= 1, got {estimate_scale!r}")
@@ -94,14 +95,15 @@ def plan_options(
     usable = [o for o in options if o.id not in excluded]
     estimate = _Estimate(step_length / estimate_scale, estimate_offset)
     if all(o.kind == "centroid" for o in usable) and interfaces is None:
-        ends = PlanEnds(
-            start_state,
-            goal_state,
-            frozenset({start_state} if first_states is None else first_states),
-            frozenset({goal_state} if last_states is None else last_states),
-        )
         return _plan_centroid(
-            usable, ends, start_position, goal_position, costs, estimate, step_length
+            usable,
+            (start_state, goal_state),
+            {start_state: 0.0} if first_states is None else first_states,
+            {goal_state: 0.0} if last_states is None else last_states,
+            (start_position, goal_position),
+            costs,
+            estimate,
+            step_length,
         )
     return _plan_interface(
         usable,
@@ -151,10 +153,11 @@ class PlanEnds:
 
     The task's first leg ``pi_0`` runs from the start to the centroid of the plan's first state,
     and its last leg from the centroid of the plan's last state to the goal. These are the
-    start's and the goal's own states, unless a leg to or from such a centroid cannot be
-    refined (a centroid squeezed against its state's border, beside an obstacle): the leg may
-    then run to or from the centroid of a neighbouring state instead, through both states
-    (:meth:`~sharp_mj.planning.replanning.Replanning.leave_out`).
+    start's and the goal's own states (the paper's plan), unless the leg to or from such a
+    centroid cannot be refined or is learned below its target (a centroid squeezed against its
+    state's border, beside an obstacle): the leg may then also run to or from the centroid of a
+    neighbouring state, through both states
+    (:class:`~sharp_mj.planning.replanning.Replanning`).
 
     Attributes:
         start: The start's abstract state.
@@ -168,44 +171,51 @@ class PlanEnds:
     first: frozenset[int]
     last: frozenset[int]
 
+    @classmethod
+    def of(cls, start: int, goal: int) -> PlanEnds:
+        """The paper's ends: the start's and the goal's own states."""
+        return cls(start, goal, frozenset({start}), frozenset({goal}))
+
 
 def _plan_centroid(
     options: Sequence[Option],
-    ends: PlanEnds,
-    start_position: ArrayLike,
-    goal_position: ArrayLike,
+    states: tuple[int, int],
+    first: Mapping[int, float | None],
+    last: Mapping[int, float | None],
+    positions: tuple[ArrayLike, ArrayLike],
     costs: Mapping[str, float],
     estimate: _Estimate,
     step_length: float,
 ) -> HighLevelPlan | None:
-    if ends.start == ends.goal and ends.start in ends.first and ends.goal in ends.last:
-        return HighLevelPlan((), 0.0, (ends.start,))
+    start, goal = states
+    if start == goal and start in first and goal in last:
+        return HighLevelPlan((), 0.0, (start,))
     graph = nx.DiGraph()
     centre: dict[object, tuple[float, ...]] = {
-        _START: tuple(np.asarray(start_position, float)),
-        _GOAL: tuple(np.asarray(goal_position, float)),
+        _START: tuple(np.asarray(positions[0], float)),
+        _GOAL: tuple(np.asarray(positions[1], float)),
     }
     for o in options:
         graph.add_edge(o.states[0], o.states[1], weight=_cost(o, costs, estimate), option=o)
         centre[o.states[0]] = o.initiation.center
         centre[o.states[1]] = o.termination.center
-    # The task's legs: free to the start's and goal's own states (the paper's plan begins and
-    # ends there), their Euclidean estimate to and from another state's centroid.
-    for state in ends.first:
+
+    def leg(a: object, b: object, cost: float | None) -> float:
+        if cost is not None:
+            return float(cost)
+        return _distance(centre[a], centre[b]) / estimate.step + estimate.offset
+
+    for state, cost in first.items():
         if state in centre:
-            far = state != ends.start
-            weight = _distance(centre[_START], centre[state]) / estimate.step if far else 0.0
-            graph.add_edge(_START, state, weight=weight)
-    for state in ends.last:
+            graph.add_edge(_START, state, weight=leg(_START, state, cost))
+    for state, cost in last.items():
         if state in centre:
-            far = state != ends.goal
-            weight = _distance(centre[state], centre[_GOAL]) / estimate.step if far else 0.0
-            graph.add_edge(state, _GOAL, weight=weight)
+            graph.add_edge(state, _GOAL, weight=leg(state, _GOAL, cost))
     if _START not in graph or _GOAL not in graph:
         return None
 
     def heuristic(node: object, _target: object) -> float:
-        return 0.0 if node == _GOAL else _distance(centre[node], goal_position) / step_length
+        return 0.0 if node == _GOAL else _distance(centre[node], centre[_GOAL]) / step_length
 
     try:
         nodes = nx.astar_path(graph, _START, _GOAL, heuristic=heuristic, weight="weight")

@@ -221,9 +221,10 @@ class Replanning:
         (:data:`RELIABLE_SUCCESS` by its lowest evaluation; with ``plan_success`` the leg
         target by its estimate's mean), calls for a new plan with its measured cost (once per
         option; not for the task's own first and last legs)."""
+        task_leg = option.kind in ("initial", "final")
         if (
             self.settings.failure_cost <= 0
-            or option.kind in ("initial", "final")
+            or (task_leg and self.ends is None)
             or option.id in self.replanned
             or option.id not in result.options_learned
         ):
@@ -232,7 +233,7 @@ class Replanning:
         derived = self.derived_target(legs)
         shown = reliability(entry) if derived is None else estimate(entry).mean
         target = RELIABLE_SUCCESS if derived is None else derived
-        if shown >= target:
+        if shown >= target or (task_leg and not self._widen(option)):
             return False
         self.replanned.add(option.id)
         self.progress(
@@ -258,6 +259,21 @@ class Replanning:
             result.reason = f"the task-specific option {option.id} cannot be refined"
             return False
         self.excluded.add(blocked)
+        return True
+
+    def _widen(self, option: Option) -> bool:
+        """For ``option``, a task leg of a centroid plan learned below its target: plans may
+        also begin (end) at the neighbours of the start's (goal's) state, the leg at its
+        measured cost beside theirs; ``False`` where that adds no state."""
+        assert self.ends is not None and self._neighbours is not None
+        initial = option.kind == "initial"
+        ends = self.ends
+        states = ends.first if initial else ends.last
+        own = ends.start if initial else ends.goal
+        wider = states | set(self._neighbours(own))
+        if wider == states:
+            return False
+        self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
         return True
 
     def _move_end(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool | None:

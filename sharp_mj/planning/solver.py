@@ -44,7 +44,7 @@ from sharp_mj.options.endpoints import (
 )
 from sharp_mj.options.kinds import kind_of
 from sharp_mj.options.termination import HandoverTest
-from sharp_mj.planning.chain import TaskLegs, task_chain
+from sharp_mj.planning.chain import TaskLegs, first_leg_id, last_leg_id, task_chain
 from sharp_mj.planning.clock import BudgetExceeded, Clock
 from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.costs import (
@@ -251,12 +251,12 @@ class Solver:
             learned = {k: e for k, e in self.library.items() if e.status == "learned"}
             costs = {k: planning_cost(e, self.settings.failure_cost) for k, e in learned.items()}
             scale, offset = rules.estimates(options, learned, step)
+            first, last = self._leg_costs(rules.ends, start_p, goal_p, costs)
             astar = partial(
                 plan_options, options, start_state=s_i, goal_state=s_g,
                 start_position=start_p, goal_position=goal_p, costs=costs, step_length=step,
                 interfaces=interfaces, estimate_scale=scale, estimate_offset=offset,
-                first_states=rules.ends.first if rules.ends else None,
-                last_states=rules.ends.last if rules.ends else None,
+                first_states=first, last_states=last,
             )  # fmt: skip
             plan = rules.next_plan(astar)
             self.clock.timed("planning", t)
@@ -307,6 +307,26 @@ class Solver:
                 result.options_in_plan = [o.id for o in chain]
                 settled = HandoverTest.of(self.env.physics.world)
                 return ComposedPolicy(stages, abstraction, self.robot, settled=settled)
+
+    def _leg_costs(
+        self,
+        ends: PlanEnds | None,
+        start_p: NDArray[np.float64],
+        goal_p: NDArray[np.float64],
+        costs: dict[str, float],
+    ) -> tuple[dict[int, float | None] | None, dict[int, float | None] | None]:
+        """A*'s ``first_states`` and ``last_states``: the cost of the task's leg to (from) each
+        state a plan may begin (end) at, learned or ``None`` (estimated); ``None`` where a plan
+        begins (ends) at the start's (goal's) own state only, the paper's plan."""
+        if ends is None:
+            return None, None
+        legs = self._task_legs()
+        first = last = None
+        if ends.first != {ends.start}:
+            first = {s: costs.get(first_leg_id(legs, start_p, s)) for s in ends.first}
+        if ends.last != {ends.goal}:
+            last = {s: costs.get(last_leg_id(legs, s, goal_p)) for s in ends.last}
+        return first, last
 
     def _start_room(self, start_p: NDArray[np.float64]) -> tuple[int, ...]:
         """The abstract states the task's start perturbation can put a base in (its box, sampled
