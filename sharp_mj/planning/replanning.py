@@ -274,6 +274,11 @@ class Replanning:
         if wider == states:
             return False
         self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
+        where = ", ".join(str(s) for s in sorted(wider - states))
+        self.progress(
+            f"  {option.id}: plans may now {'begin' if initial else 'end'} at the centroid of "
+            f"state {where} instead"
+        )
         return True
 
     def _move_end(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool | None:
