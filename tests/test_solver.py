@@ -528,3 +528,29 @@ def test_a_task_leg_learned_below_its_target_lets_plans_begin_at_a_neighbour(
         assert not keep.replan_after(leg, result) and keep.ends == PlanEnds.of(left, right)
     # Without ends (interface plans) a task leg never calls for a new plan.
     assert not Replanning({leg.id: weak}, settings).replan_after(leg, learned)
+    # An option leaving the start's state that calls for a new plan widens the first states,
+    # one entering the goal's state the last ones; one left out does too.
+    from sharp_mj.options.endpoints import centroid_options
+
+    options = {o.states: o for o in centroid_options(abstraction, 0.5)}
+    out, into = options[(left, middle)], options[(middle, right)]
+    library = {o.id: replace(weak, option_id=o.id) for o in (out, into)}
+    rules = Replanning(library, settings, ends=PlanEnds.of(left, right),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    both = SolveResult("running", options_learned=[out.id, into.id])
+    assert rules.replan_after(out, both) and rules.ends.first == {left, middle}
+    assert rules.ends.last == {right}
+    assert rules.replan_after(into, both) and rules.ends.last == {middle, right}
+    rules = Replanning(library, settings, ends=PlanEnds.of(left, right),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    paper = _plan(options.values(), left, right)
+    assert rules.leave_out(into, paper, both) and rules.ends.last == {middle, right}
+    assert into.id in rules.excluded
+
+
+def _plan(options, start: int, goal: int):  # type: ignore[no-untyped-def]
+    from sharp_mj.planning.high_level_plan import plan_options
+
+    return plan_options(list(options), start_state=start, goal_state=goal,
+                        start_position=(1.0, 2.0), goal_position=(11.0, 2.0), costs={},
+                        step_length=0.1)  # fmt: skip

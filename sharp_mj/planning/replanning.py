@@ -220,7 +220,9 @@ class Replanning:
         """Whether ``option``, just learned below its target in a plan of ``legs`` legs
         (:data:`RELIABLE_SUCCESS` by its lowest evaluation; with ``plan_success`` the leg
         target by its estimate's mean), calls for a new plan with its measured cost (once per
-        option; not for the task's own first and last legs)."""
+        option). A task leg of a centroid plan calls for one when plans may then also begin
+        (end) at a neighbour of the start's (goal's) state (:meth:`_widen`), and so does an
+        option leaving the start's state (entering the goal's) that calls for one itself."""
         task_leg = option.kind in ("initial", "final")
         if (
             self.settings.failure_cost <= 0
@@ -233,8 +235,10 @@ class Replanning:
         derived = self.derived_target(legs)
         shown = reliability(entry) if derived is None else estimate(entry).mean
         target = RELIABLE_SUCCESS if derived is None else derived
-        if shown >= target or (task_leg and not self._widen(option)):
+        if shown >= target or (task_leg and not self._widen(option.kind == "initial", option.id)):
             return False
+        if not task_leg:
+            self._widen_around(option)
         self.replanned.add(option.id)
         self.progress(
             f"  {option.id}: {shown:.1%} reliable (target {target:.1%}); "
@@ -253,6 +257,7 @@ class Replanning:
             moved = self._move_end(option, plan, result)
             if moved is not None:
                 return moved
+        self._widen_around(option)
         blocked = blocked_by(option, plan)
         if blocked is None:
             result.status = "no_plan"
@@ -261,12 +266,13 @@ class Replanning:
         self.excluded.add(blocked)
         return True
 
-    def _widen(self, option: Option) -> bool:
-        """For ``option``, a task leg of a centroid plan learned below its target: plans may
-        also begin (end) at the neighbours of the start's (goal's) state, the leg at its
-        measured cost beside theirs; ``False`` where that adds no state."""
-        assert self.ends is not None and self._neighbours is not None
-        initial = option.kind == "initial"
+    def _widen(self, initial: bool, cause: str) -> bool:
+        """Let plans also begin (``initial``) at the neighbours of the start's state, or end at
+        those of the goal's, each leg at its cost (measured, or estimated) beside the others:
+        the start's (goal's) centroid may be a poor place to pass, when the leg to it or the
+        options from it fall short; ``False`` where that adds no state."""
+        if self.ends is None or self._neighbours is None:
+            return False
         ends = self.ends
         states = ends.first if initial else ends.last
         own = ends.start if initial else ends.goal
@@ -276,10 +282,20 @@ class Replanning:
         self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
         where = ", ".join(str(s) for s in sorted(wider - states))
         self.progress(
-            f"  {option.id}: plans may now {'begin' if initial else 'end'} at the centroid of "
+            f"  {cause}: plans may now {'begin' if initial else 'end'} at the centroid of "
             f"state {where} instead"
         )
         return True
+
+    def _widen_around(self, option: Option) -> None:
+        """:meth:`_widen` for a centroid option that leaves the start's state or enters the
+        goal's and falls short."""
+        if self.ends is None or option.kind != "centroid":
+            return
+        if option.states[0] == self.ends.start:
+            self._widen(True, option.id)
+        if option.states[-1] == self.ends.goal:
+            self._widen(False, option.id)
 
     def _move_end(self, option: Option, plan: HighLevelPlan, result: SolveResult) -> bool | None:
         """For ``option``, a task leg of a centroid plan that cannot be refined: no plan ends at
