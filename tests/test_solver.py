@@ -520,6 +520,12 @@ def test_a_task_leg_learned_below_its_target_lets_plans_begin_at_a_neighbour(
     assert rules.replan_after(leg, learned)
     assert rules.ends.first == {left, middle} and rules.ends.last == {right}
     assert not rules.replan_after(leg, learned)  # once
+    # The leg to the middle room's centroid fails: that state is not offered again.
+    from sharp_mj.planning.high_level_plan import HighLevelPlan
+
+    to_middle = replace(leg, id="start[1.00,2.00]>1@5.95,1.95")
+    assert rules.leave_out(to_middle, HighLevelPlan((), 0.0, (middle,)), learned)
+    assert rules.ends.first == {left} and not rules._widen(True, "again")
     # Reused from an earlier solve, or measured at the target: the plan's ends stay.
     for library, result in (({leg.id: weak}, SolveResult("running")),
                             ({leg.id: replace(weak, success_rate=1.0)}, learned)):  # fmt: skip

@@ -102,6 +102,7 @@ class Replanning:
         self.progress = progress or (lambda message: None)
         self.ends = ends
         self._neighbours = neighbours
+        self._dropped: dict[bool, set[int]] = {True: set(), False: set()}  # by ``initial``
         self.excluded = {
             k
             for k, e in library.items()
@@ -276,7 +277,7 @@ class Replanning:
         ends = self.ends
         states = ends.first if initial else ends.last
         own = ends.start if initial else ends.goal
-        wider = states | set(self._neighbours(own))
+        wider = states | (set(self._neighbours(own)) - self._dropped[initial])
         if wider == states:
             return False
         self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
@@ -313,8 +314,9 @@ class Replanning:
         node = int(node)
         own = ends.start if initial else ends.goal
         states.discard(node)
+        self._dropped[initial].add(node)
         if node == own:
-            states |= set(self._neighbours(own))
+            states |= set(self._neighbours(own)) - self._dropped[initial]
         leg = "first" if initial else "last"
         if not states:
             result.status = "no_plan"
