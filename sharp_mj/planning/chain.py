@@ -105,11 +105,18 @@ def last_leg_id(legs: TaskLegs, state: int, goal_p: np.ndarray) -> str:
 
 
 def _start_key(start_p: np.ndarray) -> str:
-    return f"start[{start_p[0]:.2f},{start_p[1]:.2f}]"
+    """Every coordinate of the start's position: an arm's starts on shelves one above the
+    other share their ``(x, y)`` (Fetch M1 tasks 2 and 3), and a leg of one is no leg of the
+    other."""
+    return f"start[{_coordinates(start_p)}]"
 
 
 def _goal_key(goal_p: np.ndarray) -> str:
-    return f"goal[{goal_p[0]:.2f},{goal_p[1]:.2f}]"
+    return f"goal[{_coordinates(goal_p)}]"
+
+
+def _coordinates(p: np.ndarray) -> str:
+    return ",".join(f"{v:.2f}" for v in np.asarray(p, dtype=float).ravel())
 
 
 def region_key(region: Region) -> str:

@@ -283,8 +283,8 @@ class Replanning:
         self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
         where = ", ".join(str(s) for s in sorted(wider - states))
         self.progress(
-            f"  {cause}: plans may now {'begin' if initial else 'end'} at the centroid of "
-            f"state {where} instead"
+            f"  {cause}: plans may now also {'begin' if initial else 'end'} at the centroid of "
+            f"state {where}"
         )
         return True
 
