@@ -465,3 +465,14 @@ def test_a_centroid_plan_may_begin_and_end_at_a_neighbouring_state(abstraction) 
     assert chain[1].initiation == chain[0].termination
     assert set(chain[1].allowed) == {middle, right}
     np.testing.assert_allclose(chain[0].termination.center, abstraction.centroids[middle])
+
+
+def test_task_legs_are_named_by_every_coordinate_of_their_ends(abstraction) -> None:
+    from sharp_mj.planning.chain import TaskLegs, first_leg_id, last_leg_id
+
+    legs = TaskLegs(abstraction=abstraction, radius=0.5, goal_tolerance=0.2)
+    # An arm's starts on two shelves share (x, y): their legs are two library entries.
+    low, high = np.array([0.80, 0.22, 0.62]), np.array([0.80, 0.22, 0.93])
+    assert first_leg_id(legs, low, 0) != first_leg_id(legs, high, 0)
+    assert last_leg_id(legs, 0, low) != last_leg_id(legs, 0, high)
+    assert first_leg_id(legs, np.array([1.0, 2.0]), 0).startswith("start[1.00,2.00]>0@")
