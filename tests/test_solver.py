@@ -532,6 +532,10 @@ def test_a_task_leg_learned_below_its_target_lets_plans_begin_at_a_neighbour(
         keep = Replanning(library, settings, ends=PlanEnds.of(left, right),
                           neighbours=abstraction.neighbours_of)  # fmt: skip
         assert not keep.replan_after(leg, result) and keep.ends == PlanEnds.of(left, right)
+    # Start and goal in one state: the one leg between them stays the plan.
+    alone = Replanning({leg.id: weak}, settings, ends=PlanEnds.of(left, left),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    assert not alone.replan_after(leg, learned) and alone.ends == PlanEnds.of(left, left)
     # Without ends (interface plans) a task leg never calls for a new plan.
     assert not Replanning({leg.id: weak}, settings).replan_after(leg, learned)
     # An option leaving the start's state that calls for a new plan widens the first states,

@@ -271,8 +271,10 @@ class Replanning:
         """Let plans also begin (``initial``) at the neighbours of the start's state, or end at
         those of the goal's, each leg at its cost (measured, or estimated) beside the others:
         the start's (goal's) centroid may be a poor place to pass, when the leg to it or the
-        options from it fall short; ``False`` where that adds no state."""
-        if self.ends is None or self._neighbours is None:
+        options from it fall short; ``False`` where that adds no state, or where start and goal
+        share a state (the one leg from start to goal costs nothing to A*, so no plan through a
+        neighbour would be taken)."""
+        if self.ends is None or self._neighbours is None or self.ends.start == self.ends.goal:
             return False
         ends = self.ends
         states = ends.first if initial else ends.last
