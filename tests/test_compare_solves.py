@@ -117,6 +117,55 @@ COMPARISONS = {
         "plan_success/husky-s1-noise1-fast-nstep-plan0.9",
         "clearance/husky-s1-noise1-rrt-replan-after",
     ),
+    "task_legs/husky-s2": (
+        "turn_brake/husky-s2-sharp-brake",
+        "task_legs/husky-s2-moved",
+        "task_legs/husky-s2-plan0.9-moved",
+        "task_legs/husky-s2-ends",
+        "turn_brake/husky-s2-rrt-replan-brake",
+    ),
+    "task_legs/husky-s2-noise1": (
+        "turn_brake/husky-s2-noise1-sharp-brake",
+        "task_legs/husky-s2-noise1-moved",
+        "task_legs/husky-s2-noise1-widened",
+        "task_legs/husky-s2-noise1-ends",
+        "turn_brake/husky-s2-noise1-rrt-replan-brake",
+    ),
+    "task_legs/husky-s1": (
+        "turn_brake/husky-s1-sharp-brake",
+        "task_legs/husky-s1-ends",
+        "turn_brake/husky-s1-rrt-replan-brake",
+    ),
+    "task_legs/husky-s1-noise1": (
+        "turn_brake/husky-s1-noise1-sharp-brake",
+        "task_legs/husky-s1-noise1-ends",
+        "task_legs/husky-s1-noise1-rrt-replan",
+    ),
+    "task_legs/limo-s1": (
+        "task_legs/limo-s1-before",
+        "task_legs/limo-s1-ends",
+        "plan_success/limo-s1-fast-nstep-plan0.9",
+        "task_legs/limo-s1-plan0.9-ends",
+        "task_legs/limo-s1-rrt-replan",
+    ),
+    "task_legs/limo-s1-noise1": (
+        "task_legs/limo-s1-noise1-before",
+        "task_legs/limo-s1-noise1-ends",
+        "task_legs/limo-s1-noise1-rrt-replan",
+    ),
+    "task_legs/fetch-m1": (
+        "task_legs/fetch-m1-before",
+        "task_legs/fetch-m1-shared-ids",
+        "task_legs/fetch-m1-ends",
+    ),
+    "task_legs/fetch-m2": ("task_legs/fetch-m2-before", "task_legs/fetch-m2-ends"),
+    "task_legs/limo-s2": (
+        "car_controller/limo-s2-sharp",
+        "task_legs/limo-s2-ends",
+        "plan_success/limo-s2-fast-nstep-plan0.9",
+        "task_legs/limo-s2-plan0.9-ends",
+        "task_legs/limo-s2-rrt-replan",
+    ),
 }
 
 

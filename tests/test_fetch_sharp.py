@@ -43,7 +43,11 @@ def test_sharp_solves_a_shelf_to_shelf_task(tmp_path: Path) -> None:
     result = Solver(env, settings, abstraction=abstraction).solve()
     assert result.status == "solved", result.reason
     assert result.success_rate >= 0.8, result.executions
-    assert len(result.options_in_plan) >= 3  # pi_0, at least one shelf-to-shelf option, pi_n+1
+    # pi_0 to a cell's centroid, the options between cells (none where the first leg may end at
+    # a neighbour of the start's cell), pi_n+1 from a cell's centroid: never one leg from start
+    # to goal, since they lie in different cells.
+    first, *_, last = result.options_in_plan
+    assert ">goal[" not in first and last.endswith("]") and ">goal[" in last
     start, goal = scenes.TASKS["m1"][1].start, scenes.TASKS["m1"][1].goal
     assert abstraction.alpha(start) != abstraction.alpha(goal)
     reached = [e for e in result.executions if e["status"] == "reached_goal"]

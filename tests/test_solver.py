@@ -532,6 +532,12 @@ def test_a_task_leg_learned_below_its_target_lets_plans_begin_at_a_neighbour(
         keep = Replanning(library, settings, ends=PlanEnds.of(left, right),
                           neighbours=abstraction.neighbours_of)  # fmt: skip
         assert not keep.replan_after(leg, result) and keep.ends == PlanEnds.of(left, right)
+    # Flawless but short of a derived target for want of episodes: nothing to go around.
+    derived = replace(settings, plan_success=0.95)
+    flawless = {leg.id: replace(weak, success_rate=1.0, episodes=40)}
+    short = Replanning(flawless, derived, ends=PlanEnds.of(left, right),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    assert not short.replan_after(leg, learned, legs=3) and short.ends == PlanEnds.of(left, right)
     # Start and goal in one state: the one leg between them stays the plan.
     alone = Replanning({leg.id: weak}, settings, ends=PlanEnds.of(left, left),
                        neighbours=abstraction.neighbours_of)  # fmt: skip

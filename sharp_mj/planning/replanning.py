@@ -223,7 +223,8 @@ class Replanning:
         target by its estimate's mean), calls for a new plan with its measured cost (once per
         option). A task leg of a centroid plan calls for one when plans may then also begin
         (end) at a neighbour of the start's (goal's) state (:meth:`_widen`), and so does an
-        option leaving the start's state (entering the goal's) that calls for one itself."""
+        option leaving the start's state (entering the goal's) that calls for one itself; not
+        where every evaluation was flawless (short of a derived target for want of episodes)."""
         task_leg = option.kind in ("initial", "final")
         if (
             self.settings.failure_cost <= 0
@@ -236,9 +237,12 @@ class Replanning:
         derived = self.derived_target(legs)
         shown = reliability(entry) if derived is None else estimate(entry).mean
         target = RELIABLE_SUCCESS if derived is None else derived
-        if shown >= target or (task_leg and not self._widen(option.kind == "initial", option.id)):
+        # Flawless, and short of the target only for want of episodes: nothing to go around.
+        flawless = reliability(entry) >= 1.0
+        widen = option.kind == "initial"
+        if shown >= target or (task_leg and (flawless or not self._widen(widen, option.id))):
             return False
-        if not task_leg:
+        if not (task_leg or flawless):
             self._widen_around(option)
         self.replanned.add(option.id)
         self.progress(
