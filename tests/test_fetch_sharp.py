@@ -59,10 +59,12 @@ def test_sac_learns_an_arm_option_the_follower_cannot_do_inside_a_solve(tmp_path
     """Beside the cabinet to shelf 0 left (task 0) with guides planned without clearance
     (``epsilon=0``): a guide that touches the boards makes the noisy guide follower collide in
     part of its episodes, so on any machine the plan holds an option below the criterion, which
-    SAC must learn (measured: the follower 50 %, 100 % after 2,000 SAC steps)."""
+    SAC must learn. Which guide touches the boards follows from the solve's seed and the leg's
+    name (measured with seed 1: the follower 35 %, 100 % after 4,000 SAC steps; with seed 2 the
+    guide keeps clear and the follower meets the criterion)."""
     env = tasks.load("fetch", "m1", task_kwargs={"task_id": 0, "seed": 0, "noise": 0.05})
     settings = SolveSettings(
-        budget_s=600.0, executions=10, epsilon=0.0, library_dir=tmp_path / "library"
+        budget_s=600.0, executions=10, epsilon=0.0, library_dir=tmp_path / "library", seed=1
     )
     solver = Solver(env, settings, abstraction=_m1_abstraction(env))
     assert solver.settings.profile == "fast"  # the arm's default
