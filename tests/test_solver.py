@@ -450,6 +450,7 @@ def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
 ) -> None:
     from functools import partial
 
+    from sharp_mj.core.exceptions import ArgumentError
     from sharp_mj.options.endpoints import centroid_options
     from sharp_mj.planning.chain import TaskLegs, task_chain
     from sharp_mj.planning.high_level_plan import PlanEnds, plan_options
@@ -496,7 +497,7 @@ def test_a_task_leg_that_cannot_be_refined_moves_the_plans_end_to_a_neighbour(
     first = task_chain(legs, paper, start, left, goal, right)[0]
     assert old.leave_out(first, paper, SolveResult("running"))
     assert old.excluded == {paper.options[0].id}
-    with pytest.raises(ValueError, match="neighbours"):
+    with pytest.raises(ArgumentError, match="neighbours"):
         Replanning({}, settings, ends=ends)
 
 

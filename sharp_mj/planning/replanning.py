@@ -18,6 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
+from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.learning.library import LibraryEntry
 from sharp_mj.options.endpoints import Option
 from sharp_mj.planning.composed_policy import Stage
@@ -96,7 +97,7 @@ class Replanning:
         neighbours: Callable[[int], tuple[int, ...]] | None = None,
     ) -> None:
         if ends is not None and neighbours is None:
-            raise ValueError("Replanning: ends need the neighbours of the abstract states")
+            raise ArgumentError("Replanning: ends need the neighbours of the abstract states")
         self.library = library
         self.settings = settings
         self.progress = progress or (lambda message: None)
