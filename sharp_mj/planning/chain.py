@@ -75,33 +75,35 @@ def task_chain(
         state = plan.nodes[0] if plan.nodes else s_g
         assert isinstance(state, int | np.integer)
         first = last = centroid_region(abstraction, int(state), t)
-    start, goal = _start_key(start_p), _goal_key(goal_p)
     room = (*(abstraction.neighbours_of(s_i) if legs.turning_room else ()), *start_room)
-    pi_0 = initial_option(start_p, s_i, first, t, room=room)
-    pi_0 = renamed(pi_0, f"{start}>{region_key(first)}")
+    pi_0 = renamed(initial_option(start_p, s_i, first, t, room=room), _first_name(start_p, first))
     chain = [pi_0, *plan.options]
     if direct:
         goal_region = Region(tuple(goal_p.tolist()), legs.goal_tolerance, (s_g,))
         pi_0 = initial_option(start_p, s_i, goal_region, t, room=room)
-        chain[0] = renamed(pi_0, f"{start}>{goal}")
+        chain[0] = renamed(pi_0, f"{_start_key(start_p)}>{_goal_key(goal_p)}")
         return chain
     pi_n1 = final_option(last, goal_p, s_g, legs.goal_tolerance)
-    chain.append(renamed(pi_n1, f"{region_key(last)}>{goal}"))
+    chain.append(renamed(pi_n1, _last_name(last, goal_p)))
     return chain
 
 
 def first_leg_id(legs: TaskLegs, start_p: np.ndarray, state: int) -> str:
     """The id of the first leg of a centroid plan that begins at ``state``."""
-    return (
-        f"{_start_key(start_p)}>{region_key(centroid_region(legs.abstraction, state, legs.radius))}"
-    )
+    return _first_name(start_p, centroid_region(legs.abstraction, state, legs.radius))
 
 
 def last_leg_id(legs: TaskLegs, state: int, goal_p: np.ndarray) -> str:
     """The id of the last leg of a centroid plan that ends at ``state``."""
-    return (
-        f"{region_key(centroid_region(legs.abstraction, state, legs.radius))}>{_goal_key(goal_p)}"
-    )
+    return _last_name(centroid_region(legs.abstraction, state, legs.radius), goal_p)
+
+
+def _first_name(start_p: np.ndarray, first: Region) -> str:
+    return f"{_start_key(start_p)}>{region_key(first)}"
+
+
+def _last_name(last: Region, goal_p: np.ndarray) -> str:
+    return f"{region_key(last)}>{_goal_key(goal_p)}"
 
 
 def _start_key(start_p: np.ndarray) -> str:

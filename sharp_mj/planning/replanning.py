@@ -240,8 +240,8 @@ class Replanning:
         target = RELIABLE_SUCCESS if derived is None else derived
         # Flawless, and short of the target only for want of episodes: nothing to go around.
         flawless = reliability(entry) >= 1.0
-        widen = option.kind == "initial"
-        if shown >= target or (task_leg and (flawless or not self._widen(widen, option.id))):
+        initial = option.kind == "initial"
+        if shown >= target or (task_leg and (flawless or not self._widen(initial, option.id))):
             return False
         if not (task_leg or flawless):
             self._widen_around(option)
@@ -279,21 +279,38 @@ class Replanning:
         options from it fall short; ``False`` where that adds no state, or where start and goal
         share a state (the one leg from start to goal costs nothing to A*, so no plan through a
         neighbour would be taken)."""
-        if self.ends is None or self._neighbours is None or self.ends.start == self.ends.goal:
+        if self.ends is None or self.ends.start == self.ends.goal:
             return False
-        ends = self.ends
-        states = ends.first if initial else ends.last
-        own = ends.start if initial else ends.goal
-        wider = states | (set(self._neighbours(own)) - self._dropped[initial])
+        states, own = self._end(initial)
+        wider = states | self._neighbours_of(own, initial)
         if wider == states:
             return False
-        self.ends = replace(ends, first=wider) if initial else replace(ends, last=wider)
+        self._set_end(initial, wider)
         where = ", ".join(str(s) for s in sorted(wider - states))
         self.progress(
             f"  {cause}: plans may now also {'begin' if initial else 'end'} at the centroid of "
             f"state {where}"
         )
         return True
+
+    def _end(self, initial: bool) -> tuple[frozenset[int], int]:
+        """The states plans may begin (``initial``) or end at, and the start's (goal's) own."""
+        assert self.ends is not None
+        if initial:
+            return self.ends.first, self.ends.start
+        return self.ends.last, self.ends.goal
+
+    def _set_end(self, initial: bool, states: frozenset[int]) -> None:
+        assert self.ends is not None
+        if initial:
+            self.ends = replace(self.ends, first=states)
+        else:
+            self.ends = replace(self.ends, last=states)
+
+    def _neighbours_of(self, own: int, initial: bool) -> frozenset[int]:
+        """The neighbours of ``own`` whose task leg has not failed."""
+        assert self._neighbours is not None  # given with ends (__init__)
+        return frozenset(self._neighbours(own)) - self._dropped[initial]
 
     def _widen_around(self, option: Option) -> None:
         """:meth:`_widen` for a centroid option that leaves the start's state or enters the
@@ -310,20 +327,18 @@ class Replanning:
         its state any more, and where that was the start's (goal's) own state, the leg may run
         to (from) the centroid of any of its neighbours instead; ``False`` (``no_plan``) when
         no state is left; ``None`` where ends do not apply."""
-        ends = self.ends
-        if ends is None or self._neighbours is None or not plan.nodes:
+        if self.ends is None or not plan.nodes:
             return None
         initial = option.kind == "initial"
         node = plan.nodes[0] if initial else plan.nodes[-1]
-        states = set(ends.first if initial else ends.last)
-        if not isinstance(node, int | np.integer) or int(node) not in states:
+        current, own = self._end(initial)
+        if not isinstance(node, int | np.integer) or int(node) not in current:
             return None
         node = int(node)
-        own = ends.start if initial else ends.goal
-        states.discard(node)
         self._dropped[initial].add(node)
+        states = current - {node}
         if node == own:
-            states |= set(self._neighbours(own)) - self._dropped[initial]
+            states |= self._neighbours_of(own, initial)
         leg = "first" if initial else "last"
         if not states:
             result.status = "no_plan"
@@ -332,10 +347,7 @@ class Replanning:
                 "through any state next to it"
             )
             return False
-        if initial:
-            self.ends = replace(ends, first=frozenset(states))
-        else:
-            self.ends = replace(ends, last=frozenset(states))
+        self._set_end(initial, states)
         where = ", ".join(str(s) for s in sorted(states))
         self.progress(
             f"  {option.id} cannot be refined; the {leg} leg may now run "

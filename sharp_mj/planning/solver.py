@@ -235,11 +235,7 @@ class Solver:
             return None
         step = self.kind.estimate_step(self.robot)
         interfaces = abstraction.interfaces if self.settings.options == "interface" else None
-        ends = (
-            None
-            if interfaces is not None
-            else PlanEnds(s_i, s_g, frozenset({s_i}), frozenset({s_g}))
-        )
+        ends = None if interfaces is not None else PlanEnds.of(s_i, s_g)
         rules = Replanning(
             self.library, self.settings, progress=self.progress, ends=ends,
             neighbours=abstraction.neighbours_of,
