@@ -129,6 +129,12 @@ def test_arrivals_lie_in_the_termination_set_and_a_good_successor_passes(tmp_pat
     )
     assert check.success_before == 1.0 and check.success_rate == 1.0
     assert check.model is None and check.steps == 0 and check.success_after is None
+    assert len(check.delivered) == 4  # where the successor hands over in turn
+    for state in check.delivered:
+        physics.set_state(state)
+        assert second.option.termination.contains(
+            physics.position(), abstraction.alpha(physics.configuration())
+        )
 
 
 def test_a_successor_below_the_criterion_is_fine_tuned_from_the_arrivals(tmp_path) -> None:
@@ -272,3 +278,55 @@ def test_an_evaluation_keeps_the_states_its_successful_episodes_end_in(tmp_path)
         assert first.option.termination.contains(
             physics.position(), abstraction.alpha(physics.configuration())
         )
+
+
+def test_a_check_starts_from_where_its_predecessor_delivered_in_its_own_check(tmp_path) -> None:
+    """Along a plan, a pair's arrivals are the end states of the previous pair's check (the
+    predecessor as it ran after a handover), not the predecessor's own evaluation's."""
+    from sharp_mj.learning.policy import save_model
+    from sharp_mj.planning.clock import Clock
+    from sharp_mj.planning.composed_policy import Stage
+    from sharp_mj.planning.handover_checks import HandoverChecks, OptionEnvironments
+    from sharp_mj.planning.result import SolveResult
+
+    base, abstraction, (first, second) = _rooms(tmp_path, "point", noise=0.0)
+    back = next(  # right room to the middle one: a third stage after ``second``
+        o for o in centroid_options(abstraction, 0.5) if o.states == second.option.states[::-1]
+    )
+    planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
+    third = PseudoReward(back, planner.plan(back, seed=0))
+    library = OptionLibrary(tmp_path / "lib", {"robot": "point", "abstraction": "rooms"})
+    stages = []
+    for reward in (first, second, third):
+        model = _follower_model(base, abstraction, reward)
+        path = save_model(model, library.policy_path(reward.option.id))
+        library.add(
+            LibraryEntry(
+                reward.option.id,
+                "learned",
+                policy_file=str(path.relative_to(library.root)),
+                policy_sha256=file_sha256(path),
+                success_rate=1.0,
+            )
+        )
+        stages.append(Stage(reward.option, reward, model, residual=True))
+    prof = profile("fast", eval_episodes=12)
+    checks = HandoverChecks(
+        environments=OptionEnvironments(base, abstraction, prof),
+        library=library,
+        seed=0,
+        min_success=0.5,
+        clock=Clock(None),
+        progress=lambda message: None,
+        evaluator=evaluate,
+    )
+    own = make_option_environment(base, abstraction, second, seed=7, residual=True)
+    checks.arrivals[second.option.id] = arrival_states(own, stages[1].policy, count=15)
+    result = SolveResult(status="running", method="sharp")
+    start = np.array([1.0, 2.0])
+    assert checks.take_over(stages[0], stages[1], start, result, prof=prof) is stages[1]
+    delivered = checks.delivered[(first.option.id, second.option.id)]
+    assert len(delivered) == 12  # every episode of the check handed over in turn
+    checks.take_over(stages[1], stages[2], start, result, prof=prof, upstream=first.option.id)
+    record = library[back.id].handovers[second.option.id]
+    assert record["arrivals"] == 12  # the delivered states, not the 15 of the own evaluation

@@ -66,8 +66,10 @@ def test_point_robot_solves_a_two_room_task_and_reuses_options(
     assert again.status == "solved"
     middle = [o for o in result.options_in_plan if o.startswith("c")]
     assert again.options_reused == middle
-    # The reused option's arrivals were not kept from an earlier solve: collected once.
-    assert len(collected) == 1 and collected[0] > 0
+    # The reused option hands over to the last leg where its check from the new first leg
+    # ended (the arrivals along the plan): no predecessor episodes were run again.
+    assert collected == []
+    assert again.handovers[f"{again.options_in_plan[1]} > {again.options_in_plan[2]}"]["arrivals"]
     library = next((tmp_path / "library").iterdir())
     assert set(middle) <= set(
         OptionLibrary(library, Solver(env2, settings).library_setting(abstraction))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,6 +56,9 @@ class HandoverCheck:
         stopped: How the fine-tuning stopped (``""`` when none ran).
         time_s: Wall time of the check, fine-tuning included [s].
         episodes: Evaluation episodes behind ``success_rate`` (0 without arrivals).
+        delivered: Where the policy kept hands over in turn from those arrivals: the end
+            states of its evaluation's successful episodes, which the next pair's check of a
+            plan starts from (see :mod:`sharp_mj.planning.handover_checks`).
     """
 
     predecessor: str
@@ -69,6 +72,7 @@ class HandoverCheck:
     stopped: str
     time_s: float
     episodes: int = 0
+    delivered: tuple[NDArray[np.float64], ...] = field(default=(), repr=False, compare=False)
 
     @property
     def success_rate(self) -> float:
@@ -167,4 +171,5 @@ def check_handover(
         "" if passed else learned.stopped,
         learned.wall_time_s,
         learned.evaluation.episodes,
+        learned.evaluation.arrivals,
     )

@@ -7,6 +7,12 @@ predecessor's arrival states start evaluation episodes of the successor, which i
 from them below the criterion), keeps the result and any fine-tuned copy in the library for
 that pair, and answers from the library afterwards. docs/option_learning.md, "Handing over
 between options", has the rule and its measurements.
+
+The predecessor's arrivals follow the plan: where its own pair was checked in this solve, they
+are the end states of that check's episodes (the predecessor as it ran after its own
+predecessor's handover), not those of the predecessor started at rest anywhere in its
+initiation set. An option handed over at speed delivers differently from one started at rest,
+and the handovers of an execution are of the first kind.
 """
 
 from __future__ import annotations
@@ -79,6 +85,8 @@ class HandoverChecks:
     Attributes:
         arrivals: Where the options learned in this solve hand over; the refiner adds each
             option's as it learns it.
+        delivered: Where an option hands over after taking over from a predecessor, by
+            ``(predecessor, option)``: the end states of that pair's check in this solve.
     """
 
     def __init__(
@@ -100,6 +108,7 @@ class HandoverChecks:
         self.progress = progress
         self.evaluator = evaluator
         self.arrivals: Arrivals = {}
+        self.delivered: dict[tuple[str, str], list[NDArray[np.float64]]] = {}
 
     def stored(self, previous: Stage, stage: Stage) -> Stage:
         """``stage`` as it takes over from ``previous`` by what the library holds: its
@@ -119,13 +128,15 @@ class HandoverChecks:
         result: SolveResult,
         *,
         prof: LearningProfile,
+        upstream: str | None = None,
     ) -> Stage | None:
         """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
-        needed, learned with ``prof``), or ``None`` when it cannot take over reliably."""
+        needed, learned with ``prof``), or ``None`` when it cannot take over reliably;
+        ``upstream``: the option ``previous`` took over from in the plan."""
         before, after = previous.option.id, stage.option.id
         record = self.library[after].handovers.get(before)
         if record is None:
-            record = self._check(previous, stage, start_q, result, prof=prof)
+            record = self._check(previous, stage, start_q, result, prof=prof, upstream=upstream)
         if record["success_rate"] < self.min_success:
             self.progress(
                 f"  {before} -> {after}: handover success {record['success_rate']:.0%}; "
@@ -144,12 +155,15 @@ class HandoverChecks:
         result: SolveResult,
         *,
         prof: LearningProfile,
+        upstream: str | None,
     ) -> dict[str, Any]:
         """Check the pair now; its record, stored in the library."""
         self.clock.check()
         t = time.monotonic()
         before, after = previous.option.id, stage.option.id
-        arrivals = self.arrivals.get(before, [])
+        arrivals = self.delivered.get((upstream, before), []) if upstream is not None else []
+        if len(arrivals) < ARRIVALS // 2:
+            arrivals = self.arrivals.get(before, [])
         if len(arrivals) < ARRIVALS // 2:
             delivering = self.environments.make(
                 previous.reward,
@@ -185,6 +199,7 @@ class HandoverChecks:
         finally:
             self.clock.timed("handover", t)
         result.handovers[f"{before} > {after}"] = check.summary()
+        self.delivered[(before, after)] = list(check.delivered)
         if check.stopped == "deadline":
             raise BudgetExceeded
         record: dict[str, Any] = {

@@ -313,11 +313,12 @@ class OptionRefiner:
         result: SolveResult,
         *,
         target: float | None = None,
+        upstream: str | None = None,
     ) -> Stage | None:
-        """``stage`` as it takes over from ``previous`` (:meth:`HandoverChecks.take_over`), any
-        fine-tuning held to ``target`` as in :meth:`stage`."""
+        """``stage`` as it takes over from ``previous`` (:meth:`HandoverChecks.take_over`, which
+        ``upstream`` handed over to), any fine-tuning held to ``target`` as in :meth:`stage`."""
         return self.handovers.take_over(
-            previous, stage, start_q, result, prof=self._held_to(target)
+            previous, stage, start_q, result, prof=self._held_to(target), upstream=upstream
         )
 
     def _held_to(self, target: float | None) -> LearningProfile:

@@ -60,6 +60,7 @@ class Refiner(Protocol):
         result: SolveResult,
         *,
         target: float | None = ...,
+        upstream: str | None = ...,
     ) -> Stage | None: ...
 
     def evaluate_further(self, stage: Stage, start_q: np.ndarray | None, target: float) -> None: ...
@@ -185,7 +186,10 @@ class Replanning:
         if self.replan_after(option, result, legs=legs):
             return stage, True
         if stages and self.settings.handover:
-            stage = refiner.handover(stages[-1], stage, start_q, result, target=derived)
+            upstream = stages[-2].option.id if len(stages) > 1 else None
+            stage = refiner.handover(
+                stages[-1], stage, start_q, result, target=derived, upstream=upstream
+            )
         return stage, stage is not None and self.replan_after(option, result, legs=legs)
 
     def derived_target(self, legs: int) -> float | None:
