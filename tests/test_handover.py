@@ -282,7 +282,8 @@ def test_an_evaluation_keeps_the_states_its_successful_episodes_end_in(tmp_path)
 
 def test_a_check_starts_from_where_its_predecessor_delivered_in_its_own_check(tmp_path) -> None:
     """Along a plan, a pair's arrivals are the end states of the previous pair's check (the
-    predecessor as it ran after a handover), not the predecessor's own evaluation's."""
+    predecessor as it ran after a handover), not the predecessor's own evaluation's; where that
+    pair came from the library, the predecessor is run from its own predecessor's arrivals."""
     from sharp_mj.learning.policy import save_model
     from sharp_mj.planning.clock import Clock
     from sharp_mj.planning.composed_policy import Stage
@@ -295,38 +296,58 @@ def test_a_check_starts_from_where_its_predecessor_delivered_in_its_own_check(tm
     )
     planner = PlanarGuidePlanner(abstraction, base.physics.robot, world=base.physics.world)
     third = PseudoReward(back, planner.plan(back, seed=0))
-    library = OptionLibrary(tmp_path / "lib", {"robot": "point", "abstraction": "rooms"})
-    stages = []
-    for reward in (first, second, third):
-        model = _follower_model(base, abstraction, reward)
-        path = save_model(model, library.policy_path(reward.option.id))
-        library.add(
-            LibraryEntry(
-                reward.option.id,
-                "learned",
-                policy_file=str(path.relative_to(library.root)),
-                policy_sha256=file_sha256(path),
-                success_rate=1.0,
-            )
-        )
-        stages.append(Stage(reward.option, reward, model, residual=True))
+    stages = [
+        Stage(r.option, r, _follower_model(base, abstraction, r), residual=True)
+        for r in (first, second, third)
+    ]
     prof = profile("fast", eval_episodes=12)
-    checks = HandoverChecks(
-        environments=OptionEnvironments(base, abstraction, prof),
-        library=library,
-        seed=0,
-        min_success=0.5,
-        clock=Clock(None),
-        progress=lambda message: None,
-        evaluator=evaluate,
-    )
-    own = make_option_environment(base, abstraction, second, seed=7, residual=True)
-    checks.arrivals[second.option.id] = arrival_states(own, stages[1].policy, count=15)
+
+    def checks(folder: str) -> HandoverChecks:
+        library = OptionLibrary(tmp_path / folder, {"robot": "point", "abstraction": "rooms"})
+        for stage in stages:
+            path = save_model(stage.policy, library.policy_path(stage.option.id))
+            library.add(
+                LibraryEntry(
+                    stage.option.id,
+                    "learned",
+                    policy_file=str(path.relative_to(library.root)),
+                    policy_sha256=file_sha256(path),
+                    success_rate=1.0,
+                )
+            )
+        return HandoverChecks(
+            environments=OptionEnvironments(base, abstraction, prof),
+            library=library,
+            seed=0,
+            min_success=0.5,
+            clock=Clock(None),
+            progress=lambda message: None,
+            evaluator=evaluate,
+        )
+
     result = SolveResult(status="running", method="sharp")
     start = np.array([1.0, 2.0])
-    assert checks.take_over(stages[0], stages[1], start, result, prof=prof) is stages[1]
-    delivered = checks.delivered[(first.option.id, second.option.id)]
-    assert len(delivered) == 12  # every episode of the check handed over in turn
-    checks.take_over(stages[1], stages[2], start, result, prof=prof, upstream=first.option.id)
-    record = library[back.id].handovers[second.option.id]
+    plan = checks("plan")
+    own = make_option_environment(base, abstraction, second, seed=7, residual=True)
+    plan.arrivals[second.option.id] = arrival_states(own, stages[1].policy, count=15)
+    assert plan.take_over(stages[0], stages[1], start, result, prof=prof) is stages[1]
+    pair = (first.option.id, second.option.id)
+    assert len(plan.delivered[pair]) == 12  # every episode of the check handed over in turn
+    plan.take_over(stages[1], stages[2], start, result, prof=prof, upstream=stages[0])
+    record = plan.library[back.id].handovers[second.option.id]
     assert record["arrivals"] == 12  # the delivered states, not the 15 of the own evaluation
+
+    reused = checks("reused")  # the first pair's record comes from the library: no check
+    reused.library.add_handover(second.option.id, first.option.id, {"success_rate": 1.0})
+    reused.arrivals[second.option.id] = plan.arrivals[second.option.id]
+    assert reused.take_over(stages[0], stages[1], start, result, prof=prof) is stages[1]
+    assert pair not in reused.delivered
+    reused.take_over(stages[1], stages[2], start, result, prof=prof, upstream=stages[0])
+    delivered = reused.delivered[pair]  # ``second`` run from ``first``'s arrivals
+    assert len(delivered) == reused.library[back.id].handovers[second.option.id]["arrivals"] == 20
+    physics = own.physics
+    for state in delivered:
+        physics.set_state(state)
+        assert second.option.termination.contains(
+            physics.position(), abstraction.alpha(physics.configuration())
+        )

@@ -256,3 +256,17 @@ def test_follower_tables_that_are_not_tables_are_named(
     assert tool.main(["--compare", str(notes), str(tmp_path / "missing.md")]) == 2
     assert f"{notes}: no option rows of follower_success.py" in capsys.readouterr().err
     assert notes.read_text() == "| a | b |\n"
+
+
+def test_handover_arrivals_names_a_library_that_is_not_there(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.tool_scripts import load_tool
+
+    tool = load_tool("handover_arrivals")
+    missing = tmp_path / "lib"
+    assert (
+        tool.main(["--robot", "limo", "--env", "l1", "--task", "2", "--library", str(missing)]) == 2
+    )
+    assert f"{missing}: no such library folder" in capsys.readouterr().err
+    assert not missing.exists()

@@ -128,11 +128,11 @@ class HandoverChecks:
         result: SolveResult,
         *,
         prof: LearningProfile,
-        upstream: str | None = None,
+        upstream: Stage | None = None,
     ) -> Stage | None:
         """``stage`` as it takes over from ``previous`` (its fine-tuned copy where one was
         needed, learned with ``prof``), or ``None`` when it cannot take over reliably;
-        ``upstream``: the option ``previous`` took over from in the plan."""
+        ``upstream``: the stage ``previous`` took over from in the plan."""
         before, after = previous.option.id, stage.option.id
         record = self.library[after].handovers.get(before)
         if record is None:
@@ -147,6 +147,43 @@ class HandoverChecks:
             self.arrivals.pop(after, None)  # the copy hands over elsewhere than its own policy
         return self.stored(previous, stage)
 
+    def _arrivals(
+        self, previous: Stage, upstream: Stage | None, start_q: np.ndarray
+    ) -> list[NDArray[np.float64]]:
+        """Where ``previous`` hands over as it runs after ``upstream``: the end states of their
+        pair's check in this solve, else of ``previous`` run from ``upstream``'s arrivals (its
+        pair was reused from the library); from rest where ``previous`` begins the plan."""
+        if upstream is None:
+            return self._from_rest(previous, start_q)
+        key = (upstream.option.id, previous.option.id)
+        if len(self.delivered.get(key, ())) < ARRIVALS // 2:
+            handed = self._from_rest(upstream, start_q)
+            self.delivered[key] = []
+            if handed:
+                delivering = self.environments.make(
+                    previous.reward,
+                    seed=derive_seed(self.seed, f"arrive:{key[0]}>{key[1]}"),
+                    arrivals=handed,
+                    arrival_share=1.0,
+                )
+                self.delivered[key] = arrival_states(delivering, previous.policy)
+        if len(self.delivered[key]) < ARRIVALS // 2:  # it rarely hands over from there
+            return self._from_rest(previous, start_q)
+        return self.delivered[key]
+
+    def _from_rest(self, stage: Stage, start_q: np.ndarray) -> list[NDArray[np.float64]]:
+        """Where ``stage`` hands over from its own start distribution: its evaluation's end
+        states where it was learned in this solve, else those of episodes run now."""
+        arrivals = self.arrivals.get(stage.option.id, [])
+        if len(arrivals) >= ARRIVALS // 2:
+            return arrivals
+        delivering = self.environments.make(
+            stage.reward,
+            seed=derive_seed(self.seed, f"arrive:{stage.option.id}"),
+            start_configuration=start_q if stage.option.kind == "initial" else None,
+        )
+        return arrival_states(delivering, stage.policy)
+
     def _check(
         self,
         previous: Stage,
@@ -155,22 +192,13 @@ class HandoverChecks:
         result: SolveResult,
         *,
         prof: LearningProfile,
-        upstream: str | None,
+        upstream: Stage | None,
     ) -> dict[str, Any]:
         """Check the pair now; its record, stored in the library."""
         self.clock.check()
         t = time.monotonic()
         before, after = previous.option.id, stage.option.id
-        arrivals = self.delivered.get((upstream, before), []) if upstream is not None else []
-        if len(arrivals) < ARRIVALS // 2:
-            arrivals = self.arrivals.get(before, [])
-        if len(arrivals) < ARRIVALS // 2:
-            delivering = self.environments.make(
-                previous.reward,
-                seed=derive_seed(self.seed, f"arrive:{before}"),
-                start_configuration=start_q if previous.option.kind == "initial" else None,
-            )
-            arrivals = arrival_states(delivering, previous.policy)
+        arrivals = self._arrivals(previous, upstream, start_q)
 
         def environment(seed: int, share: float) -> Any:
             return self.environments.make(
@@ -199,7 +227,7 @@ class HandoverChecks:
         finally:
             self.clock.timed("handover", t)
         result.handovers[f"{before} > {after}"] = check.summary()
-        self.delivered[(before, after)] = list(check.delivered)
+        self.delivered[before, after] = list(check.delivered)
         if check.stopped == "deadline":
             raise BudgetExceeded
         record: dict[str, Any] = {

@@ -313,7 +313,7 @@ class OptionRefiner:
         result: SolveResult,
         *,
         target: float | None = None,
-        upstream: str | None = None,
+        upstream: Stage | None = None,
     ) -> Stage | None:
         """``stage`` as it takes over from ``previous`` (:meth:`HandoverChecks.take_over`, which
         ``upstream`` handed over to), any fine-tuning held to ``target`` as in :meth:`stage`."""

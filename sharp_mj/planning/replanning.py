@@ -60,7 +60,7 @@ class Refiner(Protocol):
         result: SolveResult,
         *,
         target: float | None = ...,
-        upstream: str | None = ...,
+        upstream: Stage | None = ...,
     ) -> Stage | None: ...
 
     def evaluate_further(self, stage: Stage, start_q: np.ndarray | None, target: float) -> None: ...
@@ -186,7 +186,7 @@ class Replanning:
         if self.replan_after(option, result, legs=legs):
             return stage, True
         if stages and self.settings.handover:
-            upstream = stages[-2].option.id if len(stages) > 1 else None
+            upstream = stages[-2] if len(stages) > 1 else None
             stage = refiner.handover(
                 stages[-1], stage, start_q, result, target=derived, upstream=upstream
             )
