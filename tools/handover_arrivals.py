@@ -50,6 +50,10 @@ def _both(
     return rates[0], rates[1]
 
 
+def _percent(share: float | None) -> str:
+    return "-" if share is None else f"{100 * share:g} %"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", required=True)
@@ -82,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     environments = OptionEnvironments(env, solver.abstraction, solver.profile)
     plan = solver.policy.plan
+    print("plan: " + " ".join(stage.option.id for stage in plan))
     print(
         "| pair | check | copy, rest | copy, rest (2) | copy, chained | own, rest | own, chained |"
     )
@@ -122,12 +127,12 @@ def main(argv: list[str] | None = None) -> int:
             )
         check = record.get("success_rate")
         cells = [
-            "-" if check is None else f"{check:.0%}",
-            f"{rest[0][0]:.0%}",
-            f"{rest[1][0]:.0%}",
-            "-" if chained is None else f"{chained[0]:.0%}",
-            f"{rest[0][1]:.0%}",
-            "-" if chained is None else f"{chained[1]:.0%}",
+            _percent(check),
+            _percent(rest[0][0]),
+            _percent(rest[1][0]),
+            _percent(None if chained is None else chained[0]),
+            _percent(rest[0][1]),
+            _percent(None if chained is None else chained[1]),
         ]
         print(
             f"| {previous.option.id} > {stage.option.id} | " + " | ".join(cells) + " |", flush=True

@@ -8,11 +8,12 @@ from them below the criterion), keeps the result and any fine-tuned copy in the 
 that pair, and answers from the library afterwards. docs/option_learning.md, "Handing over
 between options", has the rule and its measurements.
 
-The predecessor's arrivals follow the plan: where its own pair was checked in this solve, they
-are the end states of that check's episodes (the predecessor as it ran after its own
-predecessor's handover), not those of the predecessor started at rest anywhere in its
-initiation set. An option handed over at speed delivers differently from one started at rest,
-and the handovers of an execution are of the first kind.
+The predecessor's arrivals follow the plan: where it hands over as it runs after its own
+predecessor (the end states of their pair's check in this solve, or of episodes run from the
+upstream option's arrivals where that pair's record came from the library), not where it
+arrives when started at rest anywhere in its initiation set. An option handed over at speed
+delivers differently from one started at rest, and the handovers of an execution are of the
+first kind.
 """
 
 from __future__ import annotations
@@ -86,7 +87,8 @@ class HandoverChecks:
         arrivals: Where the options learned in this solve hand over; the refiner adds each
             option's as it learns it.
         delivered: Where an option hands over after taking over from a predecessor, by
-            ``(predecessor, option)``: the end states of that pair's check in this solve.
+            ``(predecessor, option)``: the end states of that pair's check in this solve, or
+            of the option run from the predecessor's arrivals.
     """
 
     def __init__(
