@@ -186,11 +186,12 @@ def test_a_residual_policy_that_already_meets_the_criterion_needs_no_sac_steps(t
     assert result.evaluations[0][0] == 0
 
 
-def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -> None:
-    from sharp_mj.learning.policy import learn_option
+def test_a_run_that_ends_on_the_step_cap_returns_its_best_policy_evaluated_again(tmp_path) -> None:
+    from sharp_mj.learning.policy import evaluate, learn_option
     from sharp_mj.learning.profile import profile
 
     train, evaluation = _option_environments(tmp_path, noise=1.0)
+    first = evaluation.task.next_episode
     prof = profile(
         "fast", eval_episodes=4, eval_every=150, max_steps=450, warmup_steps=100, threshold=1.01
     )
@@ -198,10 +199,18 @@ def test_a_run_that_ends_on_the_step_cap_returns_its_best_evaluation(tmp_path) -
     assert result.stopped == "step_cap" and result.steps == 450
     assert [h[0] for h in result.evaluations] == [0, 150, 300, 450]
     best = max(result.evaluations, key=lambda h: (h[1], h[2]))
-    assert (result.evaluation.success_rate, result.evaluation.mean_return) == best[1:]
     # Here the untrained residual policy (a zero correction) evaluated best: its weights are back.
     assert best[0] == 0
     assert all(not p.any() for p in result.model.actor.mu.parameters())
+    # The best of four evaluations is not what is reported: the policy it picked is evaluated
+    # again, on the episodes after them.
+    assert evaluation.task.next_episode == first + 5 * 4
+    evaluation.task.set_next_episode(first + 4 * 4)
+    again = evaluate(result.model, evaluation, 4)
+    assert (again.success_rate, again.mean_return) == (
+        result.evaluation.success_rate,
+        result.evaluation.mean_return,
+    )
 
 
 def test_learning_stops_after_evaluations_without_progress(tmp_path) -> None:

@@ -165,7 +165,7 @@ def test_a_successor_below_the_criterion_is_fine_tuned_from_the_arrivals(tmp_pat
     )
     assert check.steps == 200 and check.stopped == "step_cap"
     assert check.model is model and check.success_after is not None
-    assert check.success_rate == check.success_after >= check.success_before
+    assert check.success_rate == check.success_after  # the kept policy, evaluated again
 
 
 def test_handover_records_survive_and_a_damaged_handover_policy_is_checked_again(

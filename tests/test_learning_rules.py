@@ -310,10 +310,9 @@ def test_a_critic_burn_in_moves_the_critics_alone_before_the_actor(
     def recording(m: Any, env: Any, episodes: int, **kwargs: Any) -> Evaluation:
         actor = [p for n, p in m.actor.named_parameters() if not n.startswith("log_std")]
         entropy = float(m.log_ent_coef.exp()) if m.log_ent_coef is not None else math.nan
-        seen[int(m.num_timesteps)] = (
-            [p.detach().clone() for p in actor],
-            parameters(m.critic),
-            entropy,
+        seen.setdefault(  # the first at a step count: the last one re-evaluates the best
+            int(m.num_timesteps),
+            ([p.detach().clone() for p in actor], parameters(m.critic), entropy),
         )
         return evaluate(m, env, episodes, **kwargs)
 

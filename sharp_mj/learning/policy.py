@@ -317,6 +317,10 @@ def _learn(
     assert evaluation is not None
     if stopped != "criterion":
         evaluation = best.restore(model, evaluation)
+        if stopped != "deadline":
+            # The best of several evaluations overstates the policy it picks (each one a sample
+            # of a few episodes); what is reported is measured again, on later episodes.
+            evaluation = evaluate(model, eval_env, prof.eval_episodes)
     return LearningResult(
         model, evaluation, steps, time.monotonic() - start, tuple(history), stopped, chosen
     )
