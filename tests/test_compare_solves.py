@@ -166,6 +166,46 @@ COMPARISONS = {
         "task_legs/limo-s2-plan0.9-ends",
         "task_legs/limo-s2-rrt-replan",
     ),
+    "handover_chain/limo-l1": (
+        "limo_l1/limo-l1-fast-nstep",
+        "handover_chain/limo-l1-chain",
+        "handover_chain/limo-l1-reeval",
+        "limo_l1/limo-l1-fast-nstep-plan0.9",
+        "handover_chain/limo-l1-chain-plan0.9",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
+    "handover_chain/limo-l1-alone": (
+        "task_legs/limo-l1-ends",
+        "handover_chain/limo-l1-alone-chain",
+        "handover_chain/limo-l1-alone-chain-plan0.9",
+        "task_legs/limo-l1-plan0.9-moved",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
+    "handover_chain/limo-s1": (
+        "task_legs/limo-s1-ends",
+        "handover_chain/limo-s1-chain",
+        "handover_chain/limo-s1-reeval",
+        "task_legs/limo-s1-plan0.9-ends",
+        "handover_chain/limo-s1-chain-plan0.9",
+        "task_legs/limo-s1-rrt-replan",
+    ),
+    "handover_chain/limo-s1-noise1": (
+        "task_legs/limo-s1-noise1-ends",
+        "handover_chain/limo-s1-noise1-chain",
+        "handover_chain/limo-s1-noise1-reeval",
+        "handover_chain/limo-s1-noise1-chain-plan0.9",
+        "task_legs/limo-s1-noise1-rrt-replan",
+    ),
+    "handover_chain/limo-s2": (
+        "task_legs/limo-s2-ends",
+        "handover_chain/limo-s2-chain",
+        "task_legs/limo-s2-rrt-replan",
+    ),
+    "handover_chain/husky-s1-noise1": (
+        "task_legs/husky-s1-noise1-ends",
+        "handover_chain/husky-s1-noise1-reeval",
+        "task_legs/husky-s1-noise1-rrt-replan",
+    ),
 }
 
 
