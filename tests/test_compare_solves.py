@@ -206,6 +206,11 @@ COMPARISONS = {
         "handover_chain/husky-s1-noise1-reeval",
         "task_legs/husky-s1-noise1-rrt-replan",
     ),
+    "handover_chain/husky-s2-noise1": (
+        "task_legs/husky-s2-noise1-ends",
+        "handover_chain/husky-s2-noise1-reeval",
+        "turn_brake/husky-s2-noise1-rrt-replan-brake",
+    ),
 }
 
 
