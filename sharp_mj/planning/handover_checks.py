@@ -158,7 +158,7 @@ class HandoverChecks:
         if upstream is None:
             return self._from_rest(previous, start_q)
         key = (upstream.option.id, previous.option.id)
-        if len(self.delivered.get(key, ())) < ARRIVALS // 2:
+        if key not in self.delivered:
             handed = self._from_rest(upstream, start_q)
             self.delivered[key] = []
             if handed:
