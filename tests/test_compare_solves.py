@@ -206,6 +206,11 @@ COMPARISONS = {
         "handover_chain/husky-s1-noise1-reeval",
         "task_legs/husky-s1-noise1-rrt-replan",
     ),
+    "handover_chain/limo-l2": (
+        "handover_chain/limo-l2-reeval",
+        "handover_chain/limo-l2-rrt-replan",
+    ),
+    "handover_chain/limo-l3": ("handover_chain/limo-l3-reeval",),
     "handover_chain/husky-s2-noise1": (
         "task_legs/husky-s2-noise1-ends",
         "handover_chain/husky-s2-noise1-reeval",
