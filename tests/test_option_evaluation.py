@@ -196,12 +196,15 @@ def test_learning_with_an_evaluation_pool_learns_what_it_learns_without(
         learn_planned_option(base, abstraction, reward, prof=prof, seed=4, evaluator=e)
         for e in (evaluate, pool)
     ]
-    assert _counts(pool)[1] - workers_before == 4  # episodes 1 and 2 of the two evaluations
+    # Episodes 1 and 2 of each of three evaluations: two while learning, and the policy kept
+    # (the best of them, at the step cap) evaluated again.
+    assert _counts(pool)[1] - workers_before == 6
     # SB3 left no log directory behind (torch may put its compile cache there on first use).
     left = [p for p in scratch.iterdir() if not p.name.startswith("torchinductor_")]
     assert left == []
     alone, shared = results
     assert alone.evaluations == shared.evaluations
+    assert alone.evaluation.statuses == shared.evaluation.statuses
     assert alone.steps == shared.steps == 300
     for a, b in zip(
         alone.model.policy.state_dict().values(),
