@@ -26,3 +26,8 @@ def three_room_abstraction(robot: str = "point") -> Abstraction:
     for cx in (20, 60, 100):
         prob[15:25, cx - 5 : cx + 5] = 1.0
     return abstract_from_probability(occ, prob, get_robot(robot), min_cells=4)
+
+
+def state_of_room(abstraction: Abstraction, x: float) -> int:
+    """The abstract state at ``x`` on the doors' line (``y = 2``) of :func:`three_room_map`."""
+    return abstraction.alpha([x, 2.0])

@@ -11,7 +11,7 @@ from sharp_mj.options.guide import PlanarGuidePlanner
 from sharp_mj.options.pseudo_reward import PseudoReward, RewardEvent
 from sharp_mj.planning.high_level_plan import plan_options
 from sharp_mj.robots_xml import get_robot
-from tests.planner_maps import three_room_abstraction
+from tests.planner_maps import state_of_room, three_room_abstraction
 
 
 @pytest.fixture(scope="module")
@@ -19,13 +19,9 @@ def abstraction():
     return three_room_abstraction()
 
 
-def _state_of_room(abstraction, x: float) -> int:
-    return abstraction.alpha([x, 2.0])
-
-
 def test_three_rooms_give_a_chain_of_states(abstraction) -> None:
     assert abstraction.n_states == 3
-    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    left, middle, right = (state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
     assert len({left, middle, right}) == 3
     pairs = {tuple(sorted(p)) for p in abstraction.neighbours}
     assert pairs == {tuple(sorted((left, middle))), tuple(sorted((middle, right)))}
@@ -48,7 +44,7 @@ def test_centroid_options_one_per_ordered_neighbour_pair(abstraction) -> None:
 
 def test_interface_options_for_every_chain(abstraction) -> None:
     options = interface_options(abstraction, 0.5)
-    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    left, middle, right = (state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
     assert sorted(o.states for o in options) == sorted(
         [(left, middle, right), (right, middle, left)]
     )
@@ -104,7 +100,7 @@ def test_an_option_without_a_guide_is_infeasible(abstraction) -> None:
     guide = planner.plan(option, seed=0)
     assert guide is not None and guide.epsilon < 0.5
     # An option from the left room to the right one that may not enter the middle room.
-    left, right = _state_of_room(abstraction, 2.0), _state_of_room(abstraction, 10.0)
+    left, right = state_of_room(abstraction, 2.0), state_of_room(abstraction, 10.0)
     far = replace(
         option,
         id="c-far",
@@ -169,7 +165,7 @@ def test_every_reward_case(abstraction) -> None:
 
 def test_astar_picks_the_cheaper_route_and_avoids_infeasible_options(abstraction) -> None:
     options = centroid_options(abstraction, 0.5)
-    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    left, middle, right = (state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
     kwargs = dict(
         start_state=left,
         goal_state=right,

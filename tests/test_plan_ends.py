@@ -12,7 +12,7 @@ from sharp_mj.options.endpoints import centroid_options
 from sharp_mj.planning.high_level_plan import plan_options
 from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.solver import SolveSettings
-from tests.planner_maps import three_room_abstraction
+from tests.planner_maps import state_of_room, three_room_abstraction
 
 
 @pytest.fixture(scope="module")
@@ -20,15 +20,11 @@ def abstraction():
     return three_room_abstraction()
 
 
-def _state_of_room(abstraction, x: float) -> int:
-    return abstraction.alpha([x, 2.0])
-
-
 def test_a_centroid_plan_may_begin_and_end_at_a_neighbouring_state(abstraction) -> None:
     from sharp_mj.planning.chain import TaskLegs, task_chain
 
     options = centroid_options(abstraction, 0.5)
-    left, middle, right = (_state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
+    left, middle, right = (state_of_room(abstraction, x) for x in (2.0, 6.0, 10.0))
     start, goal = np.array([1.0, 2.0]), np.array([11.0, 2.0])
     kwargs = dict(
         start_state=left, goal_state=right, start_position=start, goal_position=goal,

@@ -38,16 +38,13 @@ from sharp_mj.planning.solver import Solver, SolveSettings
 REUSE_BUDGET_S = 120.0
 
 
-def _both(
-    environments: OptionEnvironments, stage: Stage, own: Policy, episodes: int,
+def _success(
+    environments: OptionEnvironments, stage: Stage, policy: Policy, episodes: int,
     arrivals: list[NDArray[np.float64]], seed: int,
-) -> tuple[float, float]:  # fmt: skip
-    """Success of ``stage``'s policy and of ``own`` from ``arrivals``, on the same seed."""
-    rates = []
-    for policy in (stage.policy, own):
-        successor = environments.make(stage.reward, seed=seed, arrivals=arrivals, arrival_share=1.0)
-        rates.append(evaluate(policy, successor, episodes).success_rate)
-    return rates[0], rates[1]
+) -> float:  # fmt: skip
+    """Success of ``policy`` in ``stage``'s option task, every episode from one of ``arrivals``."""
+    successor = environments.make(stage.reward, seed=seed, arrivals=arrivals, arrival_share=1.0)
+    return evaluate(policy, successor, episodes).success_rate
 
 
 def _percent(share: float | None) -> str:
@@ -100,39 +97,27 @@ def main(argv: list[str] | None = None) -> int:
         own = load_model(solver.library.root / entry.policy_file)
 
         rest = [
-            _both(
-                environments,
-                stage,
-                own,
-                args.episodes,
-                arrival_states(environments.make(previous.reward, seed=s), previous.policy),
-                s + 10,
-            )
+            (arrival_states(environments.make(previous.reward, seed=s), previous.policy), s + 10)
             for s in (9001, 9002)
         ]
-        chained: tuple[float, float] | None = None
+        copy_rest = [_success(environments, stage, stage.policy, args.episodes, *r) for r in rest]
+        own_rest = _success(environments, stage, own, args.episodes, *rest[0])
+        copy_chained = own_chained = None
         if i >= 2:
             upstream = plan[i - 2]
             handed = arrival_states(environments.make(upstream.reward, seed=9100), upstream.policy)
             delivering = environments.make(
                 previous.reward, seed=9101, arrivals=handed, arrival_share=1.0
             )
-            chained = _both(
-                environments,
-                stage,
-                own,
-                args.episodes,
-                arrival_states(delivering, previous.policy),
-                9102,
-            )
-        check = record.get("success_rate")
+            chained = (arrival_states(delivering, previous.policy), 9102)
+            copy_chained = _success(environments, stage, stage.policy, args.episodes, *chained)
+            own_chained = _success(environments, stage, own, args.episodes, *chained)
         cells = [
-            _percent(check),
-            _percent(rest[0][0]),
-            _percent(rest[1][0]),
-            _percent(None if chained is None else chained[0]),
-            _percent(rest[0][1]),
-            _percent(None if chained is None else chained[1]),
+            _percent(record.get("success_rate")),
+            *(_percent(share) for share in copy_rest),
+            _percent(copy_chained),
+            _percent(own_rest),
+            _percent(own_chained),
         ]
         print(
             f"| {previous.option.id} > {stage.option.id} | " + " | ".join(cells) + " |", flush=True
