@@ -136,21 +136,22 @@ def test_learning_starts_from_a_flawless_start_else_the_best_one(tmp_path: Path)
     assert task.next_episode == before + 20
 
 
+class Scripted:
+    """Real evaluations whose success rates follow a script; ``episodes``: where each began,
+    ``counts``: how many episodes each ran."""
+
+    def __init__(self, rates: list[float]) -> None:
+        self.rates, self.episodes, self.counts = list(rates), [], []
+
+    def __call__(self, m: Any, env: Any, episodes: int) -> Evaluation:
+        self.episodes.append(env.task.next_episode)
+        self.counts.append(episodes)
+        real = evaluate(m, env, episodes)
+        return replace(real, success_rate=self.rates.pop(0))
+
+
 def test_a_pass_after_sac_steps_is_confirmed_on_fresh_episodes(tmp_path: Path) -> None:
     _, _, _, train, evaluation, model = _probe(tmp_path)
-
-    class Scripted:
-        """Real evaluations whose success rates follow a script (the confirmation of the
-        first pass after SAC steps falls short)."""
-
-        def __init__(self, rates: list[float]) -> None:
-            self.rates, self.episodes = list(rates), []
-
-        def __call__(self, m: Any, env: Any, episodes: int) -> Evaluation:
-            self.episodes.append(env.task.next_episode)
-            real = evaluate(m, env, episodes)
-            return replace(real, success_rate=self.rates.pop(0))
-
     small = dict(
         eval_episodes=2, eval_every=100, max_steps=300, warmup_steps=50, settle_steps=100,
         hopeless_below=None, give_up_after=None,
@@ -171,6 +172,43 @@ def test_a_pass_after_sac_steps_is_confirmed_on_fresh_episodes(tmp_path: Path) -
         initial_model=model(-3.0), evaluator=Scripted([0.0, 1.0]),
     )  # fmt: skip
     assert unconfirmed.steps == 100 and unconfirmed.evaluation.episodes == 2
+
+
+def test_confirmed_on_fresh_episodes_alone_a_start_too_unless_it_is_flawless(
+    tmp_path: Path,
+) -> None:
+    _, _, _, train, evaluation, model = _probe(tmp_path)
+    small = dict(
+        eval_episodes=2, eval_every=100, max_steps=100, warmup_steps=50, settle_steps=100,
+        hopeless_below=None, give_up_after=None, confirm_episodes=4,
+    )  # fmt: skip
+    prof = profile("fast", **small)
+
+    # A start that passes without being flawless stands by its confirmation alone.
+    scripted = Scripted([0.95, 1.0])
+    kept = learn_option(
+        train, evaluation, prof, seed=0, initial_model=model(0.0), evaluator=scripted
+    )
+    assert kept.steps == 0 and kept.stopped == "criterion"
+    assert scripted.counts == [2, 4] and kept.evaluation.episodes == 4
+    assert scripted.episodes[1] == scripted.episodes[0] + 2  # on episodes after its own
+
+    # Where the confirmation falls short, SAC goes on from the confirmed figure, and a pass
+    # after SAC steps is decided by its confirmation too (the passing evaluation left out).
+    scripted = Scripted([0.95, 0.75, 1.0, 0.75, 0.5])
+    learned = learn_option(
+        train, evaluation, prof, seed=0, initial_model=model(0.0), evaluator=scripted
+    )
+    assert scripted.counts == [2, 4, 2, 4, 2] and not scripted.rates
+    assert [(s, r) for s, r, _ in learned.evaluations] == [(0, 0.75), (100, 0.75)]
+    assert learned.stopped == "step_cap" and learned.evaluation.success_rate == 0.5
+
+    # A flawless start is used as it is.
+    scripted = Scripted([1.0])
+    flawless = learn_option(
+        train, evaluation, prof, seed=0, initial_model=model(0.0), evaluator=scripted
+    )
+    assert flawless.steps == 0 and scripted.counts == [2]
 
 
 def test_learning_from_a_start_below_the_criterion_can_wait_for_a_new_plan(

@@ -65,6 +65,29 @@ def _met(prof: LearningProfile, ev: Evaluation) -> bool:
     return value >= prof.threshold
 
 
+def _confirmed(
+    prof: LearningProfile,
+    model: SAC,
+    eval_env: SharpEnvironment,
+    evaluation: Evaluation,
+    evaluate: Evaluator,
+    *,
+    start: bool = False,
+) -> Evaluation:
+    """``evaluation``, or where it passes and the profile confirms passes, the confirmation
+    that decides instead (``LearningProfile.confirm_episodes``); ``start``: the evaluation of a
+    starting policy, before any SAC step."""
+    if not (prof.confirm and _met(prof, evaluation)):
+        return evaluation
+    if prof.confirm_episodes > 0:
+        if start and evaluation.success_rate >= 1.0:
+            return evaluation
+        return evaluate(model, eval_env, prof.confirm_episodes)
+    if start:
+        return evaluation
+    return evaluation.pooled_with(evaluate(model, eval_env, prof.eval_episodes))
+
+
 def _guided_warmup(
     model: SAC, gym_env: RescaleAction, env: SharpEnvironment, steps: int, rng: np.random.Generator
 ) -> None:
@@ -248,6 +271,8 @@ def _learn(
     # evaluated before learning: they may meet the criterion as they are.
     if evaluation is None and prof.action == "residual":
         evaluation = evaluate(model, eval_env, prof.eval_episodes)
+    if evaluation is not None:
+        evaluation = _confirmed(prof, model, eval_env, evaluation, evaluate, start=True)
     met_already = evaluation is not None and _met(prof, evaluation)
     hopeless_below = prof.hopeless_below if kind_of(train_env.physics.robot).hopeless_bar else None
     hopeless = (
@@ -290,9 +315,9 @@ def _learn(
         with actor_held(model) if burning_in else nullcontext():
             model.learn(chunk, reset_num_timesteps=False, callback=_StopAt(deadline))
         steps += model.num_timesteps - before
-        evaluation = evaluate(model, eval_env, prof.eval_episodes)
-        if prof.confirm and _met(prof, evaluation):
-            evaluation = evaluation.pooled_with(evaluate(model, eval_env, prof.eval_episodes))
+        evaluation = _confirmed(
+            prof, model, eval_env, evaluate(model, eval_env, prof.eval_episodes), evaluate
+        )
         history.append((steps, evaluation.success_rate, evaluation.mean_return))
         best.offer(model, evaluation)
         if on_evaluation is not None:

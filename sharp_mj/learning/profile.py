@@ -82,6 +82,10 @@ class LearningProfile:
             evaluation meets it too (else it goes on, the pooled evaluation in its history).
             SAC is evaluated every ``eval_every`` steps and stops at the first evaluation that
             passes, so that one tends to overstate the policy (docs/option_learning.md).
+        confirm_episodes: With ``confirm``, the fresh episodes a pass is confirmed on alone,
+            the passing evaluation left out, and a start's pass too unless it is flawless (a
+            start is often the best of several, and 18 of 20 passes a policy that succeeds
+            in 80 % one time in five); 0: the pooled confirmation above, after SAC steps only.
         residual_scale: The largest correction of the follower by a residual policy, in step
             bounds (``None``: the observation's own; a planar ``"paper"`` residual is then
             unbounded, the arm's and the ``"local"`` one 0.3).
@@ -129,6 +133,7 @@ class LearningProfile:
     hopeless_below: float | None = None
     settle_steps: int = SETTLE_CRITIC_STEPS
     confirm: bool = False
+    confirm_episodes: int = 0
     residual_scale: float | None = None
     reference: bool = False
     anchor: float = 0.0
@@ -148,6 +153,11 @@ class LearningProfile:
             raise ArgumentError(
                 f"learning profile {self.name!r}: critic_burn_in must be >= 0, not "
                 f"{self.critic_burn_in}"
+            )
+        if self.confirm_episodes < 0:
+            raise ArgumentError(
+                f"learning profile {self.name!r}: confirm_episodes must be >= 0, not "
+                f"{self.confirm_episodes}"
             )
         if self.critic_layer_norm and self.update == "sb3":
             raise ArgumentError(
@@ -217,6 +227,10 @@ PROFILES["fast-reference"] = replace(
 PROFILES["fast-anchored"] = replace(PROFILES["fast-reference"], name="fast-anchored", anchor=0.4)
 # ``fast-reference`` with 10-step TD targets.
 PROFILES["fast-nstep"] = replace(PROFILES["fast-reference"], name="fast-nstep", n_steps=10)
+# ``fast-nstep`` with every pass but a flawless start's confirmed on 40 fresh episodes alone.
+PROFILES["fast-nstep-confirmed"] = replace(
+    PROFILES["fast-nstep"], name="fast-nstep-confirmed", confirm_episodes=40
+)
 # ``fast-nstep`` with the fused SAC update.
 PROFILES["fast-fused"] = replace(PROFILES["fast-nstep"], name="fast-fused", update="fused")
 # ``fast-fused`` with LayerNorm critics and a critic burn-in of 2k SAC steps: on the hard-option
