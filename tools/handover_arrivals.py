@@ -1,7 +1,7 @@
 """The successors of a solved plan from three kinds of arrivals: is a handover check's figure
 what an execution meets?
 
-    python tools/handover_arrivals.py --robot limo --env l1 --task 2 --library LIB [--all]
+    python tools/handover_arrivals.py --robot limo --env l1 --task 2 --library LIB [--all] [--profile P]
 
 Solves the task again on the library of an earlier solve (everything is reused, no execution),
 then, for every pair of the plan whose successor has a fine-tuned copy (``--all``: every pair),
@@ -31,6 +31,7 @@ from sharp_mj.learning.evaluation import evaluate
 from sharp_mj.learning.handover import arrival_states
 from sharp_mj.learning.policy import load_model
 from sharp_mj.learning.policy_action import Policy
+from sharp_mj.learning.profile import PROFILES
 from sharp_mj.planning.composed_policy import Stage
 from sharp_mj.planning.handover_checks import OptionEnvironments
 from sharp_mj.planning.solver import Solver, SolveSettings
@@ -59,8 +60,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--library", type=Path, required=True)
     parser.add_argument("--noise", type=float, default=None)
     parser.add_argument("--plan-success", type=float, default=None)
+    parser.add_argument(
+        "--profile", choices=sorted(PROFILES), default=None, help="the earlier solve's"
+    )
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--all", action="store_true", help="every pair, not only fine-tuned ones")
+    parser.add_argument(
+        "--successors", nargs="+", default=None, help="only the pairs into these options"
+    )
     args = parser.parse_args(argv)
     if not args.library.is_dir():
         print(f"{args.library}: no such library folder", file=sys.stderr)
@@ -71,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
     settings = SolveSettings(  # a reused plan takes seconds; the budget stops any learning
         budget_s=REUSE_BUDGET_S, executions=0, library_dir=args.library,
-        plan_success=args.plan_success,
+        plan_success=args.plan_success, profile=args.profile,
     )  # fmt: skip
     solver = Solver(env, settings)
     result = solver.solve()
@@ -92,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         previous, stage = plan[i - 1], plan[i]
         entry = solver.library[stage.option.id]
         record = entry.handovers.get(previous.option.id) or {}
+        if args.successors is not None and stage.option.id not in args.successors:
+            continue
         if not args.all and not record.get("policy_file"):
             continue
         own = load_model(solver.library.root / entry.policy_file)
