@@ -30,6 +30,7 @@ def _tool() -> ModuleType:
         "turn_brake/long_plans_ln",
         "turn_brake/long_plans_ln_derived",
         "turn_brake/long_plans_ln_derived_suites",
+        "handover_chain/long_plans",
     ],
 )
 def test_the_committed_table_is_generated_from_the_committed_results(

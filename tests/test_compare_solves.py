@@ -211,6 +211,24 @@ COMPARISONS = {
         "handover_chain/limo-l2-rrt-replan",
     ),
     "handover_chain/limo-l3": ("handover_chain/limo-l3-reeval",),
+    "confirmed_passes/limo-s1": (
+        "handover_chain/limo-s1-reeval",
+        "confirmed_passes/limo-s1-confirmed",
+        "handover_chain/limo-s1-chain-plan0.9",
+        "task_legs/limo-s1-rrt-replan",
+    ),
+    "confirmed_passes/limo-s1-noise1": (
+        "handover_chain/limo-s1-noise1-reeval",
+        "confirmed_passes/limo-s1-noise1-confirmed",
+        "handover_chain/limo-s1-noise1-chain-plan0.9",
+        "task_legs/limo-s1-noise1-rrt-replan",
+    ),
+    "confirmed_passes/limo-l1": (
+        "handover_chain/limo-l1-reeval",
+        "confirmed_passes/limo-l1-confirmed",
+        "handover_chain/limo-l1-chain-plan0.9",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
     "handover_chain/husky-s2-noise1": (
         "task_legs/husky-s2-noise1-ends",
         "handover_chain/husky-s2-noise1-reeval",
