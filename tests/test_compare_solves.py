@@ -223,6 +223,11 @@ COMPARISONS = {
         "handover_chain/limo-s1-noise1-chain-plan0.9",
         "task_legs/limo-s1-noise1-rrt-replan",
     ),
+    "confirmed_passes/limo-s2": (
+        "handover_chain/limo-s2-chain",
+        "confirmed_passes/limo-s2-confirmed",
+        "task_legs/limo-s2-rrt-replan",
+    ),
     "confirmed_passes/limo-l1": (
         "handover_chain/limo-l1-reeval",
         "confirmed_passes/limo-l1-confirmed",
