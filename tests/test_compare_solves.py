@@ -106,10 +106,11 @@ COMPARISONS = {
         for m in ("s1", "s2", "s1-noise1", "s2-noise1")
     },
     **{
-        f"turn_brake/executions100/husky-{m}": (
-            f"turn_brake/executions100/husky-{m}-sharp-library",
-            f"turn_brake/executions100/husky-{m}-rrt-replan",
+        f"{folder}/executions100/husky-{m}": (
+            f"{folder}/executions100/husky-{m}-sharp-library",
+            f"{folder}/executions100/husky-{m}-rrt-replan",
         )
+        for folder in ("turn_brake", "handover_chain")
         for m in ("l1", "l3")
     },
     "plan_success/husky-s1-noise1": (
