@@ -235,6 +235,11 @@ COMPARISONS = {
         "handover_chain/limo-l1-chain-plan0.9",
         "limo_l1/limo-l1-rrt-replan",
     ),
+    "confirmed_passes/limo-l2": (
+        "handover_chain/limo-l2-reeval",
+        "confirmed_passes/limo-l2-confirmed",
+        "handover_chain/limo-l2-rrt-replan",
+    ),
     "handover_chain/husky-s2-noise1": (
         "task_legs/husky-s2-noise1-ends",
         "handover_chain/husky-s2-noise1-reeval",
