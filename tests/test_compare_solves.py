@@ -240,6 +240,15 @@ COMPARISONS = {
         "confirmed_passes/limo-l2-confirmed",
         "handover_chain/limo-l2-rrt-replan",
     ),
+    "confirmed_passes/limo-l3": (
+        "handover_chain/limo-l3-reeval",
+        "confirmed_passes/limo-l3-confirmed",
+    ),
+    "confirmed_passes/husky-s1-noise1": (
+        "handover_chain/husky-s1-noise1-reeval",
+        "confirmed_passes/husky-s1-noise1-confirmed",
+        "task_legs/husky-s1-noise1-rrt-replan",
+    ),
     "handover_chain/husky-s2-noise1": (
         "task_legs/husky-s2-noise1-ends",
         "handover_chain/husky-s2-noise1-reeval",
