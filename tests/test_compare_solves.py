@@ -240,6 +240,10 @@ COMPARISONS = {
         "confirmed_passes/limo-l2-confirmed",
         "handover_chain/limo-l2-rrt-replan",
     ),
+    "confirmed_passes/limo-s2-noise1": (
+        "confirmed_passes/limo-s2-noise1-confirmed",
+        "clearance/limo-s2-noise1-rrt-replan-after",
+    ),
     "confirmed_passes/limo-l3": (
         "handover_chain/limo-l3-reeval",
         "confirmed_passes/limo-l3-confirmed",
