@@ -91,26 +91,40 @@ def main(argv: list[str] | None = None) -> int:
     environments = OptionEnvironments(env, solver.abstraction, solver.profile)
     plan = solver.policy.plan
     print("plan: " + " ".join(stage.option.id for stage in plan))
+    missing = set(args.successors or ()) - {stage.option.id for stage in plan[1:]}
+    if missing:
+        print(
+            f"{args.library}: the plan solved on it takes over into none of "
+            f"{', '.join(sorted(missing))}",
+            file=sys.stderr,
+        )
+        return 2
     print(
         "| pair | check | copy, rest | copy, rest (2) | copy, chained | own, rest | own, chained |"
     )
     print("|---|---|---|---|---|---|---|")
     for i in range(1, len(plan)):
         previous, stage = plan[i - 1], plan[i]
-        entry = solver.library[stage.option.id]
-        record = entry.handovers.get(previous.option.id) or {}
         if args.successors is not None and stage.option.id not in args.successors:
             continue
-        if not args.all and not record.get("policy_file"):
+        entry = solver.library[stage.option.id]
+        record = entry.handovers.get(previous.option.id) or {}
+        copied = bool(record.get("policy_file"))
+        if not args.all and not copied:
             continue
-        own = load_model(solver.library.root / entry.policy_file)
 
         rest = [
             (arrival_states(environments.make(previous.reward, seed=s), previous.policy), s + 10)
             for s in (9001, 9002)
         ]
         copy_rest = [_success(environments, stage, stage.policy, args.episodes, *r) for r in rest]
-        own_rest = _success(environments, stage, own, args.episodes, *rest[0])
+        # without a copy the stage acts with the option's own policy: its columns are the same
+        own = load_model(solver.library.root / entry.policy_file) if copied else None
+        own_rest = (
+            copy_rest[0]
+            if own is None
+            else _success(environments, stage, own, args.episodes, *rest[0])
+        )
         copy_chained = own_chained = None
         if i >= 2:
             upstream = plan[i - 2]
@@ -120,7 +134,11 @@ def main(argv: list[str] | None = None) -> int:
             )
             chained = (arrival_states(delivering, previous.policy), 9102)
             copy_chained = _success(environments, stage, stage.policy, args.episodes, *chained)
-            own_chained = _success(environments, stage, own, args.episodes, *chained)
+            own_chained = (
+                copy_chained
+                if own is None
+                else _success(environments, stage, own, args.episodes, *chained)
+            )
         cells = [
             _percent(record.get("success_rate")),
             *(_percent(share) for share in copy_rest),
