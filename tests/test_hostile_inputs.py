@@ -270,3 +270,16 @@ def test_handover_arrivals_names_a_library_that_is_not_there(
     )
     assert f"{missing}: no such library folder" in capsys.readouterr().err
     assert not missing.exists()
+
+
+def test_execution_takeovers_names_a_library_that_is_not_there(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.tool_scripts import load_tool
+
+    tool = load_tool("execution_takeovers")
+    missing = tmp_path / "lib"
+    argv = ["--robot", "limo", "--env", "l1", "--task", "0", "--library", str(missing)]
+    assert tool.main(argv) == 2
+    assert f"{missing}: no such library folder" in capsys.readouterr().err
+    assert not missing.exists()

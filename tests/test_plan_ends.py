@@ -199,3 +199,39 @@ def _plan(options, start: int, goal: int):  # type: ignore[no-untyped-def]
     return plan_options(list(options), start_state=start, goal_state=goal,
                         start_position=(1.0, 2.0), goal_position=(11.0, 2.0), costs={},
                         step_length=0.1)  # fmt: skip
+
+
+def test_a_task_leg_short_of_its_target_once_ends_were_widened_still_calls_for_a_plan(
+    tmp_path: Path,
+) -> None:
+    """The goal's end was widened by an option that fell short; the last leg learned then, or
+    found short from its predecessor's arrivals, calls for a new plan though it widens nothing."""
+    from sharp_mj.learning.library import LibraryEntry
+    from sharp_mj.options.endpoints import Option, Region, centroid_options
+    from sharp_mj.planning.high_level_plan import PlanEnds
+    from sharp_mj.planning.result import SolveResult
+
+    abstraction = three_room_abstraction()
+    left, middle, right = (abstraction.alpha([x, 2.0]) for x in (2.0, 6.0, 10.0))
+    into = {o.states: o for o in centroid_options(abstraction, 0.5)}[(middle, right)]
+    leg = Option("5@5.95,1.95>goal[11.00,2.00]", "final", (middle, right),
+                 Region((5.95, 1.95), 0.5, (middle,)), Region((11.0, 2.0), 0.2, (right,)),
+                 (middle, right))  # fmt: skip
+    short = LibraryEntry(into.id, "learned", cost=30.0, success_rate=0.8, episodes=20)
+    # The leg itself evaluated flawless; its handover check from ``into`` found 60 %.
+    handed = LibraryEntry(
+        leg.id, "learned", cost=30.0, success_rate=1.0, episodes=20,
+        handovers={into.id: {"success_rate": 0.6, "episodes": 20, "arrivals": 20}},
+    )  # fmt: skip
+    settings = SolveSettings(library_dir=tmp_path / "lib")
+    rules = Replanning({into.id: short, leg.id: handed}, settings, ends=PlanEnds.of(left, right),
+                       neighbours=abstraction.neighbours_of)  # fmt: skip
+    learned = SolveResult("running", options_learned=[into.id, leg.id])
+    assert rules.replan_after(into, learned) and rules.ends.last == {middle, right}
+    assert not rules._widen(False, "again")  # nothing left to add
+    assert rules.replan_after(leg, learned) and rules.ends.last == {middle, right}
+    assert not rules.replan_after(leg, learned)  # once
+    # At the goal's own state alone the same leg stays the plan, as before.
+    paper = Replanning({leg.id: handed}, settings, ends=PlanEnds(left, middle, frozenset({left}),
+                       frozenset({middle})), neighbours=lambda s: ())  # fmt: skip
+    assert not paper.replan_after(leg, learned)

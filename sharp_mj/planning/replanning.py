@@ -226,8 +226,8 @@ class Replanning:
         """Whether ``option``, just learned below its target in a plan of ``legs`` legs
         (:data:`RELIABLE_SUCCESS` by its lowest evaluation; with ``plan_success`` the leg
         target by its estimate's mean), calls for a new plan with its measured cost (once per
-        option). A task leg of a centroid plan calls for one when plans may then also begin
-        (end) at a neighbour of the start's (goal's) state (:meth:`_widen`), and so does an
+        option). A task leg of a centroid plan calls for one when plans may then begin (end)
+        elsewhere than at its state (:meth:`_other_ends`), and so does an
         option leaving the start's state (entering the goal's) that calls for one itself; not
         where every evaluation was flawless (short of a derived target for want of episodes)."""
         task_leg = option.kind in ("initial", "final")
@@ -245,7 +245,7 @@ class Replanning:
         # Flawless, and short of the target only for want of episodes: nothing to go around.
         flawless = reliability(entry) >= 1.0
         initial = option.kind == "initial"
-        if shown >= target or (task_leg and (flawless or not self._widen(initial, option.id))):
+        if shown >= target or (task_leg and (flawless or not self._other_ends(initial, option.id))):
             return False
         if not (task_leg or flawless):
             self._widen_around(option)
@@ -296,6 +296,16 @@ class Replanning:
             f"state {where}"
         )
         return True
+
+    def _other_ends(self, initial: bool, cause: str) -> bool:
+        """Whether plans may begin (``initial``) or end at more than one state: widened now
+        (:meth:`_widen`), or before ``cause`` fell short. A leg widened before, that falls
+        short once its handover is checked, would otherwise stay in every plan while another
+        end is at hand (docs/planning.md)."""
+        if self._widen(initial, cause):
+            return True
+        assert self.ends is not None  # replan_after asks only where plans have ends
+        return self.ends.start != self.ends.goal and len(self._end(initial)[0]) > 1
 
     def _end(self, initial: bool) -> tuple[frozenset[int], int]:
         """The states plans may begin (``initial``) or end at, and the start's (goal's) own."""

@@ -1,0 +1,233 @@
+"""Where the executions of a solved plan fail, and whether each stage's option task sees the
+states in which an execution hands it over.
+
+    python tools/execution_takeovers.py --robot limo --env l1 --task 0 --library LIB \
+        [--profile P] [--executions 60] [--episodes 40] [--stages ID ...] [--plan ID ...]
+
+Solves the task on the library (an earlier solve's: everything is reused; an empty folder: the
+task is solved from nothing within ``--budget``, as a solve with the same settings; ``--plan``:
+its abstract options are the plan, where a search on the solved library would find another), runs the
+composed policy (with the solve's recoveries) ``--executions`` times on the real task (its episodes 0, 1, ...: those of the
+solve's own executions first), keeps the physics state at every take-over, and prints
+
+* per stage: executions that reached it and those that ended in it, by status;
+* for each stage that ended executions (or each of ``--stages``): the success of its policy in
+  its option task from the states the executions handed it over in (``takeover``), from those
+  of the failed executions alone (``takeover, failed``), from its predecessor's arrivals chained
+  from the predecessor's own predecessor as a handover check takes them (``chained``), from its
+  own start distribution (``own start``), and the library's record of the pair (``check``).
+
+If the option task from the executions' take-overs matches the executions, the check's
+arrivals are what differ; if it does not, the option task is not what an execution runs.
+"""
+
+from __future__ import annotations
+
+import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy and torch)
+
+# isort: split
+import argparse
+import collections
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sharp_mj import tasks
+from sharp_mj.learning.evaluation import evaluate
+from sharp_mj.learning.handover import arrival_states
+from sharp_mj.learning.profile import PROFILES
+from sharp_mj.planning.composed_policy import Stage, execute
+from sharp_mj.planning.handover_checks import OptionEnvironments
+from sharp_mj.planning.high_level_plan import HighLevelPlan
+from sharp_mj.planning.replanning import Replanning
+from sharp_mj.planning.solver import Solver, SolveSettings
+
+REUSE_BUDGET_S = 120.0
+
+State = NDArray[np.float64]
+
+
+def _percent(share: float | None, n: int | None = None) -> str:
+    if share is None:
+        return "-"
+    return f"{100 * share:.0f} %" + ("" if n is None else f" of {n}")
+
+
+def _success(
+    environments: OptionEnvironments, stage: Stage, states: list[State], episodes: int, seed: int
+) -> float | None:
+    """Success of ``stage``'s policy in its option task, every episode from one of ``states``."""
+    if not states:
+        return None
+    env = environments.make(stage.reward, seed=seed, arrivals=states, arrival_share=1.0)
+    return evaluate(stage.policy, env, episodes).success_rate
+
+
+def _given_plan(ids: list[str]) -> Callable[[Replanning, Any], HighLevelPlan | None]:
+    """A replacement of :meth:`Replanning.next_plan` that plans ``ids`` (then nothing)."""
+    used = [False]
+
+    def next_plan(rules: Replanning, astar: Any) -> HighLevelPlan | None:
+        if used[0]:
+            return None
+        used[0] = True
+        by_id = {option.id: option for option in astar.args[0]}
+        unknown = [i for i in ids if i not in by_id]
+        if unknown:
+            print(f"--plan: no options {', '.join(unknown)} on this map", file=sys.stderr)
+            raise SystemExit(2)
+        return HighLevelPlan(tuple(by_id[i] for i in ids), 0.0)
+
+    return next_plan
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", required=True)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--task", type=int, required=True)
+    parser.add_argument("--library", type=Path, required=True)
+    parser.add_argument("--noise", type=float, default=None)
+    parser.add_argument("--plan-success", type=float, default=None)
+    parser.add_argument(
+        "--profile", choices=sorted(PROFILES), default=None, help="the earlier solve's"
+    )
+    parser.add_argument("--budget", type=float, default=REUSE_BUDGET_S)
+    parser.add_argument("--executions", type=int, default=60)
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--repeat", type=int, default=20, help="executions run a second time")
+    parser.add_argument("--stages", nargs="+", default=None, help="options to evaluate")
+    parser.add_argument("--plan", nargs="+", default=None, help="the plan's abstract options")
+    args = parser.parse_args(argv)
+    if not args.library.is_dir():
+        print(f"{args.library}: no such library folder", file=sys.stderr)
+        return 2
+    kwargs = {"seed": 0, "task_id": args.task}
+    if args.noise is not None:
+        kwargs["noise"] = args.noise
+    env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
+    settings = SolveSettings(  # a reused plan takes seconds; the budget stops any learning
+        budget_s=args.budget, executions=0, library_dir=args.library,
+        plan_success=args.plan_success, profile=args.profile,
+    )  # fmt: skip
+    solver = Solver(env, settings)
+    if args.plan is not None:
+        Replanning.next_plan = _given_plan(args.plan)  # type: ignore[method-assign]
+    result = solver.solve()
+    if solver.policy is None:
+        print(
+            f"{args.library}: no solve of this task on it ({result.status}: {result.reason})",
+            file=sys.stderr,
+        )
+        return 2
+    policy = solver.policy
+    plan = policy.plan
+    ids = [stage.option.id for stage in plan]
+    print("plan: " + " ".join(ids))
+    missing = set(args.stages or ()) - set(ids)
+    if missing:
+        print(
+            f"{args.library}: the plan holds none of {', '.join(sorted(missing))}", file=sys.stderr
+        )
+        return 2
+
+    # every take-over of every execution: option id -> [(execution, state)]
+    takeovers: dict[str, list[tuple[int, State]]] = collections.defaultdict(list)
+    current = [0]
+    label = env.set_option
+
+    def spy(option_id: str | None) -> None:
+        if option_id is not None and option_id != plan[0].option.id:
+            takeovers[option_id].append((current[0], env.physics.state()))
+        label(option_id)
+
+    env.set_option = spy  # type: ignore[method-assign]
+    recovery = solver.recovery() if settings.recoveries > 0 else None
+    env.task.set_next_episode(0)
+    ended: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
+    failed: set[int] = set()
+    skipped = 0  # executions whose stages are not a prefix of the plan
+    for n in range(args.executions):
+        current[0] = n
+        run = execute(policy, env, recovery=recovery)
+        if not run.success:
+            failed.add(n)
+        visited = list(run.option_sequence)
+        if visited != ids[: len(visited)]:
+            skipped += 1
+        ended[run.option_sequence[-1]][run.status] += 1
+    # the same episodes again: an execution is a function of its episode's seeds alone
+    env.task.set_next_episode(0)
+    again = []
+    for n in range(min(args.executions, args.repeat)):
+        current[0] = -1 - n  # not a take-over of the first pass
+        run = execute(policy, env, recovery=recovery)
+        again.append(run.success)
+    env.set_option = label  # type: ignore[method-assign]
+    print("failed executions: " + (" ".join(str(n) for n in sorted(failed)) or "none"))
+    changed = [n for n, ok in enumerate(again) if ok == (n in failed)]
+    print(
+        f"episodes 0-{len(again) - 1} run again: {len(changed)} changed outcome"
+        + (f" ({' '.join(map(str, changed))})" if changed else "")
+    )
+    successes = args.executions - len(failed)
+    print(
+        f"\nexecutions: {successes} of {args.executions} reached the goal; {skipped} left out a stage\n"
+    )
+    print("| stage | reached | ended in it |")
+    print("|---|---|---|")
+    for i, stage in enumerate(plan):
+        reached = (
+            args.executions if i == 0 else len({n for n, _ in takeovers[stage.option.id] if n >= 0})
+        )
+        statuses = ", ".join(f"{s} {c}" for s, c in sorted(ended[stage.option.id].items()))
+        print(f"| {stage.option.id} | {reached} | {statuses or '-'} |")
+
+    environments = OptionEnvironments(env, solver.abstraction, solver.profile)
+    chosen = args.stages or [sid for sid in ids if any(s != "reached_goal" for s in ended[sid])]
+    print(
+        "\n| stage | takeover | takeover, failed | chained | own start | check |\n"
+        "|---|---|---|---|---|---|"
+    )
+    for i, stage in enumerate(plan):
+        if stage.option.id not in chosen:
+            continue
+        states = [s for n, s in takeovers[stage.option.id] if n >= 0]
+        failing = [s for n, s in takeovers[stage.option.id] if n in failed]
+        cells = [
+            _percent(_success(environments, stage, states, args.episodes, 9201), len(states)),
+            _percent(_success(environments, stage, failing, args.episodes, 9202), len(failing)),
+        ]
+        chained = None
+        record = None
+        if i >= 2:
+            upstream, previous = plan[i - 2], plan[i - 1]
+            handed = arrival_states(environments.make(upstream.reward, seed=9100), upstream.policy)
+            delivering = environments.make(
+                previous.reward, seed=9101, arrivals=handed, arrival_share=1.0
+            )
+            chained = _success(
+                environments,
+                stage,
+                arrival_states(delivering, previous.policy),
+                args.episodes,
+                9203,
+            )
+        if i >= 1:
+            record = solver.library[stage.option.id].handovers.get(plan[i - 1].option.id)
+        own = evaluate(stage.policy, environments.make(stage.reward, seed=9204), args.episodes)
+        cells += [
+            _percent(chained),
+            _percent(own.success_rate),
+            _percent(None if record is None else record.get("success_rate")),
+        ]
+        print(f"| {stage.option.id} | " + " | ".join(cells) + " |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
