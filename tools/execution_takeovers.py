@@ -6,19 +6,24 @@ states in which an execution hands it over.
 
 Solves the task on the library (an earlier solve's: everything is reused; an empty folder: the
 task is solved from nothing within ``--budget``, as a solve with the same settings; ``--plan``:
-its abstract options are the plan, where a search on the solved library would find another), runs the
-composed policy (with the solve's recoveries) ``--executions`` times on the real task (its episodes 0, 1, ...: those of the
-solve's own executions first), keeps the physics state at every take-over, and prints
+these abstract options are the plan, where a search on the solved library finds another), runs
+the composed policy, with the solve's recoveries, ``--executions`` times on the real task (its
+episodes 0, 1, ...: the solve's own executions first; the first ``--repeat`` again, to show
+that an execution depends on its episode's seeds alone), keeps the physics state at every
+take-over, and prints
 
-* per stage: executions that reached it and those that ended in it, by status;
-* for each stage that ended executions (or each of ``--stages``): the success of its policy in
-  its option task from the states the executions handed it over in (``takeover``), from those
-  of the failed executions alone (``takeover, failed``), from its predecessor's arrivals chained
-  from the predecessor's own predecessor as a handover check takes them (``chained``), from its
-  own start distribution (``own start``), and the library's record of the pair (``check``).
+* per stage: the executions that reached it and those that ended in it, by status;
+* for each stage that ended executions (or each of ``--stages``), from the states the
+  executions handed it over in: the real task continued from each (``--continuations`` fresh
+  noise streams, no recovery), the share reaching the goal and the share ending in the stage;
+  its option task (``--episodes`` episodes) from them all and from the failed executions' alone;
+  then its option task from its predecessor's arrivals chained from the predecessor's own
+  predecessor as a handover check takes them (``chained``), from its own start distribution
+  (``own start``), and the library's record of the pair (``check``).
 
-If the option task from the executions' take-overs matches the executions, the check's
-arrivals are what differ; if it does not, the option task is not what an execution runs.
+Where the option task from the executions' take-overs agrees with the real task continued from
+them, the option task is what an execution runs and a difference lies in the start states or
+in the number of episodes; where it does not, the option task differs from the execution.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 import argparse
 import collections
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,21 +45,21 @@ from sharp_mj import tasks
 from sharp_mj.learning.evaluation import evaluate
 from sharp_mj.learning.handover import arrival_states
 from sharp_mj.learning.profile import PROFILES
-from sharp_mj.planning.composed_policy import Stage, execute
+from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.handover_checks import OptionEnvironments
 from sharp_mj.planning.high_level_plan import HighLevelPlan
 from sharp_mj.planning.replanning import Replanning
 from sharp_mj.planning.solver import Solver, SolveSettings
+from sharp_mj.tasks.environment import SharpEnvironment
+from sharp_mj.tasks.reach import Status
 
 REUSE_BUDGET_S = 120.0
 
 State = NDArray[np.float64]
 
 
-def _percent(share: float | None, n: int | None = None) -> str:
-    if share is None:
-        return "-"
-    return f"{100 * share:.0f} %" + ("" if n is None else f" of {n}")
+def _percent(share: float | None) -> str:
+    return "-" if share is None else f"{100 * share:.1f} %"
 
 
 def _success(
@@ -65,6 +70,47 @@ def _success(
         return None
     env = environments.make(stage.reward, seed=seed, arrivals=states, arrival_share=1.0)
     return evaluate(stage.policy, env, episodes).success_rate
+
+
+def _continued(
+    policy: ComposedPolicy,
+    env: SharpEnvironment,
+    stages: Sequence[Stage],
+    states: list[State],
+    *,
+    per_state: int,
+    first_episode: int,
+) -> tuple[float, float] | None:
+    """The real task continued with ``stages`` from each of ``states`` (``per_state`` fresh
+    noise streams each, no recovery): the share that reaches the goal, and the share that ends
+    in the first of ``stages``."""
+    if not states:
+        return None
+    reached = ended_first = 0
+    first = stages[0].option.id
+    episode = first_episode
+    for state in states:
+        for _ in range(per_state):
+            env.task.set_next_episode(episode)
+            episode += 1
+            env.reset()
+            env.physics.set_state(state)
+            policy.follow(stages)
+            active = first
+            while True:
+                ts = env.step(policy.action(env.physics.configuration()))
+                if ts.last():
+                    break
+                q = env.physics.configuration()
+                policy.update(q)
+                active = policy.active.option.id
+                if policy.drifted(q):
+                    env.abort(Status.DRIFT)
+                    break
+            reached += env.status is Status.REACHED_GOAL
+            ended_first += env.status is not Status.REACHED_GOAL and active == first
+    runs = len(states) * per_state
+    return reached / runs, ended_first / runs
 
 
 def _given_plan(ids: list[str]) -> Callable[[Replanning, Any], HighLevelPlan | None]:
@@ -100,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--executions", type=int, default=60)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--repeat", type=int, default=20, help="executions run a second time")
+    parser.add_argument(
+        "--continuations", type=int, default=2, help="the real task from each take-over, times"
+    )
     parser.add_argument("--stages", nargs="+", default=None, help="options to evaluate")
     parser.add_argument("--plan", nargs="+", default=None, help="the plan's abstract options")
     args = parser.parse_args(argv)
@@ -190,17 +239,24 @@ def main(argv: list[str] | None = None) -> int:
     environments = OptionEnvironments(env, solver.abstraction, solver.profile)
     chosen = args.stages or [sid for sid in ids if any(s != "reached_goal" for s in ended[sid])]
     print(
-        "\n| stage | takeover | takeover, failed | chained | own start | check |\n"
-        "|---|---|---|---|---|---|"
+        "\n| stage | take-overs | task, continued | ended in it | option task | "
+        "option task, failed executions' | chained | own start | check |\n"
+        "|---|---|---|---|---|---|---|---|---|"
     )
     for i, stage in enumerate(plan):
         if stage.option.id not in chosen:
             continue
         states = [s for n, s in takeovers[stage.option.id] if n >= 0]
         failing = [s for n, s in takeovers[stage.option.id] if n in failed]
+        continued = _continued(
+            policy, env, plan[i:], states, per_state=args.continuations, first_episode=10_000
+        )
         cells = [
-            _percent(_success(environments, stage, states, args.episodes, 9201), len(states)),
-            _percent(_success(environments, stage, failing, args.episodes, 9202), len(failing)),
+            f"{len(states)} ({len(failing)} failed)",
+            _percent(None if continued is None else continued[0]),
+            _percent(None if continued is None else continued[1]),
+            _percent(_success(environments, stage, states, args.episodes, 9201)),
+            _percent(_success(environments, stage, failing, args.episodes, 9202)),
         ]
         chained = None
         record = None
