@@ -258,6 +258,40 @@ COMPARISONS = {
         "handover_chain/husky-s2-noise1-reeval",
         "turn_brake/husky-s2-noise1-rrt-replan-brake",
     ),
+    "other_ends/limo-s1": (
+        "confirmed_passes/limo-s1-confirmed",
+        "other_ends/limo-s1-other-ends",
+        "task_legs/limo-s1-rrt-replan",
+    ),
+    "other_ends/limo-s1-noise1": (
+        "confirmed_passes/limo-s1-noise1-confirmed",
+        "other_ends/limo-s1-noise1-other-ends",
+        "task_legs/limo-s1-noise1-rrt-replan",
+    ),
+    "other_ends/limo-s2": (
+        "confirmed_passes/limo-s2-confirmed",
+        "other_ends/limo-s2-other-ends",
+        "task_legs/limo-s2-rrt-replan",
+    ),
+    "other_ends/limo-s2-noise1": (
+        "confirmed_passes/limo-s2-noise1-confirmed",
+        "other_ends/limo-s2-noise1-other-ends",
+        "clearance/limo-s2-noise1-rrt-replan-after",
+    ),
+    "other_ends/limo-l1": (
+        "confirmed_passes/limo-l1-confirmed",
+        "other_ends/limo-l1-other-ends",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
+    "other_ends/limo-l2": (
+        "confirmed_passes/limo-l2-confirmed",
+        "other_ends/limo-l2-other-ends",
+        "handover_chain/limo-l2-rrt-replan",
+    ),
+    "other_ends/limo-l3": (
+        "confirmed_passes/limo-l3-confirmed",
+        "other_ends/limo-l3-other-ends",
+    ),
 }
 
 
