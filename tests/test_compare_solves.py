@@ -292,6 +292,17 @@ COMPARISONS = {
         "confirmed_passes/limo-l3-confirmed",
         "other_ends/limo-l3-other-ends",
     ),
+    "other_ends/husky-s1": (
+        "task_legs/husky-s1-ends",
+        "other_ends/husky-s1-other-ends",
+        "turn_brake/husky-s1-rrt-replan-brake",
+    ),
+    "other_ends/husky-s2": (
+        "task_legs/husky-s2-ends",
+        "other_ends/husky-s2-other-ends",
+        "turn_brake/husky-s2-rrt-replan-brake",
+    ),
+    "other_ends/husky-l1": ("other_ends/husky-l1-other-ends",),
 }
 
 
