@@ -226,10 +226,10 @@ class Replanning:
         """Whether ``option``, just learned below its target in a plan of ``legs`` legs
         (:data:`RELIABLE_SUCCESS` by its lowest evaluation; with ``plan_success`` the leg
         target by its estimate's mean), calls for a new plan with its measured cost (once per
-        option). A task leg of a centroid plan calls for one when plans may then begin (end)
-        elsewhere than at its state (:meth:`_other_ends`), and so does an
-        option leaving the start's state (entering the goal's) that calls for one itself; not
-        where every evaluation was flawless (short of a derived target for want of episodes)."""
+        option). A task leg of a centroid plan calls for one where plans may begin (end) at
+        another state than its own (:meth:`_other_ends`), and so does an option leaving the
+        start's state (entering the goal's) that calls for one itself; not where every
+        evaluation was flawless (short of a derived target for want of episodes)."""
         task_leg = option.kind in ("initial", "final")
         if (
             self.settings.failure_cost <= 0
@@ -299,9 +299,9 @@ class Replanning:
 
     def _other_ends(self, initial: bool, cause: str) -> bool:
         """Whether plans may begin (``initial``) or end at more than one state: widened now
-        (:meth:`_widen`), or before ``cause`` fell short. A leg widened before, that falls
-        short once its handover is checked, would otherwise stay in every plan while another
-        end is at hand (docs/planning.md)."""
+        (:meth:`_widen`), or before ``cause`` fell short. Where an earlier option widened the
+        ends, a leg that falls short later, or once its handover is checked, would otherwise
+        stay in every plan while another end is at hand (docs/planning.md)."""
         if self._widen(initial, cause):
             return True
         assert self.ends is not None  # replan_after asks only where plans have ends
