@@ -303,6 +303,7 @@ COMPARISONS = {
         "turn_brake/husky-s2-rrt-replan-brake",
     ),
     "other_ends/husky-l1": ("other_ends/husky-l1-other-ends",),
+    "other_ends/husky-l3": ("other_ends/husky-l3-other-ends",),
     "other_ends/husky-s2-noise1": (
         "handover_chain/husky-s2-noise1-reeval",
         "other_ends/husky-s2-noise1-other-ends",
