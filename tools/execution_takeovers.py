@@ -35,41 +35,28 @@ import argparse
 import collections
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
+from _solved_plan import (
+    REUSE_BUDGET_S,
+    State,
+    add_solve_arguments,
+    chained_arrivals,
+    solve_on_library,
+    success_from,
+)
 
-from sharp_mj import tasks
 from sharp_mj.learning.evaluation import evaluate
-from sharp_mj.learning.handover import arrival_states
-from sharp_mj.learning.profile import PROFILES
 from sharp_mj.planning.composed_policy import ComposedPolicy, Stage, execute
 from sharp_mj.planning.handover_checks import OptionEnvironments
 from sharp_mj.planning.high_level_plan import HighLevelPlan
 from sharp_mj.planning.replanning import Replanning
-from sharp_mj.planning.solver import Solver, SolveSettings
 from sharp_mj.tasks.environment import SharpEnvironment
 from sharp_mj.tasks.reach import Status
-
-REUSE_BUDGET_S = 120.0
-
-State = NDArray[np.float64]
 
 
 def _percent(share: float | None) -> str:
     return "-" if share is None else f"{100 * share:.1f} %"
-
-
-def _success(
-    environments: OptionEnvironments, stage: Stage, states: list[State], episodes: int, seed: int
-) -> float | None:
-    """Success of ``stage``'s policy in its option task, every episode from one of ``states``."""
-    if not states:
-        return None
-    env = environments.make(stage.reward, seed=seed, arrivals=states, arrival_share=1.0)
-    return evaluate(stage.policy, env, episodes).success_rate
 
 
 def _continued(
@@ -133,15 +120,7 @@ def _given_plan(ids: list[str]) -> Callable[[Replanning, Any], HighLevelPlan | N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", required=True)
-    parser.add_argument("--env", required=True)
-    parser.add_argument("--task", type=int, required=True)
-    parser.add_argument("--library", type=Path, required=True)
-    parser.add_argument("--noise", type=float, default=None)
-    parser.add_argument("--plan-success", type=float, default=None)
-    parser.add_argument(
-        "--profile", choices=sorted(PROFILES), default=None, help="the earlier solve's"
-    )
+    add_solve_arguments(parser)
     parser.add_argument("--budget", type=float, default=REUSE_BUDGET_S)
     parser.add_argument("--executions", type=int, default=60)
     parser.add_argument("--episodes", type=int, default=40)
@@ -152,28 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stages", nargs="+", default=None, help="options to evaluate")
     parser.add_argument("--plan", nargs="+", default=None, help="the plan's abstract options")
     args = parser.parse_args(argv)
-    if not args.library.is_dir():
-        print(f"{args.library}: no such library folder", file=sys.stderr)
-        return 2
-    kwargs = {"seed": 0, "task_id": args.task}
-    if args.noise is not None:
-        kwargs["noise"] = args.noise
-    env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
-    settings = SolveSettings(  # a reused plan takes seconds; the budget stops any learning
-        budget_s=args.budget, executions=0, library_dir=args.library,
-        plan_success=args.plan_success, profile=args.profile,
-    )  # fmt: skip
-    solver = Solver(env, settings)
     if args.plan is not None:
         Replanning.next_plan = _given_plan(args.plan)  # type: ignore[method-assign]
-    result = solver.solve()
-    if solver.policy is None:
-        print(
-            f"{args.library}: no solve of this task on it ({result.status}: {result.reason})",
-            file=sys.stderr,
-        )
+    solved = solve_on_library(args, budget_s=args.budget)
+    if solved is None:
         return 2
-    policy = solver.policy
+    env, solver, policy = solved
     plan = policy.plan
     ids = [stage.option.id for stage in plan]
     print("plan: " + " ".join(ids))
@@ -195,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         label(option_id)
 
     env.set_option = spy  # type: ignore[method-assign]
-    recovery = solver.recovery() if settings.recoveries > 0 else None
+    recovery = solver.recovery() if solver.settings.recoveries > 0 else None
     env.task.set_next_episode(0)
     ended: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
     failed: set[int] = set()
@@ -255,23 +218,23 @@ def main(argv: list[str] | None = None) -> int:
             f"{len(states)} ({len(failing)} failed)",
             _percent(None if continued is None else continued[0]),
             _percent(None if continued is None else continued[1]),
-            _percent(_success(environments, stage, states, args.episodes, 9201)),
-            _percent(_success(environments, stage, failing, args.episodes, 9202)),
+            _percent(
+                success_from(
+                    environments, stage, stage.policy, states, episodes=args.episodes, seed=9201
+                )
+            ),
+            _percent(
+                success_from(
+                    environments, stage, stage.policy, failing, episodes=args.episodes, seed=9202
+                )
+            ),
         ]
         chained = None
         record = None
         if i >= 2:
-            upstream, previous = plan[i - 2], plan[i - 1]
-            handed = arrival_states(environments.make(upstream.reward, seed=9100), upstream.policy)
-            delivering = environments.make(
-                previous.reward, seed=9101, arrivals=handed, arrival_share=1.0
-            )
-            chained = _success(
-                environments,
-                stage,
-                arrival_states(delivering, previous.policy),
-                args.episodes,
-                9203,
+            handed = chained_arrivals(environments, plan[i - 2], plan[i - 1])
+            chained = success_from(
+                environments, stage, stage.policy, handed, episodes=args.episodes, seed=9203
             )
         if i >= 1:
             record = solver.library[stage.option.id].handovers.get(plan[i - 1].option.id)

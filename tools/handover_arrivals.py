@@ -21,31 +21,12 @@ import sharp_mj  # noqa: F401  (first: its portable numerics must precede NumPy 
 # isort: split
 import argparse
 import sys
-from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
+from _solved_plan import add_solve_arguments, chained_arrivals, solve_on_library, success_from
 
-from sharp_mj import tasks
-from sharp_mj.learning.evaluation import evaluate
 from sharp_mj.learning.handover import arrival_states
 from sharp_mj.learning.policy import load_model
-from sharp_mj.learning.policy_action import Policy
-from sharp_mj.learning.profile import PROFILES
-from sharp_mj.planning.composed_policy import Stage
 from sharp_mj.planning.handover_checks import OptionEnvironments
-from sharp_mj.planning.solver import Solver, SolveSettings
-
-REUSE_BUDGET_S = 120.0
-
-
-def _success(
-    environments: OptionEnvironments, stage: Stage, policy: Policy, episodes: int,
-    arrivals: list[NDArray[np.float64]], seed: int,
-) -> float:  # fmt: skip
-    """Success of ``policy`` in ``stage``'s option task, every episode from one of ``arrivals``."""
-    successor = environments.make(stage.reward, seed=seed, arrivals=arrivals, arrival_share=1.0)
-    return evaluate(policy, successor, episodes).success_rate
 
 
 def _percent(share: float | None) -> str:
@@ -54,42 +35,19 @@ def _percent(share: float | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", required=True)
-    parser.add_argument("--env", required=True)
-    parser.add_argument("--task", type=int, required=True)
-    parser.add_argument("--library", type=Path, required=True)
-    parser.add_argument("--noise", type=float, default=None)
-    parser.add_argument("--plan-success", type=float, default=None)
-    parser.add_argument(
-        "--profile", choices=sorted(PROFILES), default=None, help="the earlier solve's"
-    )
+    add_solve_arguments(parser)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--all", action="store_true", help="every pair, not only fine-tuned ones")
     parser.add_argument(
         "--successors", nargs="+", default=None, help="only the pairs into these options"
     )
     args = parser.parse_args(argv)
-    if not args.library.is_dir():
-        print(f"{args.library}: no such library folder", file=sys.stderr)
+    solved = solve_on_library(args)
+    if solved is None:
         return 2
-    kwargs = {"seed": 0, "task_id": args.task}
-    if args.noise is not None:
-        kwargs["noise"] = args.noise
-    env = tasks.load(args.robot, args.env, task_kwargs=kwargs)
-    settings = SolveSettings(  # a reused plan takes seconds; the budget stops any learning
-        budget_s=REUSE_BUDGET_S, executions=0, library_dir=args.library,
-        plan_success=args.plan_success, profile=args.profile,
-    )  # fmt: skip
-    solver = Solver(env, settings)
-    result = solver.solve()
-    if solver.policy is None:
-        print(
-            f"{args.library}: no solve of this task on it ({result.status}: {result.reason})",
-            file=sys.stderr,
-        )
-        return 2
+    env, solver, policy = solved
     environments = OptionEnvironments(env, solver.abstraction, solver.profile)
-    plan = solver.policy.plan
+    plan = policy.plan
     print("plan: " + " ".join(stage.option.id for stage in plan))
     missing = set(args.successors or ()) - {stage.option.id for stage in plan[1:]}
     if missing:
@@ -117,27 +75,31 @@ def main(argv: list[str] | None = None) -> int:
             (arrival_states(environments.make(previous.reward, seed=s), previous.policy), s + 10)
             for s in (9001, 9002)
         ]
-        copy_rest = [_success(environments, stage, stage.policy, args.episodes, *r) for r in rest]
+        copy_rest = [
+            success_from(environments, stage, stage.policy, states, episodes=args.episodes, seed=s)
+            for states, s in rest
+        ]
         # without a copy the stage acts with the option's own policy: its columns are the same
         own = load_model(solver.library.root / entry.policy_file) if copied else None
         own_rest = (
             copy_rest[0]
             if own is None
-            else _success(environments, stage, own, args.episodes, *rest[0])
+            else success_from(
+                environments, stage, own, rest[0][0], episodes=args.episodes, seed=rest[0][1]
+            )
         )
         copy_chained = own_chained = None
         if i >= 2:
-            upstream = plan[i - 2]
-            handed = arrival_states(environments.make(upstream.reward, seed=9100), upstream.policy)
-            delivering = environments.make(
-                previous.reward, seed=9101, arrivals=handed, arrival_share=1.0
+            chained = chained_arrivals(environments, plan[i - 2], previous)
+            copy_chained = success_from(
+                environments, stage, stage.policy, chained, episodes=args.episodes, seed=9102
             )
-            chained = (arrival_states(delivering, previous.policy), 9102)
-            copy_chained = _success(environments, stage, stage.policy, args.episodes, *chained)
             own_chained = (
                 copy_chained
                 if own is None
-                else _success(environments, stage, own, args.episodes, *chained)
+                else success_from(
+                    environments, stage, own, chained, episodes=args.episodes, seed=9102
+                )
             )
         cells = [
             _percent(record.get("success_rate")),
