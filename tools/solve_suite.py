@@ -4,8 +4,9 @@ Each task runs in its own process (exactly the ``sharp solve`` a user would type
 figures include everything from reading the map to a finished policy. The library persists
 between tasks: later tasks reuse the options earlier ones learned (the paper's Fig. 5). Each
 task's JSON result lands in ``<out>/<robot>-<env>-<options>/task<k>.json``; a finished task is
-not run again, so an interrupted sequence resumes. The table (markdown) is printed at the end
-and written next to the results.
+not run again, so an interrupted sequence resumes. The folder keeps the settings its tasks ran
+with (``suite.json``); a later call with other settings is refused rather than mixed into the
+same table. The table (markdown) is printed at the end and written next to the results.
 
     python tools/solve_suite.py --robot husky --env s1 --tasks 0 1 2 3 4
     python tools/solve_suite.py --robot point --env s1 --options interface
@@ -27,7 +28,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sharp_mj.core.files import atomic_write_text
 from sharp_mj.learning.profile import PROFILES
+
+SETTINGS_FILE = "suite.json"
 
 
 def _row(task: int, result: dict[str, Any], wall_s: float) -> str:
@@ -68,7 +72,61 @@ HEADER = (
 )
 
 
+class SuiteError(Exception):
+    """A suite folder that cannot be resumed as asked (the message names the file)."""
+
+
+def _settings(args: argparse.Namespace, extra: list[str]) -> dict[str, Any]:
+    """What decides a suite's results: a resumed suite must run its tasks the same way."""
+    return {
+        "robot": args.robot, "env": args.env, "options": args.options, "profile": args.profile,
+        "seed": args.seed, "budget": args.budget, "min_success": args.min_success,
+        "solve_arguments": extra,
+    }  # fmt: skip
+
+
+def check_settings(folder: Path, settings: dict[str, Any]) -> None:
+    """Record ``settings`` in ``folder`` on its first use; refuse settings other than those
+    recorded, since the tasks there ran with them (a noise level or a budget passed on to
+    ``sharp solve`` does not change the folder's name)."""
+    path = folder / SETTINGS_FILE
+    if not path.is_file():
+        atomic_write_text(path, json.dumps(settings, indent=1) + "\n")
+        return
+    try:
+        held = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise SuiteError(f"{path}: not readable as a suite's settings ({error})") from None
+    if not isinstance(held, dict):
+        raise SuiteError(f"{path}: not a suite's settings (a JSON object)")
+    changed = [k for k in settings if held.get(k) != settings[k]]
+    if changed:
+        what = "; ".join(f"{k} {held.get(k)!r} there, {settings[k]!r} asked" for k in changed)
+        raise SuiteError(
+            f"{path}: the folder's tasks ran with other settings ({what}); "
+            "give another --tag or --out"
+        )
+
+
+def _result(path: Path) -> dict[str, Any]:
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise SuiteError(f"{path}: not readable as a solve's result ({error})") from None
+    if not isinstance(result, dict) or "status" not in result:
+        raise SuiteError(f"{path}: not a solve's result (no 'status')")
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except SuiteError as error:
+        print(f"solve_suite.py: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="husky")
     parser.add_argument("--env", default="s1")
@@ -96,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.tag:
         folder = folder.with_name(f"{folder.name}-{args.tag}")
     folder.mkdir(parents=True, exist_ok=True)
+    if not args.report:
+        check_settings(folder, _settings(args, extra))
     rows = []
     results: list[dict[str, Any]] = []
     for task in args.tasks:
@@ -133,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"task {task}: no result written", file=sys.stderr)
             continue
         wall = float(wall_file.read_text()) if wall_file.is_file() else math.nan
-        results.append(json.loads(target.read_text()))
+        results.append(_result(target))
         rows.append(_row(task, results[-1], wall))
     named = args.profile or "the robot's default"
     table = f"{args.robot} on {args.env}, {args.options} options, profile {named}\n\n"
