@@ -178,6 +178,9 @@ class Limo(Robot):
     footprint: ClassVar[Footprint | None] = Footprint(LENGTH, WIDTH)
     turning_radius: ClassVar[float] = 1.0 / REACHABLE_CURVATURE
     pursuit_distance: ClassVar[float] = PURSUIT_DISTANCE
+    # Passes confirmed on fresh episodes: at least as reliable as the bases' fast-nstep on every
+    # map measured, where a car's options pass on lucky evaluations (docs/option_learning.md).
+    learning_profile: ClassVar[str | None] = "fast-nstep-confirmed"
     root_body: ClassVar[str] = "limo"
     xml_file: ClassVar[str] = "limo.xml"
 

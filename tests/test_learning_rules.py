@@ -19,7 +19,7 @@ from sharp_mj import tasks
 from sharp_mj.core.exceptions import ArgumentError
 from sharp_mj.core.maps import save_map
 from sharp_mj.learning.policy import Evaluation, evaluate, learn_option
-from sharp_mj.learning.profile import profile
+from sharp_mj.learning.profile import PROFILES, profile
 from sharp_mj.options.endpoints import Option, Region
 from sharp_mj.options.guide import Guide
 from sharp_mj.options.pseudo_reward import PseudoReward
@@ -391,3 +391,26 @@ def test_a_profile_learns_with_as_many_critics_as_it_names(tmp_path: Path) -> No
     assert len(values) == 5 and all(v.shape == (3, 1) for v in values)
     with pytest.raises(ArgumentError, match="n_critics"):
         profile("fast", n_critics=0)
+
+
+@pytest.mark.parametrize(
+    ("robot", "expected"),
+    [("husky", "fast-nstep"), ("limo", "fast-nstep-confirmed"), ("point", "fast-nstep"),
+     ("fetch", "fast")],
+)  # fmt: skip
+def test_each_robot_has_a_default_profile(robot: str, expected: str) -> None:
+    from sharp_mj.options.kinds import default_profile
+    from sharp_mj.robots_xml import get_robot
+
+    assert default_profile(get_robot(robot)) == expected
+    assert expected in PROFILES
+
+
+def test_a_solve_learns_with_the_robot_s_profile_unless_told() -> None:
+    from sharp_mj import tasks
+    from sharp_mj.planning.settings import SolveSettings
+    from sharp_mj.planning.solver import Solver
+
+    env = tasks.load("limo", "s1", task_kwargs={"task_id": 0, "seed": 0})
+    assert Solver(env, SolveSettings()).settings.profile == "fast-nstep-confirmed"
+    assert Solver(env, SolveSettings(profile="fast")).settings.profile == "fast"

@@ -51,8 +51,8 @@ def register(subparsers: Any) -> None:
         "--profile",
         choices=tuple(PROFILES),
         default=None,
-        help="option learning profile (default: the robot's, fast-nstep for a base, fast for an "
-        "arm; docs/option_learning.md)",
+        help="option learning profile (default: the robot's: fast-nstep-confirmed for the Limo, "
+        "fast-nstep for the other bases, fast for an arm; docs/option_learning.md)",
     )
     p.add_argument(
         "--reward",

@@ -155,6 +155,8 @@ class Robot(abc.ABC):
             bases that turn in place (option guides of car-like bases use Reeds-Shepp curves).
         pursuit_distance: A car's controller steers toward a target nearer than this [m] as if
             it lay this far in the target's direction (:meth:`pursuit_curvature`).
+        learning_profile: The learning profile a solve uses unless told otherwise, where the one
+            measured best for this robot differs from its kind's (``None``: the kind's).
         root_body: Name of the robot's root body in its MJCF.
         xml_file: File name of the MJCF inside ``sharp_mj.robots_xml``.
     """
@@ -169,6 +171,7 @@ class Robot(abc.ABC):
     footprint: ClassVar[Footprint | None] = None
     turning_radius: ClassVar[float] = 0.0
     pursuit_distance: ClassVar[float] = 0.0
+    learning_profile: ClassVar[str | None] = None
     root_body: ClassVar[str]
     xml_file: ClassVar[str]
 

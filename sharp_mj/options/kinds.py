@@ -188,4 +188,10 @@ def kind_of(robot: Robot) -> RobotKind:
         ) from None
 
 
-__all__ = ["KINDS", "ArmKind", "PlanarKind", "RobotKind", "kind_of"]
+def default_profile(robot: Robot) -> str:
+    """The learning profile a solve of ``robot`` uses unless told otherwise: the robot's own
+    where one was measured better for it (``Robot.learning_profile``), else its kind's."""
+    return robot.learning_profile or kind_of(robot).default_profile
+
+
+__all__ = ["KINDS", "ArmKind", "PlanarKind", "RobotKind", "default_profile", "kind_of"]

@@ -19,7 +19,7 @@ class SolveSettings:
         radius: Threshold distance ``t`` of the initiation and termination sets [m] (``None``:
             0.5 m for a base, :data:`~sharp_mj.options.arm_guide.ARM_RADIUS` for an arm's end effector).
         profile: Learning profile, a name of :data:`~sharp_mj.learning.profile.PROFILES`
-            (``None``: the robot kind's ``default_profile``).
+            (``None``: the robot's ``learning_profile``, else its kind's ``default_profile``).
         reward: Pseudo-reward variant (``"paper"``, ``"arc_length"`` or ``"potential"``;
             ``None``: ``"paper"``, or, for a profile that starts from an option prior, the
             variant the priors are trained with, ``"potential"``).

@@ -42,7 +42,7 @@ from sharp_mj.options.endpoints import (
     Option,
     synthesize_options,
 )
-from sharp_mj.options.kinds import kind_of
+from sharp_mj.options.kinds import default_profile, kind_of
 from sharp_mj.options.termination import HandoverTest
 from sharp_mj.planning.chain import TaskLegs, first_leg_id, last_leg_id, task_chain
 from sharp_mj.planning.clock import BudgetExceeded, Clock
@@ -88,7 +88,7 @@ class Solver:
         self.progress = progress or (lambda message: None)
         self.robot = env.physics.robot
         self.kind = kind_of(self.robot)
-        self.profile = profile(settings.profile or self.kind.default_profile)
+        self.profile = profile(settings.profile or default_profile(self.robot))
         settings = self.settings = replace(settings, profile=self.profile.name)
         if settings.reward is None:
             reward = self.profile.reward or (PRIOR_REWARD if self.profile.prior else "paper")
