@@ -309,6 +309,36 @@ COMPARISONS = {
         "other_ends/husky-s2-noise1-other-ends",
         "turn_brake/husky-s2-noise1-rrt-replan-brake",
     ),
+    "confirmed_default/husky-s1": (
+        "other_ends/husky-s1-other-ends",
+        "confirmed_default/husky-s1-confirmed",
+        "turn_brake/husky-s1-rrt-replan-brake",
+    ),
+    "confirmed_default/husky-s2": (
+        "other_ends/husky-s2-other-ends",
+        "confirmed_default/husky-s2-confirmed",
+        "turn_brake/husky-s2-rrt-replan-brake",
+    ),
+    "confirmed_default/husky-s1-noise1": (
+        "confirmed_default/husky-s1-noise1-default",
+        "confirmed_default/husky-s1-noise1-confirmed",
+        "task_legs/husky-s1-noise1-rrt-replan",
+    ),
+    "confirmed_default/husky-s2-noise1": (
+        "other_ends/husky-s2-noise1-other-ends",
+        "confirmed_default/husky-s2-noise1-confirmed",
+        "turn_brake/husky-s2-noise1-rrt-replan-brake",
+    ),
+    "confirmed_default/limo-l1": (
+        "other_ends/limo-l1-other-ends",
+        "handover_chain/limo-l1-chain-plan0.9",
+        "confirmed_default/limo-l1-confirmed-plan0.9",
+        "limo_l1/limo-l1-rrt-replan",
+    ),
+    "confirmed_default/limo-l3": (
+        "other_ends/limo-l3-other-ends",
+        "confirmed_default/limo-l3-rrt-replan",
+    ),
 }
 
 
