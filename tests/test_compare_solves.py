@@ -335,6 +335,18 @@ COMPARISONS = {
         "confirmed_default/limo-l1-confirmed-plan0.9",
         "limo_l1/limo-l1-rrt-replan",
     ),
+    "confirmed_default/limo-s1": (
+        "other_ends/limo-s1-other-ends",
+        "plan_success/limo-s1-fast-nstep-plan0.9",
+        "confirmed_default/limo-s1-confirmed-plan0.9",
+        "task_legs/limo-s1-rrt-replan",
+    ),
+    "confirmed_default/limo-s1-noise1": (
+        "other_ends/limo-s1-noise1-other-ends",
+        "plan_success/limo-s1-noise1-fast-nstep-plan0.9",
+        "confirmed_default/limo-s1-noise1-confirmed-plan0.9",
+        "task_legs/limo-s1-noise1-rrt-replan",
+    ),
     "confirmed_default/limo-l3": (
         "other_ends/limo-l3-other-ends",
         "confirmed_default/limo-l3-rrt-replan",
