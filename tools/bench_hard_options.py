@@ -9,7 +9,8 @@ episodes, and how each learning method lifts them (or does not).
 
 ``collect`` plans the guides of every centroid option of each setting (robot/map, ``@noise`` for
 a noise other than the robot's default) as a solve does (the same seeds) and keeps the options
-whose follower succeeds in 30-89 % of 20 evaluation episodes: ``options.json``. ``run`` learns
+whose follower succeeds in 30-89 % of 20 evaluation episodes: ``options.json`` (the entries of
+other settings already there are kept, each with its commit). ``run`` learns
 each of them with each method (a learning profile) for 10,000 SAC steps without stopping early,
 and evaluates the policy as it is after 2,000, 5,000 and 10,000 steps on 100 fresh episodes, and
 the policy the method delivers (the best of its own 20-episode evaluations) on another 100;
@@ -45,6 +46,7 @@ from sharp_mj import tasks
 from sharp_mj.abstraction.planar import build_abstraction
 from sharp_mj.bench.harness import append_result, read_results
 from sharp_mj.core.exceptions import SharpError
+from sharp_mj.core.files import atomic_write_text
 from sharp_mj.core.seeding import derive_seed
 from sharp_mj.learning.evaluation import evaluate
 from sharp_mj.learning.jobs import prior_starts
@@ -53,15 +55,20 @@ from sharp_mj.learning.pool import PRIOR_REWARD
 from sharp_mj.learning.prior import prior_path
 from sharp_mj.learning.profile import profile
 from sharp_mj.options.endpoints import centroid_options
-from sharp_mj.options.guide import PlanarGuidePlanner
+from sharp_mj.options.guide import GuidePlanner, PlanarGuidePlanner
+from sharp_mj.options.kinds import kind_of
 from sharp_mj.options.pseudo_reward import PseudoReward
 from sharp_mj.options.task import make_option_environment
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXED = ROOT / "docs" / "results" / "hard_options"  # the benchmark's own set and results
-SETTINGS = ("limo/s1", "limo/s2", "limo/s1@1.0", "limo/s2@1.0", "husky/s1@1.0", "husky/s2@1.0")
+SETTINGS = ("limo/s1", "limo/s2", "limo/s1@1.0", "limo/s2@1.0", "husky/s1@1.0", "husky/s2@1.0",
+            "fetch/m1")  # fmt: skip
 CHECKPOINTS = (2000, 5000, 10000)
 HARD = (0.3, 0.9)  # follower success in [low, high)
+# An arm's: from 0 %, since SAC does lift an arm's options from there (no hopeless bar for an
+# arm, docs/option_learning.md; M1's followers are at 0-10 % or at 90-100 %).
+ARM_HARD = (0.0, 0.9)
 FOLLOWER_EPISODES = 20
 FINAL_EPISODES = 100
 
@@ -82,11 +89,22 @@ class Setting:
         if noise is not None:
             kwargs["noise"] = noise
         self.base = tasks.load(robot, env, task_kwargs=kwargs)
-        self.abstraction = build_abstraction(robot=robot, env=env)
-        self.options = {o.id: o for o in centroid_options(self.abstraction, 0.5)}
-        self.planner = PlanarGuidePlanner(
-            self.abstraction, self.base.physics.robot, world=self.base.physics.world
-        )
+        world, body = self.base.physics.world, self.base.physics.robot
+        kind = kind_of(body)
+        self.planner: GuidePlanner
+        if kind.name == "planar":  # the set of 8e5e665 and 8eb66b7 was collected this way
+            self.abstraction = build_abstraction(robot=robot, env=env)
+            self.planner = PlanarGuidePlanner(self.abstraction, body, world=world)
+            radius = 0.5
+        else:  # an arm: its workspace abstraction, guides pinned at task 0's ends, as a solve
+            self.abstraction = kind.build_abstraction(world, body, use_cache=True, weights=None)
+            self.planner = kind.guide_planner(
+                self.abstraction, world, body, epsilon=kind.epsilon,
+                start=self.base.task.start, goal=self.base.task.goal.configuration,
+            )  # fmt: skip
+            radius = kind.radius
+        self.hard = HARD if kind.hopeless_bar else ARM_HARD
+        self.options = {o.id: o for o in centroid_options(self.abstraction, radius)}
 
     def environments(self, option_id: str, *, observation: str, reward: str, scale: float | None):
         """Training, evaluation (a solve's seeds) and final-evaluation environments, or ``None``
@@ -106,8 +124,30 @@ class Setting:
         ]  # fmt: skip
 
 
+def kept_entries(out: Path, settings: list[str]) -> list[dict[str, Any]]:
+    """The entries of the options file ``out`` (none if there is no such file) of settings other
+    than ``settings``, each with its commit (an entry's own, else the file's)."""
+    if not out.exists():
+        return []
+    try:
+        held = json.loads(out.read_text())
+        default = held.get("commit")
+        return [
+            {**e, "commit": e.get("commit", default)}
+            for e in held["options"]
+            if e["setting"] not in settings
+        ]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+        raise SharpError(f"{out}: not an options file of collect ({error!r})") from None
+
+
 def collect(settings: list[str], out: Path) -> None:
+    """Collect the hard options of ``settings`` into ``out``; the entries ``out`` already holds
+    for other settings are kept, each with the commit that collected it, so that adding a
+    setting does not pick the fixed set again with other guides."""
+    kept = kept_entries(out, settings)
     follower = profile("fast")
+    commit = _commit()
     found = []
     for name in settings:
         setting = Setting(name)
@@ -118,14 +158,21 @@ def collect(settings: list[str], out: Path) -> None:
             seed, (train, evaluation, _) = made
             ev = evaluate(follower_policy(train), evaluation, FOLLOWER_EPISODES)
             print(f"{name} {option_id}: follower {ev.success_rate:.0%}", flush=True)
-            if HARD[0] <= ev.success_rate < HARD[1]:
-                found.append({"setting": name, "option": option_id, "follower": ev.success_rate})
+            low, high = setting.hard
+            if low <= ev.success_rate < high:
+                found.append({
+                    "setting": name, "option": option_id, "follower": ev.success_rate,
+                    **({"commit": commit} if kept else {}),
+                    **({"hard": list(setting.hard)} if setting.hard != HARD else {}),
+                })  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     payload = {
-        "hard": list(HARD), "episodes": FOLLOWER_EPISODES, "commit": _commit(), "options": found
+        "hard": list(HARD), "episodes": FOLLOWER_EPISODES, "commit": commit,
+        "options": kept + found,
     }  # fmt: skip
-    out.write_text(json.dumps(payload, indent=1) + "\n")
-    print(f"wrote {out}: {len(found)} options ({follower.name} follower, {len(settings)} settings)")
+    atomic_write_text(out, json.dumps(payload, indent=1) + "\n")
+    print(f"wrote {out}: {len(found)} options ({follower.name} follower, {len(settings)} settings)"
+          + (f", {len(kept)} kept from other settings" if kept else ""))  # fmt: skip
 
 
 def follower_policy(train):  # type: ignore[no-untyped-def]
@@ -284,8 +331,11 @@ def picked_from(options: Path) -> str:
         collected = json.loads(options.read_text())
         default = collected.get("commit") or "an unrecorded commit"
         by_commit: dict[str, set[str]] = {}
+        other_bands: dict[str, tuple[float, float]] = {}
         for entry in collected["options"]:
             by_commit.setdefault(entry.get("commit", default), set()).add(entry["setting"])
+            if "hard" in entry:
+                other_bands[entry["setting"]] = tuple(entry["hard"])
         hard, episodes = collected["hard"], collected["episodes"]
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return "The set of options this folder learned is not in it (`options.json`)."
@@ -293,10 +343,14 @@ def picked_from(options: Path) -> str:
         f"{', '.join(sorted(settings))} at {commit}"
         for commit, settings in sorted(by_commit.items())
     )
+    bands = "".join(
+        f" ({name}: at least {low:.0%} and under {high:.0%}, an arm's SAC lifting options from 0 %)"
+        for name, (low, high) in sorted(other_bands.items())
+    )
     return (
         f"The set: {len(collected['options'])} options whose follower succeeded in at least "
-        f"{hard[0]:.0%} and under {hard[1]:.0%} of {episodes} episodes with the guides and "
-        "followers of their commit "
+        f"{hard[0]:.0%} and under {hard[1]:.0%} of {episodes} episodes{bands} with the guides "
+        "and followers of their commit "
         f"({sources}; `options.json`)."
     )
 
@@ -416,7 +470,11 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, KeyError, TypeError) as error:
             parser.error(f"{options}: not an options file of collect ({error})")
     if args.command == "collect":
-        collect(args.settings, options)
+        try:
+            collect(args.settings, options)
+        except SharpError as error:
+            print(f"bench_hard_options.py: error: {error}", file=sys.stderr)
+            return 2
     elif args.command == "run":
         run(options, results, args.methods, args.only, args.shard, args.options)
     elif args.command == "starts":
