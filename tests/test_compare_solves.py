@@ -347,6 +347,21 @@ COMPARISONS = {
         "confirmed_default/limo-s1-noise1-confirmed-plan0.9",
         "task_legs/limo-s1-noise1-rrt-replan",
     ),
+    "confirmed_default/limo-l2": (
+        "other_ends/limo-l2-other-ends",
+        "confirmed_default/limo-l2-confirmed-plan0.9",
+        "handover_chain/limo-l2-rrt-replan",
+    ),
+    "confirmed_default/limo-s2": (
+        "other_ends/limo-s2-other-ends",
+        "confirmed_default/limo-s2-confirmed-plan0.9",
+        "task_legs/limo-s2-rrt-replan",
+    ),
+    "confirmed_default/limo-s2-noise1": (
+        "other_ends/limo-s2-noise1-other-ends",
+        "confirmed_default/limo-s2-noise1-confirmed-plan0.9",
+        "clearance/limo-s2-noise1-rrt-replan-after",
+    ),
     "confirmed_default/limo-l3": (
         "other_ends/limo-l3-other-ends",
         "confirmed_default/limo-l3-rrt-replan",
