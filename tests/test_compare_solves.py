@@ -362,6 +362,8 @@ COMPARISONS = {
         "confirmed_default/limo-s2-noise1-confirmed-plan0.9",
         "clearance/limo-s2-noise1-rrt-replan-after",
     ),
+    "confirmed_default/fetch-m1": ("task_legs/fetch-m1-ends", "confirmed_default/fetch-m1-rerun"),
+    "confirmed_default/fetch-m2": ("task_legs/fetch-m2-ends", "confirmed_default/fetch-m2-rerun"),
     "confirmed_default/limo-l3": (
         "other_ends/limo-l3-other-ends",
         "confirmed_default/limo-l3-rrt-replan",
