@@ -366,6 +366,7 @@ COMPARISONS = {
     "confirmed_default/fetch-m2": ("task_legs/fetch-m2-ends", "confirmed_default/fetch-m2-rerun"),
     "confirmed_default/limo-l3": (
         "other_ends/limo-l3-other-ends",
+        "confirmed_default/limo-l3-confirmed-plan0.9",
         "confirmed_default/limo-l3-rrt-replan",
     ),
 }
